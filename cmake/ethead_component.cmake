@@ -1,0 +1,28 @@
+# ethead_add_component(<name> SOURCES ... PUBLIC_DEPS ... PRIVATE_DEPS ...)
+# Declares the library target ethead_<name> (alias ethead::<name>) of one component.
+function(ethead_add_component name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  set(target ethead_${name})
+  add_library(${target} ${ARG_SOURCES})
+  add_library(ethead::${name} ALIAS ${target})
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+  target_compile_options(${target} PRIVATE -Wall -Wextra
+                         $<$<BOOL:${ETHEAD_WARNINGS_AS_ERRORS}>:-Werror>)
+  set_target_properties(${target} PROPERTIES OUTPUT_NAME ${target} EXPORT_NAME ${name})
+  set_property(GLOBAL APPEND PROPERTY ETHEAD_COMPONENTS ${target})
+endfunction()
+
+# ethead_add_test(<name> SOURCES ... DEPS ...): one GoogleTest executable.
+function(ethead_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    ETHEAD_PYTHON="${ETHEAD_PYTHON}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+                       PROPERTIES ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+endfunction()

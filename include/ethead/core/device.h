@@ -1,0 +1,21 @@
+// Device selection from the user-facing strings auto | cpu | cuda | cuda:N.
+#ifndef ETHEAD_CORE_DEVICE_H_
+#define ETHEAD_CORE_DEVICE_H_
+
+#include <c10/core/Device.h>
+
+#include <string>
+
+namespace ethead {
+
+// "auto" picks cuda:0 when a GPU is usable, else cpu. "cuda[:N]" throws when
+// CUDA is unavailable or N is out of range; anything else throws, naming it.
+c10::Device ParseDevice(const std::string& spec);
+
+// Whether this build and machine can run CUDA, and how many devices it sees.
+bool CudaAvailable();
+int CudaDeviceCount();
+
+}  // namespace ethead
+
+#endif  // ETHEAD_CORE_DEVICE_H_

@@ -1,0 +1,36 @@
+#include "ethead/core/device.h"
+
+#include <torch/cuda.h>
+
+#include <cctype>
+
+#include "ethead/core/error.h"
+
+namespace ethead {
+
+bool CudaAvailable() { return torch::cuda::is_available(); }
+
+int CudaDeviceCount() { return CudaAvailable() ? static_cast<int>(torch::cuda::device_count()) : 0; }
+
+c10::Device ParseDevice(const std::string& spec) {
+  if (spec == "auto") return CudaAvailable() ? c10::Device(c10::kCUDA, 0) : c10::Device(c10::kCPU);
+  if (spec == "cpu") return c10::Device(c10::kCPU);
+  if (spec.rfind("cuda", 0) == 0) {
+    int index = 0;
+    if (spec.size() > 4) {
+      const std::string num = spec.substr(5);
+      bool digits = spec[4] == ':' && !num.empty() && num.size() < 4;
+      for (char c : num) digits = digits && std::isdigit(static_cast<unsigned char>(c));
+      ETHEAD_CHECK(digits, "device '", spec, "': expected auto, cpu, cuda or cuda:N");
+      index = std::stoi(num);
+    }
+    ETHEAD_CHECK(CudaAvailable(), "device '", spec,
+                 "': CUDA is not available (this build or machine has no usable GPU)");
+    ETHEAD_CHECK(index < CudaDeviceCount(), "device '", spec, "': only ",
+                 CudaDeviceCount(), " CUDA device(s) visible");
+    return c10::Device(c10::kCUDA, static_cast<c10::DeviceIndex>(index));
+  }
+  ETHEAD_FAIL("device '", spec, "': expected auto, cpu, cuda or cuda:N");
+}
+
+}  // namespace ethead

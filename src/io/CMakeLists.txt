@@ -1,0 +1,4 @@
+ethead_add_component(io
+  SOURCES checkpoint.cc file_util.cc npy.cc safetensors.cc
+  PUBLIC_DEPS ethead::core
+  PRIVATE_DEPS ethead::zip)

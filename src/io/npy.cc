@@ -1,0 +1,253 @@
+#include "ethead/io/npy.h"
+
+#include <ATen/Functions.h>
+#include <zip.h>
+
+#include <algorithm>
+#include <cstring>
+#include <regex>
+
+#include "ethead/core/error.h"
+#include "ethead/io/file_util.h"
+
+namespace ethead::io {
+namespace {
+
+constexpr char kMagic[] = "\x93NUMPY";
+
+struct DtypeInfo {
+  char kind;  // 'f', 'i', 'u', 'b'
+  int size;
+  at::ScalarType type;
+};
+
+const DtypeInfo kDtypes[] = {
+    {'f', 2, at::kHalf},  {'f', 4, at::kFloat}, {'f', 8, at::kDouble}, {'i', 1, at::kChar},
+    {'i', 2, at::kShort}, {'i', 4, at::kInt},   {'i', 8, at::kLong},   {'u', 1, at::kByte},
+    {'b', 1, at::kBool},
+};
+
+std::string DescrOf(at::ScalarType t) {
+  for (const auto& d : kDtypes)
+    if (d.type == t) return std::string(d.size == 1 ? "|" : "<") + d.kind + std::to_string(d.size);
+  ETHEAD_FAIL("cannot write dtype ", c10::toString(t), " to .npy (supported: float16/32/64, "
+              "int8/16/32/64, uint8, bool)");
+}
+
+// Pulls the value of 'key' out of the header dict literal.
+std::string HeaderField(const std::string& header, const std::string& key,
+                        const std::string& origin) {
+  auto pos = header.find("'" + key + "'");
+  ETHEAD_CHECK(pos != std::string::npos, origin, ": .npy header has no '", key, "': ", header);
+  pos = header.find(':', pos);
+  ETHEAD_CHECK(pos != std::string::npos, origin, ": malformed .npy header: ", header);
+  ++pos;
+  while (pos < header.size() && header[pos] == ' ') ++pos;
+  size_t end = pos;
+  if (header[pos] == '(') {
+    end = header.find(')', pos);
+    ETHEAD_CHECK(end != std::string::npos, origin, ": malformed shape in .npy header");
+    return header.substr(pos, end - pos + 1);
+  }
+  if (header[pos] == '\'' || header[pos] == '"') {
+    end = header.find(header[pos], pos + 1);
+    ETHEAD_CHECK(end != std::string::npos, origin, ": malformed .npy header");
+    return header.substr(pos + 1, end - pos - 1);
+  }
+  end = header.find_first_of(",}", pos);
+  return header.substr(pos, end - pos);
+}
+
+void ByteSwap(char* data, int64_t count, int size) {
+  for (int64_t i = 0; i < count; ++i) std::reverse(data + i * size, data + (i + 1) * size);
+}
+
+}  // namespace
+
+at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
+  ETHEAD_CHECK(bytes.size() >= 10 && std::memcmp(bytes.data(), kMagic, 6) == 0, origin,
+               ": not a .npy file (bad magic)");
+  const int major = static_cast<unsigned char>(bytes[6]);
+  size_t header_len, header_start;
+  if (major == 1) {
+    header_len = static_cast<unsigned char>(bytes[8]) | (static_cast<unsigned char>(bytes[9]) << 8);
+    header_start = 10;
+  } else if (major == 2 || major == 3) {
+    ETHEAD_CHECK(bytes.size() >= 12, origin, ": truncated .npy header");
+    header_len = 0;
+    for (int i = 0; i < 4; ++i) header_len |= size_t(static_cast<unsigned char>(bytes[8 + i])) << (8 * i);
+    header_start = 12;
+  } else {
+    ETHEAD_FAIL(origin, ": unsupported .npy format version ", major);
+  }
+  ETHEAD_CHECK(header_start + header_len <= bytes.size(), origin,
+               ": .npy header length ", header_len, " runs past the end of the data");
+  const std::string header = bytes.substr(header_start, header_len);
+  const std::string descr = HeaderField(header, "descr", origin);
+  const std::string fortran = HeaderField(header, "fortran_order", origin);
+  const std::string shape_text = HeaderField(header, "shape", origin);
+
+  ETHEAD_CHECK(descr.size() >= 3, origin, ": unsupported dtype '", descr, "'");
+  const char order = descr[0];
+  const char kind = descr[1];
+  int size = 0;
+  try {
+    size = std::stoi(descr.substr(2));
+  } catch (const std::exception&) {
+    ETHEAD_FAIL(origin, ": unsupported dtype '", descr, "'");
+  }
+  const DtypeInfo* info = nullptr;
+  for (const auto& d : kDtypes)
+    if (d.kind == kind && d.size == size) info = &d;
+  ETHEAD_CHECK(info && descr.size() == 2 + std::to_string(size).size() &&
+                   (order == '<' || order == '>' || order == '|' || order == '='),
+               origin, ": unsupported dtype '", descr,
+               "' (supported: float16/32/64, int8/16/32/64, uint8, bool)");
+
+  std::vector<int64_t> shape;
+  static const std::regex kNum("[0-9]+");
+  for (auto it = std::sregex_iterator(shape_text.begin(), shape_text.end(), kNum);
+       it != std::sregex_iterator(); ++it)
+    shape.push_back(std::stoll(it->str()));
+  int64_t numel = 1;
+  for (auto d : shape) numel *= d;
+
+  const size_t data_start = header_start + header_len;
+  const size_t nbytes = static_cast<size_t>(numel) * size;
+  ETHEAD_CHECK(bytes.size() - data_start >= nbytes, origin, ": .npy data truncated: shape ",
+               shape_text, " needs ", nbytes, " bytes, found ", bytes.size() - data_start);
+
+  const bool is_fortran = fortran.find("True") != std::string::npos;
+  std::vector<int64_t> storage_shape = shape;
+  if (is_fortran) std::reverse(storage_shape.begin(), storage_shape.end());
+  at::Tensor t = at::empty(storage_shape, at::TensorOptions().dtype(info->type));
+  std::memcpy(t.data_ptr(), bytes.data() + data_start, nbytes);
+  if (order == '>' && size > 1) ByteSwap(static_cast<char*>(t.data_ptr()), numel, size);
+  if (is_fortran && shape.size() > 1) {
+    std::vector<int64_t> perm(shape.size());
+    for (size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<int64_t>(perm.size() - 1 - i);
+    t = t.permute(perm).contiguous();
+  }
+  return t;
+}
+
+std::string EncodeNpy(const at::Tensor& tensor) {
+  at::Tensor t = tensor.detach().to(at::kCPU).contiguous();
+  std::string shape = "(";
+  for (int64_t i = 0; i < t.dim(); ++i) shape += (i ? ", " : "") + std::to_string(t.size(i));
+  shape += t.dim() == 1 ? ",)" : ")";
+  std::string header = "{'descr': '" + DescrOf(t.scalar_type()) +
+                       "', 'fortran_order': False, 'shape': " + shape + ", }";
+  // Pad so that the data starts on a 64-byte boundary, header ends in '\n'.
+  size_t prefix = 10;
+  size_t total = prefix + header.size() + 1;
+  int major = 1;
+  if (header.size() + 1 + 64 > 65535) {
+    major = 2;
+    prefix = 12;
+    total = prefix + header.size() + 1;
+  }
+  header.append((64 - total % 64) % 64, ' ');
+  header += '\n';
+  std::string out(kMagic, 6);
+  out += static_cast<char>(major);
+  out += '\0';
+  const size_t hl = header.size();
+  for (size_t i = 0; i < (major == 1 ? 2u : 4u); ++i) out += static_cast<char>((hl >> (8 * i)) & 0xff);
+  out += header;
+  out.append(static_cast<const char*>(t.data_ptr()), t.numel() * t.element_size());
+  return out;
+}
+
+at::Tensor ReadNpy(const std::string& path) { return DecodeNpy(ReadFile(path), "'" + path + "'"); }
+
+void WriteNpy(const std::string& path, const at::Tensor& tensor) {
+  WriteFileAtomic(path, EncodeNpy(tensor));
+}
+
+TensorMap ReadNpz(const std::string& path) {
+  const std::string where = "'" + path + "'";
+  const std::string bytes = ReadFile(path);  // also gives the "no such file" error
+  zip_error_t zerr;
+  zip_error_init(&zerr);
+  zip_source_t* src = zip_source_buffer_create(bytes.data(), bytes.size(), 0, &zerr);
+  ETHEAD_CHECK(src, where, ": ", zip_error_strerror(&zerr));
+  zip_t* za = zip_open_from_source(src, ZIP_RDONLY, &zerr);
+  if (!za) {
+    zip_source_free(src);
+    std::string msg = zip_error_strerror(&zerr);
+    zip_error_fini(&zerr);
+    ETHEAD_FAIL(where, ": not a readable .npz (zip) archive: ", msg);
+  }
+  TensorMap out;
+  try {
+    const zip_int64_t n = zip_get_num_entries(za, 0);
+    for (zip_int64_t i = 0; i < n; ++i) {
+      zip_stat_t st;
+      zip_stat_init(&st);
+      ETHEAD_CHECK(zip_stat_index(za, i, 0, &st) == 0, where, ": cannot stat member ", i);
+      std::string name = st.name;
+      if (name.size() > 4 && name.compare(name.size() - 4, 4, ".npy") == 0)
+        name.resize(name.size() - 4);
+      zip_file_t* zf = zip_fopen_index(za, i, 0);
+      ETHEAD_CHECK(zf, where, ": cannot open member '", st.name, "': ", zip_strerror(za));
+      std::string data(st.size, '\0');
+      zip_int64_t got = zip_fread(zf, data.data(), st.size);
+      zip_fclose(zf);
+      ETHEAD_CHECK(got == static_cast<zip_int64_t>(st.size), where, ": member '", st.name,
+                   "' is corrupt or truncated");
+      out[name] = DecodeNpy(data, where + " member '" + name + "'");
+    }
+  } catch (...) {
+    zip_discard(za);
+    throw;
+  }
+  zip_discard(za);
+  return out;
+}
+
+void WriteNpz(const std::string& path, const TensorMap& arrays, bool compress) {
+  std::vector<std::string> images;
+  images.reserve(arrays.size());
+  for (const auto& [name, t] : arrays)
+    images.push_back(WithContext("'" + path + "' member '" + name + "'",
+                                 [&] { return EncodeNpy(t); }));
+  WriteAtomicWith(path, [&](const std::string& tmp) {
+    int err = 0;
+    zip_t* za = zip_open(tmp.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &err);
+    ETHEAD_CHECK(za, "cannot create '", tmp, "' (libzip error ", err, ")");
+    size_t k = 0;
+    for (const auto& [name, t] : arrays) {
+      const std::string& img = images[k++];
+      zip_source_t* s = zip_source_buffer(za, img.data(), img.size(), 0);
+      zip_int64_t idx = s ? zip_file_add(za, (name + ".npy").c_str(), s, ZIP_FL_ENC_UTF_8) : -1;
+      if (idx < 0) {
+        if (s) zip_source_free(s);
+        std::string msg = zip_strerror(za);
+        zip_discard(za);
+        ETHEAD_FAIL("'", path, "': cannot add member '", name, "': ", msg);
+      }
+      zip_set_file_compression(za, idx, compress ? ZIP_CM_DEFLATE : ZIP_CM_STORE, 0);
+    }
+    if (zip_close(za) != 0) {
+      std::string msg = zip_strerror(za);
+      zip_discard(za);
+      ETHEAD_FAIL("'", path, "': cannot write archive: ", msg);
+    }
+  });
+}
+
+at::Tensor NpzGet(const TensorMap& arrays, const std::string& name, const std::string& path,
+                  int64_t expected_dims) {
+  auto it = arrays.find(name);
+  if (it == arrays.end()) {
+    std::string have;
+    for (const auto& [k, v] : arrays) have += (have.empty() ? "" : ", ") + k;
+    ETHEAD_FAIL("'", path, "': missing array '", name, "' (has: ", have, ")");
+  }
+  ETHEAD_CHECK(expected_dims < 0 || it->second.dim() == expected_dims, "'", path, "': array '",
+               name, "' has ", it->second.dim(), " dimensions, expected ", expected_dims);
+  return it->second;
+}
+
+}  // namespace ethead::io

@@ -1,0 +1,1 @@
+ethead_add_test(core_test SOURCES config_test.cc DEPS ethead::core)

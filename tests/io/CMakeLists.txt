@@ -1,0 +1,1 @@
+ethead_add_test(io_test SOURCES npy_test.cc DEPS ethead::io)

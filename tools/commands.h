@@ -1,0 +1,13 @@
+// The subcommands of the `ethead` CLI. Each lives in tools/<name>.cc, parses its
+// options, calls a library facade and reports; no algorithm lives here.
+#ifndef ETHEAD_TOOLS_COMMANDS_H_
+#define ETHEAD_TOOLS_COMMANDS_H_
+
+namespace ethead::tools {
+
+// Each takes the arguments after the subcommand name and returns the exit code.
+int InfoMain(int argc, char** argv);
+
+}  // namespace ethead::tools
+
+#endif  // ETHEAD_TOOLS_COMMANDS_H_

@@ -1,0 +1,65 @@
+// ethead: the command-line front end. `ethead <command> --help` for details.
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "commands.h"
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/core/version.h"
+
+namespace {
+
+struct Command {
+  const char* name;
+  const char* summary;
+  int (*main)(int, char**);
+};
+
+// Only commands that work are listed here.
+const Command kCommands[] = {
+    {"info", "versions, BLAS, threads and CUDA devices of this build",
+     ethead::tools::InfoMain},
+};
+
+void PrintUsage(FILE* out) {
+  std::fprintf(out,
+               "usage: ethead <command> [options]\n\n"
+               "Speech-driven 3D facial animation and head motion (ETHead).\n\n"
+               "commands:\n");
+  for (const auto& c : kCommands) std::fprintf(out, "  %-12s %s\n", c.name, c.summary);
+  std::fprintf(out,
+               "\n`ethead <command> --help` describes a command's options.\n"
+               "Common options: --log-level LEVEL, --quiet, --help; --version.\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    PrintUsage(stderr);
+    return 2;
+  }
+  const std::string cmd = argv[1];
+  if (cmd == "--help" || cmd == "-h" || cmd == "help") {
+    PrintUsage(stdout);
+    return 0;
+  }
+  if (cmd == "--version") {
+    std::printf("ethead %s\n", ETHEAD_VERSION);
+    return 0;
+  }
+  for (const auto& c : kCommands) {
+    if (cmd != c.name) continue;
+    try {
+      ethead::InitLogging();
+      return c.main(argc - 2, argv + 2);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "ethead %s: error: %s\n", c.name, e.what());
+      return 1;
+    }
+  }
+  std::fprintf(stderr, "ethead: unknown command '%s'\n\n", cmd.c_str());
+  PrintUsage(stderr);
+  return 2;
+}
