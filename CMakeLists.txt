@@ -39,6 +39,8 @@ include(ethead_component)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/metrics)
+add_subdirectory(src/data)
 add_subdirectory(tools)
 
 if(ETHEAD_BUILD_TESTS)
