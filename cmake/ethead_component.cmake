@@ -20,6 +20,7 @@ function(ethead_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE
     ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     ETHEAD_PYTHON="${ETHEAD_PYTHON}")

@@ -1,3 +1,124 @@
-#include <gtest/gtest.h>
+// Config structs: defaults, JSON round trip, user files, --set overrides and
+// the errors that name the bad key, value and file.
 #include "ethead/core/config.h"
-TEST(Config, Smoke) { EXPECT_EQ(ethead::ParseJson("{}", "x").size(), 0u); }
+
+#include <gtest/gtest.h>
+
+#include "common/test_util.h"
+#include "ethead/io/file_util.h"
+
+namespace ethead {
+namespace {
+
+using ethead::testing::TempDir;
+
+struct Inner {
+  int n_fft = 512;
+  double f_min = 0.0;
+  std::optional<std::string> norm;
+  template <typename V>
+  void Fields(V& v) {
+    v("n_fft", n_fft);
+    v("f_min", f_min);
+    v("norm", norm);
+  }
+  void Validate() const {
+    ETHEAD_CHECK(n_fft > 0, "config key 'n_fft' must be positive, got ", n_fft);
+  }
+};
+
+struct Outer {
+  std::string name = "default";
+  bool center = true;
+  std::vector<int64_t> dims = {1, 2};
+  Inner mel;
+  template <typename V>
+  void Fields(V& v) {
+    v("name", name);
+    v("center", center);
+    v("dims", dims);
+    v("mel", mel);
+  }
+};
+
+std::string ErrorOf(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, DefaultsRoundTrip) {
+  Json j = ToJson(Outer{});
+  EXPECT_EQ(j["mel"]["n_fft"], 512);
+  EXPECT_TRUE(j["mel"]["norm"].is_null());
+  EXPECT_EQ(j["dims"], Json({1, 2}));
+  Outer o = FromJson<Outer>(j);
+  EXPECT_EQ(ToJson(o), j);
+}
+
+TEST(Config, FileThenOverrides) {
+  TempDir dir;
+  io::WriteFileAtomic(dir / "c.json",
+                      R"({"mel": {"n_fft": 1024, "norm": "slaney"}, // comments allowed
+                          "name": "x"})");
+  Outer o = ResolveConfig<Outer>(dir / "c.json",
+                                 {"mel.f_min=20", "center=false", "dims=[3,4,5]", "name=plain"});
+  EXPECT_EQ(o.mel.n_fft, 1024);
+  EXPECT_EQ(o.mel.norm.value(), "slaney");
+  EXPECT_DOUBLE_EQ(o.mel.f_min, 20.0);  // an integer is a valid number
+  EXPECT_FALSE(o.center);
+  EXPECT_EQ(o.dims, (std::vector<int64_t>{3, 4, 5}));
+  EXPECT_EQ(o.name, "plain");  // bare word taken as a string
+  o = ResolveConfig<Outer>("", {"mel.norm=null"});
+  EXPECT_FALSE(o.mel.norm.has_value());
+}
+
+TEST(Config, UnknownKeyNamesKeyAndFile) {
+  TempDir dir;
+  io::WriteFileAtomic(dir / "c.json", R"({"mel": {"nfft": 1024}})");
+  std::string msg = ErrorOf([&] { ResolveConfig<Outer>(dir / "c.json", {}); });
+  EXPECT_NE(msg.find("unknown config key 'mel.nfft'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("c.json"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {"mel.hop=3"}); });
+  EXPECT_NE(msg.find("unknown config key 'mel.hop'"), std::string::npos) << msg;
+  msg = ErrorOf([&] { FromJson<Outer>(Json{{"bogus", 1}}); });
+  EXPECT_NE(msg.find("unknown config key 'bogus'"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {"novalue"}); });
+  EXPECT_NE(msg.find("expected key.sub=value"), std::string::npos) << msg;
+}
+
+TEST(Config, WrongTypeNamesKeyAndValue) {
+  TempDir dir;
+  io::WriteFileAtomic(dir / "c.json", R"({"mel": {"n_fft": "big"}})");
+  std::string msg = ErrorOf([&] { ResolveConfig<Outer>(dir / "c.json", {}); });
+  EXPECT_NE(msg.find("config key 'mel.n_fft' expects integer, got string \"big\""),
+            std::string::npos)
+      << msg;
+  EXPECT_NE(msg.find("c.json"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {"mel.n_fft=2.5"}); });
+  EXPECT_NE(msg.find("expects integer, got number 2.5"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {"center=1"}); });
+  EXPECT_NE(msg.find("'center' expects boolean"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {"dims=[1,\"a\"]"}); });
+  EXPECT_NE(msg.find("'dims[1]' expects integer"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {"mel=3"}); });
+  EXPECT_NE(msg.find("'mel' expects object"), std::string::npos) << msg;
+}
+
+TEST(Config, ValidationAndMalformedJson) {
+  std::string msg = ErrorOf([&] { ResolveConfig<Outer>("", {"mel.n_fft=-4"}); });
+  EXPECT_NE(msg.find("'n_fft' must be positive, got -4"), std::string::npos) << msg;
+  TempDir dir;
+  io::WriteFileAtomic(dir / "bad.json", "{\n  \"mel\": {\n    \"n_fft\": 12,,\n  }\n}");
+  msg = ErrorOf([&] { ResolveConfig<Outer>(dir / "bad.json", {}); });
+  EXPECT_NE(msg.find("bad.json"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("malformed JSON at line 3"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>(dir / "absent.json", {}); });
+  EXPECT_NE(msg.find("cannot open config file"), std::string::npos) << msg;
+}
+
+}  // namespace
+}  // namespace ethead

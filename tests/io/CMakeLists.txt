@@ -1,1 +1,2 @@
-ethead_add_test(io_test SOURCES npy_test.cc DEPS ethead::io)
+ethead_add_test(io_test SOURCES npy_test.cc safetensors_test.cc checkpoint_test.cc
+                DEPS ethead::io)

@@ -1,3 +1,154 @@
+// .npy/.npz against numpy itself (through the reference interpreter): numpy
+// writes, we read; we write, numpy reads; every supported dtype.
+#include <ATen/Functions.h>
 #include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "common/test_util.h"
+#include "ethead/core/config.h"
+#include "ethead/core/error.h"
+#include "ethead/io/file_util.h"
 #include "ethead/io/npy.h"
-TEST(Npy, Smoke) { SUCCEED(); }
+
+namespace ethead::io {
+namespace {
+
+using ethead::testing::RunPython;
+using ethead::testing::TempDir;
+
+const char* kDtypes[] = {"float16", "float32", "float64", "int8", "int16",
+                         "int32",   "int64",   "uint8",   "bool"};
+
+at::ScalarType FromNumpyName(const std::string& n) {
+  if (n == "float16") return at::kHalf;
+  if (n == "float32") return at::kFloat;
+  if (n == "float64") return at::kDouble;
+  if (n == "int8") return at::kChar;
+  if (n == "int16") return at::kShort;
+  if (n == "int32") return at::kInt;
+  if (n == "int64") return at::kLong;
+  if (n == "uint8") return at::kByte;
+  if (n == "bool") return at::kBool;
+  ADD_FAILURE() << "dtype " << n;
+  return at::kFloat;
+}
+
+// The array numpy described in NAME.json / NAME.raw (C order, little-endian).
+at::Tensor LoadRaw(const std::string& dir, const std::string& name) {
+  Json meta = LoadJsonFile(dir + "/" + name + ".json");
+  std::string raw = ReadFile(dir + "/" + name + ".raw");
+  at::Tensor t = at::empty(meta["shape"].get<std::vector<int64_t>>(),
+                           at::TensorOptions().dtype(FromNumpyName(meta["dtype"])));
+  EXPECT_EQ(raw.size(), static_cast<size_t>(t.numel() * t.element_size())) << name;
+  std::memcpy(t.data_ptr(), raw.data(), raw.size());
+  return t;
+}
+
+void ExpectBitEqual(const at::Tensor& got, const at::Tensor& want, const std::string& what) {
+  ASSERT_EQ(got.scalar_type(), want.scalar_type()) << what;
+  ASSERT_EQ(got.sizes(), want.sizes()) << what;
+  at::Tensor g = got.contiguous(), w = want.contiguous();
+  EXPECT_EQ(std::memcmp(g.data_ptr(), w.data_ptr(), w.numel() * w.element_size()), 0) << what;
+}
+
+class NpyTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string out;
+    ASSERT_EQ(RunPython("io/io_reference.py", "write-npy " + dir_.path(), &out), 0) << out;
+  }
+  TempDir dir_;
+};
+
+TEST_F(NpyTest, ReadsWhatNumpyWrote) {
+  for (const char* dt : kDtypes) {
+    at::Tensor want = LoadRaw(dir_.path(), dt);
+    ExpectBitEqual(ReadNpy(dir_ / (std::string(dt) + ".npy")), want, dt);
+  }
+  for (const char* archive : {"stored.npz", "deflated.npz"}) {
+    TensorMap m = ReadNpz(dir_ / archive);
+    EXPECT_EQ(m.size(), std::size(kDtypes));
+    for (const char* dt : kDtypes)
+      ExpectBitEqual(NpzGet(m, dt, archive), LoadRaw(dir_.path(), dt),
+                     std::string(archive) + ":" + dt);
+  }
+}
+
+TEST_F(NpyTest, ReadsFortranOrderAndBigEndian) {
+  ExpectBitEqual(ReadNpy(dir_ / "fortran.npy"), LoadRaw(dir_.path(), "fortran"), "fortran");
+  ExpectBitEqual(ReadNpy(dir_ / "bigendian.npy"), LoadRaw(dir_.path(), "bigendian"), "bigendian");
+}
+
+TEST_F(NpyTest, NumpyReadsWhatWeWrote) {
+  TensorMap all;
+  for (const char* dt : kDtypes) {
+    at::Tensor t = LoadRaw(dir_.path(), dt);
+    WriteNpy(dir_ / (std::string("ours_") + dt + ".npy"), t);
+    all[dt] = t;
+  }
+  WriteNpz(dir_ / "ours_stored.npz", all, /*compress=*/false);
+  WriteNpz(dir_ / "ours_deflated.npz", all, /*compress=*/true);
+  std::string out;
+  EXPECT_EQ(RunPython("io/io_reference.py", "check-npy " + dir_.path(), &out), 0) << out;
+}
+
+TEST_F(NpyTest, WritesNonContiguousTensorsInLogicalOrder) {
+  at::Tensor t = at::arange(12, at::kFloat).reshape({3, 4}).t();  // a transposed view
+  WriteNpy(dir_ / "t.npy", t);
+  EXPECT_TRUE(at::equal(ReadNpy(dir_ / "t.npy"), t.contiguous()));
+}
+
+TEST_F(NpyTest, UnsupportedDtypeNamesFileAndMember) {
+  try {
+    ReadNpz(dir_ / "unsupported.npz");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("unsupported.npz"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("weird"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("unsupported dtype '<c8'"), std::string::npos) << msg;
+  }
+}
+
+TEST(NpyErrors, MissingFileAndBadArchive) {
+  TempDir dir;
+  EXPECT_THROW(
+      {
+        try {
+          ReadNpz(dir / "nope.npz");
+        } catch (const Error& e) {
+          EXPECT_NE(std::string(e.what()).find("nope.npz': no such file"), std::string::npos)
+              << e.what();
+          throw;
+        }
+      },
+      Error);
+  std::string out;
+  ASSERT_EQ(RunPython("io/io_reference.py", "write-bad " + dir.path(), &out), 0) << out;
+  try {
+    ReadNpz(dir / "not_zip.npz");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not a readable .npz"), std::string::npos) << e.what();
+  }
+  WriteFileAtomic(dir / "trunc.npy", EncodeNpy(at::ones({100})).substr(0, 200));
+  try {
+    ReadNpy(dir / "trunc.npy");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("data truncated"), std::string::npos) << e.what();
+  }
+  TensorMap m{{"a", at::ones({2})}};
+  try {
+    NpzGet(m, "exp", "seq.npz");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'seq.npz': missing array 'exp' (has: a)"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace ethead::io

@@ -170,6 +170,13 @@ void ValueFromJson(const Json& j, const std::string& path, T* out) {
     JsonReader r(j, path);
     out->Fields(r);
     r.CheckNoUnknownKeys();
+    if constexpr (HasValidate<T>::value) {
+      if (path.empty()) {
+        out->Validate();
+      } else {
+        WithContext("'" + path + "'", [&] { out->Validate(); });
+      }
+    }
   }
 }
 
@@ -183,11 +190,10 @@ Json ToJson(const T& config) {
 
 // JSON object -> struct. Keys absent from `j` keep the struct's defaults;
 // unknown keys and wrong types throw, naming `path`-prefixed keys. Calls
-// Validate() when the struct has one.
+// Validate() of every struct (nested ones too) that has one.
 template <typename T>
 T FromJson(const Json& j, const std::string& path = "", T base = T{}) {
-  detail::ValueFromJson(j, path, &base);
-  if constexpr (detail::HasValidate<T>::value) base.Validate();
+  detail::ValueFromJson(j, path, &base);  // validates nested structs on the way
   return base;
 }
 

@@ -1,0 +1,122 @@
+// safetensors against an independent writer and reader (struct + json in
+// Python, as the format describes it), and every malformed-file error.
+#include "ethead/io/safetensors.h"
+
+#include <ATen/Functions.h>
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "common/test_util.h"
+#include "ethead/core/config.h"
+#include "ethead/core/error.h"
+#include "ethead/io/file_util.h"
+
+namespace ethead::io {
+namespace {
+
+using ethead::testing::RunPython;
+using ethead::testing::TempDir;
+
+void ExpectBytes(const at::Tensor& t, const std::string& raw, const std::string& what) {
+  at::Tensor c = t.contiguous();
+  ASSERT_EQ(static_cast<size_t>(c.numel() * c.element_size()), raw.size()) << what;
+  EXPECT_EQ(std::memcmp(c.data_ptr(), raw.data(), raw.size()), 0) << what;
+}
+
+TEST(SafeTensors, ReadsIndependentWriterBitExactly) {
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(RunPython("io/io_reference.py",
+                      "write-st " + (dir / "ref.safetensors") + " " + dir.path(), &out),
+            0)
+      << out;
+  SafeTensorsFile f(dir / "ref.safetensors");
+  EXPECT_EQ(f.metadata().at("source"), "io_reference.py");
+  const std::vector<std::pair<std::string, at::ScalarType>> want = {
+      {"float16", at::kHalf}, {"float32", at::kFloat}, {"float64", at::kDouble},
+      {"int8", at::kChar},    {"int16", at::kShort},   {"int32", at::kInt},
+      {"int64", at::kLong},   {"uint8", at::kByte},    {"bool", at::kBool},
+      {"bfloat16", at::kBFloat16}};
+  for (const auto& [name, type] : want) {
+    at::Tensor t = f.Get("t." + name);
+    EXPECT_EQ(t.scalar_type(), type) << name;
+    ExpectBytes(t, ReadFile(dir / ("st_" + name + ".raw")), name);
+    if (name != "bfloat16") {
+      Json meta = LoadJsonFile(dir / ("st_" + name + ".json"));
+      EXPECT_EQ(t.sizes().vec(), meta["shape"].get<std::vector<int64_t>>()) << name;
+    }
+  }
+  ExpectBytes(f.Get("a.odd"), std::string("\x01\x02\x03", 3), "a.odd");
+}
+
+TEST(SafeTensors, TensorsAliasTheMappingAndOutliveTheFile) {
+  TempDir dir;
+  at::Tensor big = at::arange(1024, at::kFloat);
+  SaveSafeTensors(dir / "m.safetensors", {{"w", big}});
+  at::Tensor t;
+  {
+    SafeTensorsFile f(dir / "m.safetensors");
+    t = f.Get("w");
+  }
+  std::filesystem::remove(dir / "m.safetensors");
+  EXPECT_TRUE(at::equal(t, big));
+  t.add_(1);  // copy-on-write: legal, and the file (gone anyway) is untouched
+  EXPECT_FLOAT_EQ(t[5].item<float>(), 6.f);
+}
+
+TEST(SafeTensors, IndependentReaderReadsWhatWeWrote) {
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(RunPython("io/io_reference.py", "write-npy " + dir.path(), &out), 0) << out;
+  TensorMap m;
+  for (const char* dt : {"float16", "float32", "float64", "int8", "int16", "int32", "int64",
+                         "uint8", "bool"}) {
+    m[std::string("t.") + dt] = ReadNpy(dir / (std::string(dt) + ".npy"));
+  }
+  SaveSafeTensors(dir / "ours.safetensors", m, {{"format", "pt"}, {"who", "ethead"}});
+  EXPECT_EQ(RunPython("io/io_reference.py", "check-st " + (dir / "ours.safetensors"), &out), 0)
+      << out;
+  // and round trip, bf16 included
+  m["t.bf"] = at::randn({3, 5}).to(at::kBFloat16);
+  SaveSafeTensors(dir / "rt.safetensors", m);
+  TensorMap back = LoadSafeTensors(dir / "rt.safetensors");
+  ASSERT_EQ(back.size(), m.size());
+  for (const auto& [k, v] : m) EXPECT_TRUE(at::equal(back.at(k), v)) << k;
+}
+
+std::string ErrorOf(const std::string& path) {
+  try {
+    SafeTensorsFile f(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SafeTensors, MalformedFilesGiveClearErrors) {
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(RunPython("io/io_reference.py", "write-bad " + dir.path(), &out), 0) << out;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"missing.safetensors", "cannot open"},
+      {"short.safetensors", "truncated safetensors file"},
+      {"hdr_past_end.safetensors", "runs past the end of the file"},
+      {"truncated_header.safetensors", "runs past the end of the file"},
+      {"offsets_out.safetensors", "out of range"},
+      {"overlap.safetensors", "overlap"},
+      {"bad_dtype.safetensors", "unsupported safetensors dtype 'C64'"},
+      {"bad_json.safetensors", "malformed JSON"},
+  };
+  for (const auto& [file, needle] : cases) {
+    const std::string msg = ErrorOf(dir / file);
+    EXPECT_NE(msg.find(needle), std::string::npos) << file << ": " << msg;
+    EXPECT_NE(msg.find(file), std::string::npos) << file << ": " << msg;
+  }
+  SaveSafeTensors(dir / "ok.safetensors", {{"a", at::ones({2})}});
+  SafeTensorsFile f(dir / "ok.safetensors");
+  EXPECT_THROW(f.Get("b"), Error);
+}
+
+}  // namespace
+}  // namespace ethead::io
