@@ -18,8 +18,7 @@ struct Command {
 
 // Only commands that work are listed here.
 const Command kCommands[] = {
-    {"info", "versions, BLAS, threads and CUDA devices of this build",
-     ethead::tools::InfoMain},
+    {"info", "versions, BLAS, threads and CUDA devices of this build", ethead::tools::InfoMain},
 };
 
 void PrintUsage(FILE* out) {

@@ -11,8 +11,9 @@ namespace ethead {
 
 ArgParser::ArgParser(std::string program, std::string usage, std::string summary)
     : program_(std::move(program)), usage_(std::move(usage)), summary_(std::move(summary)) {
-  AddString("log-level", &log_level_, "trace|debug|info|warn|error|off (default: info, "
-                                      "or ETHEAD_LOG_LEVEL)");
+  AddString("log-level", &log_level_,
+            "trace|debug|info|warn|error|off (default: info, "
+            "or ETHEAD_LOG_LEVEL)");
   AddFlag("quiet", &quiet_, "no progress display");
   AddFlag("help", &help_, "show this help");
 }
@@ -33,8 +34,8 @@ void ArgParser::AddFlag(const std::string& name, bool* out, const std::string& h
   Add(name, help, false).set = [out](const std::string&) { *out = true; };
 }
 
-void ArgParser::AddString(const std::string& name, std::string* out,
-                          const std::string& help, bool required) {
+void ArgParser::AddString(const std::string& name, std::string* out, const std::string& help,
+                          bool required) {
   auto& o = Add(name, help, true);
   o.required = required;
   o.metavar = "STR";
@@ -51,8 +52,8 @@ void ArgParser::AddInt(const std::string& name, int64_t* out, const std::string&
     } catch (const std::exception&) {
       used = 0;
     }
-    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected an integer, got '",
-                 v, "'");
+    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected an integer, got '", v,
+                 "'");
   };
 }
 
@@ -66,8 +67,7 @@ void ArgParser::AddDouble(const std::string& name, double* out, const std::strin
     } catch (const std::exception&) {
       used = 0;
     }
-    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected a number, got '",
-                 v, "'");
+    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected a number, got '", v, "'");
   };
 }
 

@@ -37,21 +37,28 @@ Json LoadJsonFile(const std::string& path) {
 
 std::string JsonTypeName(const Json& j) {
   switch (j.type()) {
-    case Json::value_t::null: return "null";
-    case Json::value_t::boolean: return "boolean";
+    case Json::value_t::null:
+      return "null";
+    case Json::value_t::boolean:
+      return "boolean";
     case Json::value_t::number_integer:
-    case Json::value_t::number_unsigned: return "integer";
-    case Json::value_t::number_float: return "number";
-    case Json::value_t::string: return "string";
-    case Json::value_t::array: return "array";
-    case Json::value_t::object: return "object";
-    default: return "value";
+    case Json::value_t::number_unsigned:
+      return "integer";
+    case Json::value_t::number_float:
+      return "number";
+    case Json::value_t::string:
+      return "string";
+    case Json::value_t::array:
+      return "array";
+    case Json::value_t::object:
+      return "object";
+    default:
+      return "value";
   }
 }
 
 namespace {
-void MergeAt(Json& base, const Json& user, const std::string& path,
-             const std::string& origin) {
+void MergeAt(Json& base, const Json& user, const std::string& path, const std::string& origin) {
   ETHEAD_CHECK(user.is_object(), origin, ": '", path.empty() ? "<root>" : path,
                "' must be an object, got ", JsonTypeName(user), " ", user.dump());
   for (auto it = user.begin(); it != user.end(); ++it) {
@@ -106,15 +113,14 @@ void JsonReader::CheckNoUnknownKeys() const {
     if (!known_.count(it.key())) {
       std::string known;
       for (const auto& k : known_) known += (known.empty() ? "" : ", ") + k;
-      ETHEAD_FAIL("unknown config key '", Join(it.key().c_str()), "' (known: ", known,
-                  ")");
+      ETHEAD_FAIL("unknown config key '", Join(it.key().c_str()), "' (known: ", known, ")");
     }
   }
 }
 
 void ThrowTypeError(const std::string& path, const char* expected, const Json& got) {
-  ETHEAD_FAIL("config key '", path, "' expects ", expected, ", got ", JsonTypeName(got),
-              " ", got.dump());
+  ETHEAD_FAIL("config key '", path, "' expects ", expected, ", got ", JsonTypeName(got), " ",
+              got.dump());
 }
 
 }  // namespace detail

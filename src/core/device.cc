@@ -10,7 +10,9 @@ namespace ethead {
 
 bool CudaAvailable() { return torch::cuda::is_available(); }
 
-int CudaDeviceCount() { return CudaAvailable() ? static_cast<int>(torch::cuda::device_count()) : 0; }
+int CudaDeviceCount() {
+  return CudaAvailable() ? static_cast<int>(torch::cuda::device_count()) : 0;
+}
 
 c10::Device ParseDevice(const std::string& spec) {
   if (spec == "auto") return CudaAvailable() ? c10::Device(c10::kCUDA, 0) : c10::Device(c10::kCPU);
@@ -26,8 +28,8 @@ c10::Device ParseDevice(const std::string& spec) {
     }
     ETHEAD_CHECK(CudaAvailable(), "device '", spec,
                  "': CUDA is not available (this build or machine has no usable GPU)");
-    ETHEAD_CHECK(index < CudaDeviceCount(), "device '", spec, "': only ",
-                 CudaDeviceCount(), " CUDA device(s) visible");
+    ETHEAD_CHECK(index < CudaDeviceCount(), "device '", spec, "': only ", CudaDeviceCount(),
+                 " CUDA device(s) visible");
     return c10::Device(c10::kCUDA, static_cast<c10::DeviceIndex>(index));
   }
   ETHEAD_FAIL("device '", spec, "': expected auto, cpu, cuda or cuda:N");

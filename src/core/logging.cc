@@ -10,14 +10,13 @@ namespace ethead {
 
 spdlog::level::level_enum ParseLogLevel(const std::string& name) {
   static const std::pair<const char*, spdlog::level::level_enum> kLevels[] = {
-      {"trace", spdlog::level::trace}, {"debug", spdlog::level::debug},
-      {"info", spdlog::level::info},   {"warn", spdlog::level::warn},
+      {"trace", spdlog::level::trace},  {"debug", spdlog::level::debug},
+      {"info", spdlog::level::info},    {"warn", spdlog::level::warn},
       {"warning", spdlog::level::warn}, {"error", spdlog::level::err},
       {"off", spdlog::level::off}};
   for (const auto& [n, l] : kLevels)
     if (name == n) return l;
-  ETHEAD_FAIL("unknown log level '", name,
-              "' (expected trace, debug, info, warn, error or off)");
+  ETHEAD_FAIL("unknown log level '", name, "' (expected trace, debug, info, warn, error or off)");
 }
 
 void InitLogging(const std::string& level) {

@@ -74,8 +74,8 @@ SystemInfo CollectSystemInfo() {
 #ifdef ETHEAD_WITH_CUDA
   for (int i = 0; i < CudaDeviceCount(); ++i) {
     const auto* p = at::cuda::getDeviceProperties(i);
-    info.cuda_devices.push_back(StrCat("cuda:", i, " ", p->name, " (sm_", p->major, p->minor,
-                                       ", ", p->totalGlobalMem / double(1ull << 30), " GiB)"));
+    info.cuda_devices.push_back(StrCat("cuda:", i, " ", p->name, " (sm_", p->major, p->minor, ", ",
+                                       p->totalGlobalMem / double(1ull << 30), " GiB)"));
   }
 #endif
   return info;

@@ -127,8 +127,8 @@ void AtomicDirectory::Commit() {
       const std::string old = final_ + ".old" + UniqueSuffix();
       ETHEAD_CHECK(std::rename(final_.c_str(), old.c_str()) == 0, "cannot move '", final_,
                    "' aside: ", std::strerror(errno));
-      ETHEAD_CHECK(std::rename(tmp_.c_str(), final_.c_str()) == 0, "cannot move '", tmp_,
-                   "' to '", final_, "': ", std::strerror(errno));
+      ETHEAD_CHECK(std::rename(tmp_.c_str(), final_.c_str()) == 0, "cannot move '", tmp_, "' to '",
+                   final_, "': ", std::strerror(errno));
       fs::remove_all(old, ec);
     }
   } else if (std::rename(tmp_.c_str(), final_.c_str()) != 0) {

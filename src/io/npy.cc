@@ -22,15 +22,16 @@ struct DtypeInfo {
 };
 
 const DtypeInfo kDtypes[] = {
-    {'f', 2, at::kHalf},  {'f', 4, at::kFloat}, {'f', 8, at::kDouble}, {'i', 1, at::kChar},
-    {'i', 2, at::kShort}, {'i', 4, at::kInt},   {'i', 8, at::kLong},   {'u', 1, at::kByte},
-    {'b', 1, at::kBool},
+    {'f', 2, at::kHalf}, {'f', 4, at::kFloat}, {'f', 8, at::kDouble},
+    {'i', 1, at::kChar}, {'i', 2, at::kShort}, {'i', 4, at::kInt},
+    {'i', 8, at::kLong}, {'u', 1, at::kByte},  {'b', 1, at::kBool},
 };
 
 std::string DescrOf(at::ScalarType t) {
   for (const auto& d : kDtypes)
     if (d.type == t) return std::string(d.size == 1 ? "|" : "<") + d.kind + std::to_string(d.size);
-  ETHEAD_FAIL("cannot write dtype ", c10::toString(t), " to .npy (supported: float16/32/64, "
+  ETHEAD_FAIL("cannot write dtype ", c10::toString(t),
+              " to .npy (supported: float16/32/64, "
               "int8/16/32/64, uint8, bool)");
 }
 
@@ -75,13 +76,14 @@ at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
   } else if (major == 2 || major == 3) {
     ETHEAD_CHECK(bytes.size() >= 12, origin, ": truncated .npy header");
     header_len = 0;
-    for (int i = 0; i < 4; ++i) header_len |= size_t(static_cast<unsigned char>(bytes[8 + i])) << (8 * i);
+    for (int i = 0; i < 4; ++i)
+      header_len |= size_t(static_cast<unsigned char>(bytes[8 + i])) << (8 * i);
     header_start = 12;
   } else {
     ETHEAD_FAIL(origin, ": unsupported .npy format version ", major);
   }
-  ETHEAD_CHECK(header_start + header_len <= bytes.size(), origin,
-               ": .npy header length ", header_len, " runs past the end of the data");
+  ETHEAD_CHECK(header_start + header_len <= bytes.size(), origin, ": .npy header length ",
+               header_len, " runs past the end of the data");
   const std::string header = bytes.substr(header_start, header_len);
   const std::string descr = HeaderField(header, "descr", origin);
   const std::string fortran = HeaderField(header, "fortran_order", origin);
@@ -153,7 +155,8 @@ std::string EncodeNpy(const at::Tensor& tensor) {
   out += static_cast<char>(major);
   out += '\0';
   const size_t hl = header.size();
-  for (size_t i = 0; i < (major == 1 ? 2u : 4u); ++i) out += static_cast<char>((hl >> (8 * i)) & 0xff);
+  for (size_t i = 0; i < (major == 1 ? 2u : 4u); ++i)
+    out += static_cast<char>((hl >> (8 * i)) & 0xff);
   out += header;
   out.append(static_cast<const char*>(t.data_ptr()), t.numel() * t.element_size());
   return out;
@@ -210,8 +213,8 @@ void WriteNpz(const std::string& path, const TensorMap& arrays, bool compress) {
   std::vector<std::string> images;
   images.reserve(arrays.size());
   for (const auto& [name, t] : arrays)
-    images.push_back(WithContext("'" + path + "' member '" + name + "'",
-                                 [&] { return EncodeNpy(t); }));
+    images.push_back(
+        WithContext("'" + path + "' member '" + name + "'", [&] { return EncodeNpy(t); }));
   WriteAtomicWith(path, [&](const std::string& tmp) {
     int err = 0;
     zip_t* za = zip_open(tmp.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &err);

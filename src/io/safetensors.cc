@@ -27,9 +27,9 @@ struct DtypeEntry {
   int size;
 };
 const DtypeEntry kDtypes[] = {
-    {"F64", at::kDouble, 8}, {"F32", at::kFloat, 4}, {"F16", at::kHalf, 2},
-    {"BF16", at::kBFloat16, 2}, {"I64", at::kLong, 8}, {"I32", at::kInt, 4},
-    {"I16", at::kShort, 2}, {"I8", at::kChar, 1},   {"U8", at::kByte, 1},
+    {"F64", at::kDouble, 8},    {"F32", at::kFloat, 4}, {"F16", at::kHalf, 2},
+    {"BF16", at::kBFloat16, 2}, {"I64", at::kLong, 8},  {"I32", at::kInt, 4},
+    {"I16", at::kShort, 2},     {"I8", at::kChar, 1},   {"U8", at::kByte, 1},
     {"BOOL", at::kBool, 1},
 };
 
@@ -84,8 +84,7 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
   std::memcpy(&n, base, 8);
   ETHEAD_CHECK(n <= file_size - 8, where, ": safetensors header length ", n,
                " runs past the end of the file (", file_size, " bytes)");
-  ETHEAD_CHECK(n >= 2 && n <= (100ull << 20), where, ": implausible safetensors header length ",
-               n);
+  ETHEAD_CHECK(n >= 2 && n <= (100ull << 20), where, ": implausible safetensors header length ", n);
   data_start_ = 8 + n;
   const uint64_t data_size = file_size - data_start_;
   Json header = ParseJson(std::string(reinterpret_cast<const char*>(base + 8), n),
@@ -106,9 +105,9 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
       continue;
     }
     const std::string tw = where + " tensor '" + name + "'";
-    ETHEAD_CHECK(v.is_object() && v.contains("dtype") && v.contains("shape") &&
-                     v.contains("data_offsets"),
-                 tw, ": header entry needs dtype, shape and data_offsets");
+    ETHEAD_CHECK(
+        v.is_object() && v.contains("dtype") && v.contains("shape") && v.contains("data_offsets"),
+        tw, ": header entry needs dtype, shape and data_offsets");
     ETHEAD_CHECK(v["dtype"].is_string(), tw, ": dtype is not a string");
     SafeTensorInfo info;
     info.dtype = v["dtype"].get<std::string>();
@@ -116,8 +115,8 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
     ETHEAD_CHECK(v["shape"].is_array(), tw, ": shape is not an array");
     uint64_t numel = 1;
     for (const auto& d : v["shape"]) {
-      ETHEAD_CHECK(d.is_number_unsigned() || (d.is_number_integer() && d.get<int64_t>() >= 0),
-                   tw, ": shape entries must be non-negative integers");
+      ETHEAD_CHECK(d.is_number_unsigned() || (d.is_number_integer() && d.get<int64_t>() >= 0), tw,
+                   ": shape entries must be non-negative integers");
       info.shape.push_back(d.get<int64_t>());
       numel *= d.get<uint64_t>();
     }
@@ -139,8 +138,8 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
   for (size_t i = 1; i < order.size(); ++i) {
     const auto& prev = infos_[order[i - 1].second];
     const auto& cur = infos_[order[i].second];
-    ETHEAD_CHECK(prev.end <= cur.begin || prev.begin == prev.end || cur.begin == cur.end,
-                 where, ": tensors '", order[i - 1].second, "' and '", order[i].second,
+    ETHEAD_CHECK(prev.end <= cur.begin || prev.begin == prev.end || cur.begin == cur.end, where,
+                 ": tensors '", order[i - 1].second, "' and '", order[i].second,
                  "' overlap in the data block");
   }
 }
@@ -169,7 +168,8 @@ at::Tensor SafeTensorsFile::Get(const std::string& name) const {
     return t;
   }
   auto keep = map_;  // the mapping lives as long as any tensor that aliases it
-  return at::from_blob(ptr, inf.shape, [keep](void*) {}, opts);
+  return at::from_blob(
+      ptr, inf.shape, [keep](void*) {}, opts);
 }
 
 TensorMap SafeTensorsFile::GetAll() const {

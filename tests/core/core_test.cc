@@ -14,9 +14,8 @@ namespace {
 
 TEST(Error, ContextChainsOutermostFirst) {
   try {
-    WithContext("reading 'a.npz'", [] {
-      WithContext("member 'exp'", [] { ETHEAD_FAIL("bad shape ", 3); });
-    });
+    WithContext("reading 'a.npz'",
+                [] { WithContext("member 'exp'", [] { ETHEAD_FAIL("bad shape ", 3); }); });
     FAIL();
   } catch (const Error& e) {
     EXPECT_STREQ(e.what(), "reading 'a.npz': member 'exp': bad shape 3");
@@ -32,8 +31,7 @@ TEST(Device, ParsesAndRejects) {
       ParseDevice(bad);
       FAIL() << bad;
     } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("expected auto, cpu, cuda or cuda:N"),
-                std::string::npos)
+      EXPECT_NE(std::string(e.what()).find("expected auto, cpu, cuda or cuda:N"), std::string::npos)
           << e.what();
     }
   }
@@ -92,8 +90,9 @@ TEST(Args, ParsesAndReportsErrors) {
   p.AddDouble("lr", &lr, "lr");
   p.AddFlag("flag", &flag, "flag");
   p.AddRepeated("set", &sets, "override");
-  std::vector<std::string> argv_s = {"--input", "a.wav", "--steps=20", "--lr", "1e-4", "--flag",
-                                     "--set", "a=1", "--set", "b=2", "--log-level", "warn"};
+  std::vector<std::string> argv_s = {"--input", "a.wav",  "--steps=20",  "--lr",
+                                     "1e-4",    "--flag", "--set",       "a=1",
+                                     "--set",   "b=2",    "--log-level", "warn"};
   std::vector<char*> argv;
   for (auto& s : argv_s) argv.push_back(s.data());
   ASSERT_TRUE(p.Parse(static_cast<int>(argv.size()), argv.data()));

@@ -1,5 +1,7 @@
 // .npy/.npz against numpy itself (through the reference interpreter): numpy
 // writes, we read; we write, numpy reads; every supported dtype.
+#include "ethead/io/npy.h"
+
 #include <ATen/Functions.h>
 #include <gtest/gtest.h>
 
@@ -9,7 +11,6 @@
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
-#include "ethead/io/npy.h"
 
 namespace ethead::io {
 namespace {

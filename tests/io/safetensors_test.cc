@@ -34,9 +34,9 @@ TEST(SafeTensors, ReadsIndependentWriterBitExactly) {
   SafeTensorsFile f(dir / "ref.safetensors");
   EXPECT_EQ(f.metadata().at("source"), "io_reference.py");
   const std::vector<std::pair<std::string, at::ScalarType>> want = {
-      {"float16", at::kHalf}, {"float32", at::kFloat}, {"float64", at::kDouble},
-      {"int8", at::kChar},    {"int16", at::kShort},   {"int32", at::kInt},
-      {"int64", at::kLong},   {"uint8", at::kByte},    {"bool", at::kBool},
+      {"float16", at::kHalf},     {"float32", at::kFloat}, {"float64", at::kDouble},
+      {"int8", at::kChar},        {"int16", at::kShort},   {"int32", at::kInt},
+      {"int64", at::kLong},       {"uint8", at::kByte},    {"bool", at::kBool},
       {"bfloat16", at::kBFloat16}};
   for (const auto& [name, type] : want) {
     at::Tensor t = f.Get("t." + name);
@@ -70,8 +70,8 @@ TEST(SafeTensors, IndependentReaderReadsWhatWeWrote) {
   std::string out;
   ASSERT_EQ(RunPython("io/io_reference.py", "write-npy " + dir.path(), &out), 0) << out;
   TensorMap m;
-  for (const char* dt : {"float16", "float32", "float64", "int8", "int16", "int32", "int64",
-                         "uint8", "bool"}) {
+  for (const char* dt :
+       {"float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8", "bool"}) {
     m[std::string("t.") + dt] = ReadNpy(dir / (std::string(dt) + ".npy"));
   }
   SaveSafeTensors(dir / "ours.safetensors", m, {{"format", "pt"}, {"who", "ethead"}});

@@ -24,8 +24,7 @@ class ArgParser {
   void AddInt(const std::string& name, int64_t* out, const std::string& help);
   void AddDouble(const std::string& name, double* out, const std::string& help);
   // May be given several times; each occurrence appends.
-  void AddRepeated(const std::string& name, std::vector<std::string>* out,
-                   const std::string& help);
+  void AddRepeated(const std::string& name, std::vector<std::string>* out, const std::string& help);
   void SetEpilog(std::string text) { epilog_ = std::move(text); }
 
   // Returns false when --help was asked for (the help text is on stdout).

@@ -15,9 +15,8 @@
 #ifndef ETHEAD_CORE_CONFIG_H_
 #define ETHEAD_CORE_CONFIG_H_
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <string>
@@ -53,8 +52,8 @@ namespace detail {
 template <typename T, typename = void>
 struct HasValidate : std::false_type {};
 template <typename T>
-struct HasValidate<T, std::void_t<decltype(std::declval<const T&>().Validate())>>
-    : std::true_type {};
+struct HasValidate<T, std::void_t<decltype(std::declval<const T&>().Validate())>> : std::true_type {
+};
 
 template <typename T>
 struct IsVector : std::false_type {};
@@ -67,12 +66,18 @@ struct IsOptional<std::optional<T>> : std::true_type {};
 
 template <typename T>
 const char* TypeName() {
-  if constexpr (std::is_same_v<T, bool>) return "boolean";
-  else if constexpr (std::is_integral_v<T>) return "integer";
-  else if constexpr (std::is_floating_point_v<T>) return "number";
-  else if constexpr (std::is_same_v<T, std::string>) return "string";
-  else if constexpr (IsVector<T>::value) return "array";
-  else return "object";
+  if constexpr (std::is_same_v<T, bool>)
+    return "boolean";
+  else if constexpr (std::is_integral_v<T>)
+    return "integer";
+  else if constexpr (std::is_floating_point_v<T>)
+    return "number";
+  else if constexpr (std::is_same_v<T, std::string>)
+    return "string";
+  else if constexpr (IsVector<T>::value)
+    return "array";
+  else
+    return "object";
 }
 
 class JsonWriter;
@@ -131,8 +136,7 @@ Json ValueToJson(const T& v) {
   }
 }
 
-[[noreturn]] void ThrowTypeError(const std::string& path, const char* expected,
-                                 const Json& got);
+[[noreturn]] void ThrowTypeError(const std::string& path, const char* expected, const Json& got);
 
 template <typename T>
 void ValueFromJson(const Json& j, const std::string& path, T* out) {
@@ -201,8 +205,7 @@ T FromJson(const Json& j, const std::string& path = "", T base = T{}) {
 // (if `file` is non-empty; optionally the sub-object `section` of it), then the
 // --set overrides, then validation.
 template <typename T>
-T ResolveConfig(const std::string& file, const std::vector<std::string>& sets,
-                T defaults = T{}) {
+T ResolveConfig(const std::string& file, const std::vector<std::string>& sets, T defaults = T{}) {
   Json j = ToJson(defaults);
   if (!file.empty()) MergeJson(j, LoadJsonFile(file), "'" + file + "'");
   for (const auto& s : sets) ApplyOverride(j, s);

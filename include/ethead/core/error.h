@@ -64,8 +64,8 @@ auto WithContext(const std::string& context, Fn&& fn) -> decltype(fn()) {
 }  // namespace ethead
 
 // ETHEAD_CHECK(cond, "expected ", a, ", got ", b): throws ethead::Error.
-#define ETHEAD_CHECK(cond, ...)                          \
-  do {                                                   \
+#define ETHEAD_CHECK(cond, ...)                                        \
+  do {                                                                 \
     if (!(cond)) throw ::ethead::Error(::ethead::StrCat(__VA_ARGS__)); \
   } while (0)
 

@@ -20,9 +20,9 @@
 namespace ethead::io {
 
 struct SafeTensorInfo {
-  std::string dtype;           // "F32", "BF16", ...
-  std::vector<int64_t> shape;  // row-major
-  uint64_t begin = 0, end = 0; // byte offsets in the data block
+  std::string dtype;            // "F32", "BF16", ...
+  std::vector<int64_t> shape;   // row-major
+  uint64_t begin = 0, end = 0;  // byte offsets in the data block
 };
 
 class SafeTensorsFile {

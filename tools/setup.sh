@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Installs everything ethead needs to build, test and run on Debian 12, with
+# apt, idempotently. Run as root (or with sudo available).
+#   tools/setup.sh            build + test dependencies
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config clang-format git
+  # LibTorch 1.13 (CPU) and a fast BLAS: without OpenBLAS Debian's LibTorch
+  # falls back to the reference BLAS and runs ~15x slower
+  libtorch-dev libopenblas-dev
+  # component libraries
+  libeigen3-dev libsndfile1-dev libsoxr-dev libfftw3-dev nlohmann-json3-dev
+  libspdlog-dev libzip-dev zlib1g-dev libopencv-dev
+  # OpenGL offscreen rendering for preview videos (EGL surfaceless / OSMesa)
+  libegl-dev libegl-mesa0 libgl-dev libgles-dev libosmesa6-dev
+  # tests: GoogleTest, and the independent references run by /usr/bin/python3
+  libgtest-dev python3 python3-numpy python3-scipy python3-torch python3-torchaudio
+  python3-soundfile praat espeak-ng libespeak-ng-dev
+  # optional at run time: muxing audio into previews, plots
+  ffmpeg gnuplot-nox
+)
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup.sh: all ${#PACKAGES[@]} packages already installed"
+  exit 0
+fi
+echo "setup.sh: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
