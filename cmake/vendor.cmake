@@ -15,3 +15,8 @@ if(ETHEAD_VENDOR_DIR)
   list(APPEND CMAKE_INSTALL_RPATH "${_ethead_vendor}/usr/lib/x86_64-linux-gnu")
   message(STATUS "ethead: vendored dependencies from ${_ethead_vendor}")
 endif()
+if(ETHEAD_VENDOR_DIR)
+  # DT_RPATH (not RUNPATH) also applies to the vendored libraries' own
+  # dependencies (libzip -> libgnutls, libsndfile -> libFLAC, ...).
+  add_link_options(-Wl,--disable-new-dtags)
+endif()
