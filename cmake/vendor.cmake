@@ -13,6 +13,10 @@ if(ETHEAD_VENDOR_DIR)
   # through the build tree's RPATH.
   list(APPEND CMAKE_BUILD_RPATH "${_ethead_vendor}/usr/lib/x86_64-linux-gnu")
   list(APPEND CMAKE_INSTALL_RPATH "${_ethead_vendor}/usr/lib/x86_64-linux-gnu")
+  # PyTorch 2.x ships its own {fmt} (v10+) in torch/include, which comes first
+  # among the -isystem folders; spdlog was built against Debian's fmt 9, so the
+  # vendored headers must win: a plain -I is searched before every -isystem.
+  include_directories(BEFORE "${_ethead_vendor}/usr/include")
   message(STATUS "ethead: vendored dependencies from ${_ethead_vendor}")
 endif()
 if(ETHEAD_VENDOR_DIR)
