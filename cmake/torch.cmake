@@ -4,7 +4,11 @@ find_package(Torch REQUIRED)
 # TorchConfig exports TORCH_CXX_FLAGS (the C++ ABI flag); pass it on as a definition.
 separate_arguments(_ethead_torch_flags UNIX_COMMAND "${TORCH_CXX_FLAGS}")
 add_library(ethead_torch INTERFACE)
-target_link_libraries(ethead_torch INTERFACE ${TORCH_LIBRARIES})
+# PyTorch's pip wheels export their own, partial copy of std::filesystem from
+# libtorch.so; a program whose DT_NEEDED lists libtorch before libstdc++ binds
+# to it and crashes in std::filesystem::remove_all. Naming libstdc++ first
+# makes the dynamic linker resolve those symbols to the real library.
+target_link_libraries(ethead_torch INTERFACE stdc++ ${TORCH_LIBRARIES})
 target_compile_options(ethead_torch INTERFACE ${_ethead_torch_flags})
 set(ETHEAD_WITH_CUDA OFF)
 if(TORCH_CUDA_LIBRARIES OR TARGET torch_cuda)
