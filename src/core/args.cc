@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <sstream>
 
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
@@ -15,6 +16,7 @@ ArgParser::ArgParser(std::string program, std::string usage, std::string summary
             "trace|debug|info|warn|error|off (default: info, "
             "or ETHEAD_LOG_LEVEL)");
   AddFlag("quiet", &quiet_, "no progress display");
+  AddInt("threads", &threads_, "CPU threads (default: OMP_NUM_THREADS, else all)");
   AddFlag("help", &help_, "show this help");
 }
 
@@ -114,6 +116,7 @@ bool ArgParser::Parse(int argc, char** argv) {
                  " (see --help)");
   InitLogging(log_level_);
   if (quiet_) Progress::SetQuiet(true);
+  ConfigureThreads(static_cast<int>(threads_));
   return true;
 }
 

@@ -1,8 +1,11 @@
 #include "ethead/core/device.h"
 
+#include <ATen/Parallel.h>
 #include <torch/cuda.h>
 
 #include <cctype>
+#include <cstdlib>
+#include <thread>
 
 #include "ethead/core/error.h"
 
@@ -12,6 +15,16 @@ bool CudaAvailable() { return torch::cuda::is_available(); }
 
 int CudaDeviceCount() {
   return CudaAvailable() ? static_cast<int>(torch::cuda::device_count()) : 0;
+}
+
+int ConfigureThreads(int n) {
+  if (n <= 0) {
+    const char* env = std::getenv("OMP_NUM_THREADS");
+    n = env && std::atoi(env) > 0 ? std::atoi(env)
+                                  : static_cast<int>(std::thread::hardware_concurrency());
+  }
+  if (n > 0 && at::get_num_threads() != n) at::set_num_threads(n);
+  return at::get_num_threads();
 }
 
 c10::Device ParseDevice(const std::string& spec) {

@@ -7,6 +7,7 @@
 #include <torch/version.h>
 
 #include <climits>
+#include <cstdio>
 #include <cstdlib>
 #include <set>
 

@@ -29,7 +29,7 @@ class ArgParser {
 
   // Returns false when --help was asked for (the help text is on stdout).
   // Throws ethead::Error for unknown options, missing values or required
-  // options, and values that do not parse. Applies --log-level and --quiet.
+  // options, and values that do not parse. Applies --log-level, --quiet and --threads.
   bool Parse(int argc, char** argv);
   std::string Help() const;
 
@@ -43,6 +43,7 @@ class ArgParser {
   std::string program_, usage_, summary_, epilog_;
   std::vector<Option> options_;
   std::string log_level_;
+  int64_t threads_ = 0;
   bool quiet_ = false, help_ = false;
 };
 

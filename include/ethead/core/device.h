@@ -14,6 +14,11 @@ c10::Device ParseDevice(const std::string& spec);
 
 // Whether this build and machine can run CUDA, and how many devices it sees.
 bool CudaAvailable();
+
+// Sets LibTorch's intra-op thread count: `n` > 0 wins, then OMP_NUM_THREADS,
+// then every hardware thread (Debian's LibTorch otherwise starts with one
+// thread on some machines). Returns the count in effect.
+int ConfigureThreads(int n = 0);
 int CudaDeviceCount();
 
 }  // namespace ethead
