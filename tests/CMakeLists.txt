@@ -1,4 +1,5 @@
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(cli)
 add_subdirectory(metrics)
 add_subdirectory(data)

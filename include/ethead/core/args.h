@@ -24,13 +24,12 @@ class ArgParser {
   void AddInt(const std::string& name, int64_t* out, const std::string& help);
   void AddDouble(const std::string& name, double* out, const std::string& help);
   // May be given several times; each occurrence appends.
-  void AddRepeated(const std::string& name, std::vector<std::string>* out,
-                   const std::string& help);
+  void AddRepeated(const std::string& name, std::vector<std::string>* out, const std::string& help);
   void SetEpilog(std::string text) { epilog_ = std::move(text); }
 
   // Returns false when --help was asked for (the help text is on stdout).
   // Throws ethead::Error for unknown options, missing values or required
-  // options, and values that do not parse. Applies --log-level and --quiet.
+  // options, and values that do not parse. Applies --log-level, --quiet and --threads.
   bool Parse(int argc, char** argv);
   std::string Help() const;
 
@@ -44,6 +43,7 @@ class ArgParser {
   std::string program_, usage_, summary_, epilog_;
   std::vector<Option> options_;
   std::string log_level_;
+  int64_t threads_ = 0;
   bool quiet_ = false, help_ = false;
 };
 
