@@ -33,7 +33,7 @@ LengthPolicy ParseLengthPolicy(const std::string& name);
 int64_t EvaluatedLength(int64_t t_gt, int64_t t_pred, LengthPolicy policy, const std::string& what);
 
 // Sorted union of vertex index sets with duplicates removed, e.g. FLAME's
-// eye_region (751) ∪ forehead (133) -> 827 vertices. Inputs (K_i) integer
+// eye_region ∪ forehead. Inputs (K_i) integer
 // tensors; output (K) int64.
 at::Tensor RegionUnion(const std::vector<at::Tensor>& regions);
 
