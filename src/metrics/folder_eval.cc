@@ -1,0 +1,157 @@
+#include "ethead/metrics/folder_eval.h"
+
+#include <c10/core/InferenceMode.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/core/progress.h"
+#include "ethead/io/npy.h"
+#include "tensor_util.h"
+
+namespace ethead::metrics {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::map<std::string, std::string> NpzFiles(const std::string& dir, const char* side) {
+  std::error_code ec;
+  ETHEAD_CHECK(fs::is_directory(dir, ec), side, " folder '", dir, "' does not exist");
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (!e.is_regular_file() || e.path().extension() != ".npz") continue;
+    out[e.path().stem().string()] = e.path().string();
+  }
+  ETHEAD_CHECK(!ec, side, " folder '", dir, "': ", ec.message());
+  ETHEAD_CHECK(!out.empty(), side, " folder '", dir, "' holds no .npz sequence file");
+  return out;
+}
+
+std::string ListSome(const std::vector<std::string>& names) {
+  std::string s;
+  for (size_t i = 0; i < names.size() && i < 10; ++i) s += (i ? ", " : "") + names[i];
+  if (names.size() > 10) s += StrCat(", ... (", names.size(), " in all)");
+  return s;
+}
+
+}  // namespace
+
+std::vector<SequencePair> MatchSequenceFolders(const std::string& gt_dir,
+                                               const std::string& pred_dir) {
+  const auto gt = NpzFiles(gt_dir, "ground-truth");
+  const auto pred = NpzFiles(pred_dir, "prediction");
+  std::vector<std::string> only_gt, only_pred;
+  std::vector<SequencePair> pairs;
+  for (const auto& [name, path] : gt) {
+    auto it = pred.find(name);
+    if (it == pred.end()) {
+      only_gt.push_back(name);
+    } else {
+      pairs.push_back({name, path, it->second});
+    }
+  }
+  for (const auto& [name, path] : pred) {
+    if (!gt.count(name)) only_pred.push_back(name);
+  }
+  if (!only_gt.empty() || !only_pred.empty()) {
+    std::string msg = StrCat("ground truth '", gt_dir, "' and prediction '", pred_dir,
+                             "' do not hold the same clips:");
+    if (!only_gt.empty()) msg += StrCat(" no prediction for ", ListSome(only_gt), ";");
+    if (!only_pred.empty()) msg += StrCat(" no ground truth for ", ListSome(only_pred), ";");
+    msg.pop_back();
+    ETHEAD_FAIL(msg);
+  }
+  return pairs;
+}
+
+FlameSequence ReadFlameSequence(const std::string& path) {
+  const io::TensorMap m = io::ReadNpz(path);
+  return WithContext(StrCat("sequence '", path, "'"), [&] {
+    FlameSequence s;
+    s.exp = io::NpzGet(m, "exp", path, 2);
+    s.jaw = io::NpzGet(m, "jaw", path, 2);
+    s.neck = io::NpzGet(m, "neck", path, 2);
+    const int64_t t = s.exp.size(0);
+    ETHEAD_CHECK(t > 0, "member 'exp' has no frames");
+    for (const auto& [name, x] :
+         {std::pair<const char*, const at::Tensor*>{"jaw", &s.jaw}, {"neck", &s.neck}}) {
+      ETHEAD_CHECK(x->size(1) == 3, "member '", name, "' has shape ", detail::ShapeString(*x),
+                   ", expected (T, 3)");
+      ETHEAD_CHECK(x->size(0) == t, "member '", name, "' has ", x->size(0), " frames, 'exp' has ",
+                   t);
+    }
+    for (const at::Tensor* x : {&s.exp, &s.jaw, &s.neck}) {
+      ETHEAD_CHECK(x->is_floating_point(), "FLAME parameters must be floating point, got ",
+                   x->scalar_type());
+    }
+    if (m.count("shape")) {
+      s.shape = m.at("shape");
+      if (s.shape.dim() == 2 && s.shape.size(0) == 1) s.shape = s.shape.squeeze(0);
+      ETHEAD_CHECK(s.shape.dim() == 1, "member 'shape' has shape ", detail::ShapeString(s.shape),
+                   ", expected (S)");
+    }
+    if (m.count("fps")) {
+      const at::Tensor f = m.at("fps");
+      ETHEAD_CHECK(f.numel() == 1, "member 'fps' must be a scalar");
+      s.fps = f.to(at::kDouble).item<double>();
+      ETHEAD_CHECK(s.fps > 0, "member 'fps' is ", s.fps, ", expected > 0");
+    }
+    return s;
+  });
+}
+
+MetricsReport EvaluateFolders(const std::string& gt_dir, const std::string& pred_dir,
+                              const SequenceSkinner& skinner, const Regions& regions,
+                              const MetricsConfig& config, const FolderEvalOptions& options) {
+  ETHEAD_CHECK(options.face || options.head, "evaluation: neither face nor head metrics asked for");
+  c10::InferenceMode guard;
+  const auto pairs = MatchSequenceFolders(gt_dir, pred_dir);
+  Evaluator ev(config, regions);
+  Progress progress("eval", static_cast<int64_t>(pairs.size()), "seq");
+  for (const auto& p : pairs) {
+    WithContext(StrCat("clip '", p.name, "' ('", p.gt_path, "' vs '", p.pred_path, "')"), [&] {
+      const FlameSequence gt = ReadFlameSequence(p.gt_path);
+      const FlameSequence pred = ReadFlameSequence(p.pred_path);
+      ETHEAD_CHECK(gt.exp.size(1) == pred.exp.size(1), "ground truth has ", gt.exp.size(1),
+                   " expression coefficients, the prediction ", pred.exp.size(1));
+      ETHEAD_CHECK(gt.fps == 0 || pred.fps == 0 || std::abs(gt.fps - pred.fps) < 1e-6,
+                   "ground truth is at ", gt.fps, " fps, the prediction at ", pred.fps);
+      ETHEAD_CHECK(gt.shape.defined(), "the ground truth has no 'shape' (needed for vertices)");
+      if (pred.shape.defined()) {
+        const bool same =
+            pred.shape.sizes() == gt.shape.sizes() &&
+            pred.shape.to(at::kDouble).allclose(gt.shape.to(at::kDouble), /*rtol=*/0.0, 1e-6);
+        if (!same) {
+          spdlog::warn(
+              "clip '{}': the prediction's shape differs from the ground truth's; "
+              "both are evaluated with the ground truth's",
+              p.name);
+        }
+      }
+      SequenceSample s;
+      s.name = p.name;
+      if (options.emotion_of) s.emotion = options.emotion_of(p.name);
+      if (options.face) {
+        s.gt_vertices = skinner.FaceVertices(gt.exp, gt.jaw, gt.shape);
+        s.pred_vertices = skinner.FaceVertices(pred.exp, pred.jaw, gt.shape);
+        s.templ = skinner.Template(gt.shape);
+      }
+      if (options.head) {
+        s.gt_rotations = gt.neck;
+        s.pred_rotations = pred.neck;
+        s.gt_joints = skinner.HeadJoints(gt.exp, gt.jaw, gt.neck, gt.shape);
+        s.pred_joints = skinner.HeadJoints(pred.exp, pred.jaw, pred.neck, gt.shape);
+      }
+      ev.Add(s);
+    });
+    progress.Advance();
+  }
+  progress.Finish();
+  return ev.Finish();
+}
+
+}  // namespace ethead::metrics
