@@ -1,0 +1,3 @@
+ethead_add_component(nn
+  SOURCES attention.cc blocks.cc transformer.cc
+  PUBLIC_DEPS ethead::core)
