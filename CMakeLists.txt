@@ -40,6 +40,7 @@ include(ethead_component)
 add_subdirectory(src/core)
 add_subdirectory(src/io)
 add_subdirectory(src/nn)
+add_subdirectory(src/diffusion)
 add_subdirectory(tools)
 
 if(ETHEAD_BUILD_TESTS)

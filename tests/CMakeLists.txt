@@ -1,4 +1,5 @@
 add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(nn)
+add_subdirectory(diffusion)
 add_subdirectory(cli)

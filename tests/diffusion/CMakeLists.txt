@@ -1,0 +1,1 @@
+ethead_add_test(diffusion_test SOURCES schedule_test.cc DEPS ethead::diffusion ethead::io)
