@@ -1,5 +1,7 @@
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(nn)
+add_subdirectory(diffusion)
 add_subdirectory(cli)
 add_subdirectory(metrics)
 add_subdirectory(data)
