@@ -1,3 +1,3 @@
 ethead_add_component(diffusion
-  SOURCES schedule.cc
-  PUBLIC_DEPS ethead::core)
+  SOURCES denoiser.cc schedule.cc
+  PUBLIC_DEPS ethead::nn)

@@ -1,0 +1,100 @@
+// The denoising network of both generators (paper, "Architecture"): one
+// architecture, two instances. Per frame, an input MLP encodes the noisy
+// motion (preceded by T_p clean prefix frames), the diffusion timestep and the
+// template (FLAME shape coefficients); a Transformer decoder cross-attends the
+// content features (WavLM) through the alignment mask; AdaLN modulates the
+// decoder output with the emotion features (emotion2vec); an output MLP
+// predicts the clean motion of every frame, prefix included.
+//
+// Plug-in point 1 ("Input Enhancement"): with `enhancement_dim` > 0, a second
+// AdaLN lets the motion-aligned speech encoder's features modulate the
+// emotion features before they modulate the decoder output.
+// The head generator is the same network with `cond_motion_dim` > 0: the face
+// generator's output for the same frames joins the input MLP.
+#ifndef ETHEAD_DIFFUSION_DENOISER_H_
+#define ETHEAD_DIFFUSION_DENOISER_H_
+
+#include <torch/nn/modules/linear.h>
+
+#include "ethead/nn/blocks.h"
+#include "ethead/nn/transformer.h"
+
+namespace ethead::diffusion {
+
+struct DenoiserConfig {
+  int64_t motion_dim = 51;      // face: 50 expression + jaw pitch; head: 6 (6D rotation)
+  int64_t cond_motion_dim = 0;  // head generator: the face motion it is conditioned on
+  int64_t content_dim = 768;    // WavLM hidden size
+  int64_t emotion_dim = 768;    // emotion2vec hidden size
+  int64_t enhancement_dim = 0;  // motion-aligned encoder features; 0 = off
+  int64_t shape_dim = 100;      // FLAME shape coefficients (the template)
+  int64_t width = 512;
+  int64_t layers = 8;
+  int64_t heads = 8;
+  int64_t ff_mult = 4;
+  double dropout = 0.1;
+  int64_t window = 32;      // T_w
+  int64_t prefix = 4;       // T_p
+  int64_t num_steps = 500;  // diffusion steps (the timestep table has num_steps + 1 rows)
+
+  template <typename V>
+  void Fields(V& v) {
+    v("motion_dim", motion_dim);
+    v("cond_motion_dim", cond_motion_dim);
+    v("content_dim", content_dim);
+    v("emotion_dim", emotion_dim);
+    v("enhancement_dim", enhancement_dim);
+    v("shape_dim", shape_dim);
+    v("width", width);
+    v("layers", layers);
+    v("heads", heads);
+    v("ff_mult", ff_mult);
+    v("dropout", dropout);
+    v("window", window);
+    v("prefix", prefix);
+    v("num_steps", num_steps);
+  }
+  void Validate() const;
+  int64_t frames() const { return prefix + window; }
+};
+
+// All per-frame tensors span L = prefix + window frames.
+struct DenoiserInputs {
+  at::Tensor motion;       // (B, L, motion_dim): clean prefix frames, then noisy frames x_t
+  at::Tensor steps;        // (B,) int64 diffusion step in [1, num_steps]
+  at::Tensor shape;        // (B, shape_dim)
+  at::Tensor content;      // (B, L, content_dim)
+  at::Tensor emotion;      // (B, L, emotion_dim)
+  at::Tensor enhancement;  // (B, L, enhancement_dim), required iff enhancement_dim > 0
+  at::Tensor cond_motion;  // (B, L, cond_motion_dim), required iff cond_motion_dim > 0
+  at::Tensor padding;      // optional (B, L) bool, true = padded frame (not attended)
+};
+
+class DenoiserImpl : public torch::nn::Cloneable<DenoiserImpl> {
+ public:
+  explicit DenoiserImpl(DenoiserConfig config);
+  void reset() override;
+
+  // Predicted clean motion (B, L, motion_dim).
+  at::Tensor forward(const DenoiserInputs& in);
+
+  // The learned start prefix of a first window: motion (B, prefix, motion_dim)
+  // and content features (B, prefix, content_dim).
+  at::Tensor StartMotion(int64_t batch) const;
+  at::Tensor StartContent(int64_t batch) const;
+
+  DenoiserConfig config;
+  torch::nn::Linear motion_proj{nullptr}, shape_proj{nullptr}, content_proj{nullptr};
+  torch::nn::Linear cond_proj{nullptr};
+  nn::TimestepEmbedding time_embed{nullptr};
+  at::Tensor pos_embed, start_motion, start_content, alignment_mask;
+  nn::TransformerDecoder decoder{nullptr};
+  nn::AdaLayerNorm emotion_norm{nullptr};      // decoder output modulated by emotion
+  nn::AdaLayerNorm enhancement_norm{nullptr};  // emotion modulated by the MASE features
+  nn::Mlp head{nullptr};
+};
+TORCH_MODULE(Denoiser);
+
+}  // namespace ethead::diffusion
+
+#endif  // ETHEAD_DIFFUSION_DENOISER_H_

@@ -1,0 +1,106 @@
+#include "ethead/diffusion/denoiser.h"
+
+#include <ATen/ATen.h>
+
+#include "ethead/core/error.h"
+
+namespace ethead::diffusion {
+
+void DenoiserConfig::Validate() const {
+  for (auto [name, v] : std::vector<std::pair<const char*, int64_t>>{{"motion_dim", motion_dim},
+                                                                     {"content_dim", content_dim},
+                                                                     {"emotion_dim", emotion_dim},
+                                                                     {"shape_dim", shape_dim},
+                                                                     {"width", width},
+                                                                     {"layers", layers},
+                                                                     {"heads", heads},
+                                                                     {"ff_mult", ff_mult},
+                                                                     {"window", window},
+                                                                     {"num_steps", num_steps}})
+    ETHEAD_CHECK(v > 0, "config key '", name, "' must be positive, got ", v);
+  ETHEAD_CHECK(prefix >= 0, "config key 'prefix' must be >= 0, got ", prefix);
+  ETHEAD_CHECK(cond_motion_dim >= 0 && enhancement_dim >= 0,
+               "config keys 'cond_motion_dim' and 'enhancement_dim' must be >= 0");
+  ETHEAD_CHECK(width % heads == 0 && width % 2 == 0, "config key 'width' (", width,
+               ") must be even and a multiple of 'heads' (", heads, ")");
+  ETHEAD_CHECK(dropout >= 0 && dropout < 1, "config key 'dropout' must be in [0, 1), got ",
+               dropout);
+}
+
+DenoiserImpl::DenoiserImpl(DenoiserConfig c) : config(std::move(c)) { reset(); }
+
+void DenoiserImpl::reset() {
+  config.Validate();
+  const int64_t e = config.width, l = config.frames();
+  motion_proj = register_module("motion_proj", torch::nn::Linear(config.motion_dim, e));
+  shape_proj = register_module("shape_proj", torch::nn::Linear(config.shape_dim, e));
+  content_proj = register_module("content_proj", torch::nn::Linear(config.content_dim, e));
+  if (config.cond_motion_dim > 0)
+    cond_proj = register_module("cond_proj", torch::nn::Linear(config.cond_motion_dim, e));
+  time_embed = register_module("time_embed", nn::TimestepEmbedding(config.num_steps, e));
+  pos_embed = register_parameter("pos_embed", at::randn({1, l, e}) * 0.02);
+  start_motion =
+      register_parameter("start_motion", at::randn({1, config.prefix, config.motion_dim}));
+  start_content =
+      register_parameter("start_content", at::randn({1, config.prefix, config.content_dim}));
+  alignment_mask = register_buffer("alignment_mask", nn::AlignmentMask(l));
+  decoder = register_module(
+      "decoder", nn::TransformerDecoder(nn::TransformerDecoderLayerOptions(e, config.heads)
+                                            .dim_feedforward(config.ff_mult * e)
+                                            .dropout(config.dropout),
+                                        config.layers));
+  emotion_norm = register_module("emotion_norm", nn::AdaLayerNorm(e, config.emotion_dim));
+  if (config.enhancement_dim > 0)
+    enhancement_norm = register_module(
+        "enhancement_norm", nn::AdaLayerNorm(config.emotion_dim, config.enhancement_dim));
+  head = register_module("head", nn::Mlp(nn::MlpOptions(e, e / 2, config.motion_dim)));
+}
+
+at::Tensor DenoiserImpl::StartMotion(int64_t batch) const {
+  return start_motion.expand({batch, -1, -1});
+}
+
+at::Tensor DenoiserImpl::StartContent(int64_t batch) const {
+  return start_content.expand({batch, -1, -1});
+}
+
+namespace {
+void CheckFrames(const at::Tensor& t, const char* name, int64_t b, int64_t l, int64_t c) {
+  ETHEAD_CHECK(t.defined() && t.dim() == 3 && t.size(0) == b && t.size(1) == l && t.size(2) == c,
+               "denoiser: '", name, "' must be (", b, ", ", l, ", ", c, "), got ",
+               t.defined() ? c10::str(t.sizes()) : std::string("nothing"));
+}
+}  // namespace
+
+at::Tensor DenoiserImpl::forward(const DenoiserInputs& in) {
+  const int64_t b = in.motion.size(0), l = config.frames();
+  CheckFrames(in.motion, "motion", b, l, config.motion_dim);
+  CheckFrames(in.content, "content", b, l, config.content_dim);
+  CheckFrames(in.emotion, "emotion", b, l, config.emotion_dim);
+  ETHEAD_CHECK(in.steps.defined() && in.steps.dim() == 1 && in.steps.size(0) == b,
+               "denoiser: 'steps' must be (", b, ")");
+  ETHEAD_CHECK(in.shape.defined() && in.shape.dim() == 2 && in.shape.size(0) == b &&
+                   in.shape.size(1) == config.shape_dim,
+               "denoiser: 'shape' must be (", b, ", ", config.shape_dim, ")");
+
+  // Per-frame embeddings: motion, plus one timestep-and-template vector for
+  // every frame, plus a learned position.
+  at::Tensor h = motion_proj(in.motion);
+  h = h + (time_embed(in.steps) + shape_proj(in.shape)).unsqueeze(1) + pos_embed;
+  if (config.cond_motion_dim > 0) {
+    CheckFrames(in.cond_motion, "cond_motion", b, l, config.cond_motion_dim);
+    h = h + cond_proj(in.cond_motion);
+  }
+  at::Tensor memory = content_proj(in.content);
+  at::Tensor padding = in.padding.defined() ? in.padding : at::Tensor();
+  h = decoder->forward(h, memory, /*tgt_mask=*/at::Tensor(), alignment_mask, padding);
+
+  at::Tensor emotion = in.emotion;
+  if (config.enhancement_dim > 0) {
+    CheckFrames(in.enhancement, "enhancement", b, l, config.enhancement_dim);
+    emotion = enhancement_norm(emotion, in.enhancement);
+  }
+  return head(emotion_norm(h, emotion));
+}
+
+}  // namespace ethead::diffusion
