@@ -1,3 +1,3 @@
 ethead_add_component(diffusion
-  SOURCES denoiser.cc schedule.cc
+  SOURCES denoiser.cc generator.cc schedule.cc
   PUBLIC_DEPS ethead::nn)

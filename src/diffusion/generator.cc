@@ -1,0 +1,136 @@
+#include "ethead/diffusion/generator.h"
+
+#include <ATen/ATen.h>
+
+#include "ethead/core/error.h"
+
+namespace ethead::diffusion {
+
+at::Tensor WindowSlice(const at::Tensor& x, int64_t start, int64_t prefix, int64_t window,
+                       const at::Tensor& start_prefix) {
+  const int64_t n = x.size(1);
+  ETHEAD_CHECK(n > 0, "WindowSlice: empty sequence");
+  std::vector<at::Tensor> parts;
+  const int64_t from = start - prefix;
+  if (from < 0) {
+    ETHEAD_CHECK(start_prefix.defined() && start_prefix.size(1) == prefix,
+                 "WindowSlice: a first window needs a start prefix of ", prefix, " frames");
+    parts.push_back(start_prefix.narrow(1, prefix + from, -from));
+  }
+  const int64_t a = std::max<int64_t>(from, 0), b = std::min(start + window, n);
+  if (b > a) parts.push_back(x.narrow(1, a, b - a));
+  const int64_t missing = start + window - std::max(b, a);
+  if (missing > 0) parts.push_back(x.narrow(1, n - 1, 1).expand({-1, missing, -1}));
+  return at::cat(parts, 1);
+}
+
+TalkingHeadGeneratorImpl::TalkingHeadGeneratorImpl(DenoiserConfig f, DenoiserConfig h,
+                                                   ScheduleConfig s)
+    : face_config(std::move(f)),
+      head_config(std::move(h)),
+      schedule_config(std::move(s)),
+      schedule(schedule_config) {
+  reset();
+}
+
+void TalkingHeadGeneratorImpl::reset() {
+  ETHEAD_CHECK(face_config.window == head_config.window && face_config.prefix == head_config.prefix,
+               "generator: face and head windows differ (", face_config.window, "+",
+               face_config.prefix, " vs ", head_config.window, "+", head_config.prefix, ")");
+  ETHEAD_CHECK(face_config.window >= face_config.prefix, "generator: window ", face_config.window,
+               " shorter than its prefix ", face_config.prefix);
+  ETHEAD_CHECK(head_config.cond_motion_dim == face_config.motion_dim,
+               "generator: the head generator's cond_motion_dim (", head_config.cond_motion_dim,
+               ") must equal the face motion_dim (", face_config.motion_dim, ")");
+  ETHEAD_CHECK(face_config.num_steps == schedule_config.num_steps &&
+                   head_config.num_steps == schedule_config.num_steps,
+               "generator: denoisers and schedule disagree on the number of steps");
+  schedule = NoiseSchedule(schedule_config);
+  face = register_module("face", Denoiser(face_config));
+  head = register_module("head", Denoiser(head_config));
+}
+
+at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
+                                                  const std::vector<SamplerStep>& steps,
+                                                  const at::Tensor& prefix_motion,
+                                                  const DenoiserInputs& base, const at::Tensor& x_T,
+                                                  const NoiseFn& noise) {
+  const int64_t b = x_T.size(0), tp = net->config.prefix, tw = net->config.window;
+  at::Tensor x = x_T;
+  DenoiserInputs in = base;
+  for (const auto& s : steps) {
+    in.motion = at::cat({prefix_motion, x}, 1);
+    in.steps = at::full({b}, s.t, x.options().dtype(at::kLong));
+    at::Tensor x0 = net(in).narrow(1, tp, tw);
+    x = ApplyStep(s, x, x0, s.c_noise != 0 ? noise(x.sizes()) : at::Tensor());
+  }
+  return x;
+}
+
+GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
+                                                 const SamplerConfig& sampler, uint64_t seed) {
+  ETHEAD_CHECK(sp.content.defined() && sp.content.dim() == 3,
+               "generator: content must be (B, N, C)");
+  const int64_t b = sp.content.size(0), n = sp.content.size(1);
+  const int64_t tw = face_config.window, tp = face_config.prefix;
+  const auto dev = sp.content.device();
+  const auto steps = MakeSamplerSteps(schedule, sampler);
+  const int64_t windows = (n + tw - 1) / tw;
+
+  // Noise from a private copy of the device's generator, seeded here: drawn
+  // on the device (no copies in the loop), repeatable for a seed on one
+  // device type, and leaving the global generator alone. One x_T per
+  // generator, reused by every window (DiffPoseTalk).
+  at::Generator gen = at::globalContext().defaultGenerator(dev).clone();
+  gen.set_current_seed(seed);
+  auto randn = [&](at::IntArrayRef shape) {
+    return at::randn(shape, gen, at::TensorOptions().dtype(at::kFloat).device(dev));
+  };
+  const at::Tensor face_T = randn({b, tw, face_config.motion_dim});
+  const at::Tensor head_T = randn({b, tw, head_config.motion_dim});
+
+  at::Tensor valid;  // (B, N) bool on the device, true = real frame
+  if (sp.lengths.defined()) {
+    ETHEAD_CHECK(sp.lengths.dim() == 1 && sp.lengths.size(0) == b, "generator: lengths must be (",
+                 b, ")");
+    valid = (at::arange(n, at::kLong).unsqueeze(0) < sp.lengths.to(at::kCPU).unsqueeze(1)).to(dev);
+  }
+  const at::Tensor first_emotion = sp.emotion.narrow(1, 0, 1).expand({-1, tp, -1});
+  at::Tensor first_enh;
+  if (sp.enhancement.defined()) first_enh = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
+
+  at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
+  std::vector<at::Tensor> face_out, head_out;
+  for (int64_t w = 0; w < windows; ++w) {
+    const int64_t start = w * tw;
+    DenoiserInputs base;
+    base.shape = sp.shape;
+    base.emotion = WindowSlice(sp.emotion, start, tp, tw, first_emotion);
+    if (sp.enhancement.defined())
+      base.enhancement = WindowSlice(sp.enhancement, start, tp, tw, first_enh);
+    if (valid.defined()) {
+      at::Tensor v =
+          WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
+              .squeeze(-1);
+      base.padding = v.logical_not();
+    }
+    DenoiserInputs face_in = base;
+    face_in.content = WindowSlice(sp.content, start, tp, tw, face->StartContent(b));
+    at::Tensor f = SampleWindow(face, steps, face_prefix, face_in, face_T, randn);
+
+    DenoiserInputs head_in = base;
+    head_in.content = WindowSlice(sp.content, start, tp, tw, head->StartContent(b));
+    head_in.cond_motion = at::cat({face_prefix, f}, 1);
+    at::Tensor h = SampleWindow(head, steps, head_prefix, head_in, head_T, randn);
+
+    face_out.push_back(f);
+    head_out.push_back(h);
+    if (tp > 0) {
+      face_prefix = f.narrow(1, tw - tp, tp);
+      head_prefix = h.narrow(1, tw - tp, tp);
+    }
+  }
+  return {at::cat(face_out, 1).narrow(1, 0, n), at::cat(head_out, 1).narrow(1, 0, n)};
+}
+
+}  // namespace ethead::diffusion

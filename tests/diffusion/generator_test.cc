@@ -1,0 +1,82 @@
+// Sliding windows and the cascade's sampling mechanics.
+#include "ethead/diffusion/generator.h"
+
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+
+#include "ethead/core/error.h"
+
+namespace ethead::diffusion {
+namespace {
+
+TEST(WindowSlice, PrefixFromStartAndRepeatPastTheEnd) {
+  at::Tensor x = at::arange(10, at::kFloat).view({1, 10, 1});
+  at::Tensor start = at::full({1, 2, 1}, -1.f);
+  // first window: two start frames, then frames 0..3
+  EXPECT_TRUE(at::equal(WindowSlice(x, 0, 2, 4, start).flatten(),
+                        at::tensor({-1.f, -1.f, 0.f, 1.f, 2.f, 3.f})));
+  // a middle window: frames 2..7
+  EXPECT_TRUE(at::equal(WindowSlice(x, 4, 2, 4, start).flatten(),
+                        at::tensor({2.f, 3.f, 4.f, 5.f, 6.f, 7.f})));
+  // the last window runs past the end: frame 9 repeats
+  EXPECT_TRUE(at::equal(WindowSlice(x, 8, 2, 4, start).flatten(),
+                        at::tensor({6.f, 7.f, 8.f, 9.f, 9.f, 9.f})));
+  EXPECT_THROW(WindowSlice(x, 0, 2, 4, at::Tensor()), Error);
+}
+
+DenoiserConfig Tiny(int64_t motion, int64_t cond) {
+  DenoiserConfig c;
+  c.motion_dim = motion;
+  c.cond_motion_dim = cond;
+  c.content_dim = 8;
+  c.emotion_dim = 6;
+  c.shape_dim = 4;
+  c.width = 16;
+  c.layers = 1;
+  c.heads = 2;
+  c.window = 5;
+  c.prefix = 2;
+  c.num_steps = 20;
+  c.dropout = 0;
+  return c;
+}
+
+TEST(Generator, AnyLengthDeterministicPerSeed) {
+  ScheduleConfig sc;
+  sc.num_steps = 20;
+  TalkingHeadGenerator g(Tiny(7, 0), Tiny(6, 7), sc);
+  g->eval();
+  torch::NoGradGuard ng;
+  for (int64_t n : {1, 5, 12}) {
+    SpeechFeatures sp;
+    sp.content = at::randn({2, n, 8});
+    sp.emotion = at::randn({2, n, 6});
+    sp.shape = at::randn({2, 4});
+    sp.lengths = at::tensor({n, std::max<int64_t>(1, n - 3)}, at::kLong);
+    SamplerConfig ddpm, ddim;
+    ddim.kind = "ddim";
+    ddim.steps = 4;
+    auto a = g->Sample(sp, ddpm, 7), b = g->Sample(sp, ddpm, 7), c = g->Sample(sp, ddpm, 8);
+    EXPECT_EQ(a.face.sizes(), (at::IntArrayRef{2, n, 7}));
+    EXPECT_EQ(a.head.sizes(), (at::IntArrayRef{2, n, 6}));
+    EXPECT_TRUE(at::equal(a.face, b.face) && at::equal(a.head, b.head)) << n;
+    EXPECT_FALSE(at::equal(a.face, c.face)) << n;
+    EXPECT_TRUE(a.face.isfinite().all().item<bool>() && a.head.isfinite().all().item<bool>());
+    auto d = g->Sample(sp, ddim, 7);
+    EXPECT_EQ(d.face.sizes(), a.face.sizes());
+  }
+}
+
+TEST(Generator, RejectsInconsistentConfigs) {
+  ScheduleConfig sc;
+  sc.num_steps = 20;
+  EXPECT_THROW(TalkingHeadGenerator(Tiny(7, 0), Tiny(6, 5), sc), Error);  // cond != face dim
+  DenoiserConfig h = Tiny(6, 7);
+  h.window = 6;
+  EXPECT_THROW(TalkingHeadGenerator(Tiny(7, 0), h, sc), Error);
+  sc.num_steps = 30;
+  EXPECT_THROW(TalkingHeadGenerator(Tiny(7, 0), Tiny(6, 7), sc), Error);
+}
+
+}  // namespace
+}  // namespace ethead::diffusion
