@@ -67,12 +67,16 @@ at::Tensor NoiseSchedule::AddNoise(const at::Tensor& x0, const at::Tensor& noise
                noise.sizes(), " differ");
   ETHEAD_CHECK(t.dim() == 1 && t.size(0) == x0.size(0),
                "AddNoise: t must be (B,) with B = ", x0.size(0), ", got ", t.sizes());
-  if (!alpha_bars_device_.defined() || alpha_bars_device_.device() != x0.device())
-    alpha_bars_device_ = alpha_bars().to(x0.device(), at::kFloat);
+  // √ᾱ and √(1−ᾱ) come from double precision: in float32, 1 − ᾱ near t = 1
+  // (ᾱ ≈ 0.9999) would keep only a few significant digits.
+  if (!noise_coefs_device_.defined() || noise_coefs_device_.device() != x0.device()) {
+    at::Tensor ab = alpha_bars();
+    noise_coefs_device_ = at::stack({ab.sqrt(), (1 - ab).sqrt()}, 1).to(x0.device(), at::kFloat);
+  }
   std::vector<int64_t> shape(x0.dim(), 1);
   shape[0] = x0.size(0);
-  at::Tensor ab = alpha_bars_device_.index_select(0, t).view(shape).to(x0.scalar_type());
-  return ab.sqrt() * x0 + (1 - ab).sqrt() * noise;
+  at::Tensor c = noise_coefs_device_.index_select(0, t).to(x0.scalar_type());  // (B, 2)
+  return c.select(1, 0).view(shape) * x0 + c.select(1, 1).view(shape) * noise;
 }
 
 at::Tensor NoiseSchedule::SampleSteps(int64_t batch, const at::Device& device) const {

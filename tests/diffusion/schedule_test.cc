@@ -4,6 +4,7 @@
 
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
+#include <torch/utils.h>
 
 #include "common/test_util.h"
 #include "ethead/core/config.h"
@@ -89,6 +90,7 @@ TEST(Schedule, OracleDenoiserRecoversTheSample) {
 }
 
 TEST(Schedule, AddNoiseGathersPerSampleSteps) {
+  torch::manual_seed(11);
   NoiseSchedule sched;
   at::Tensor x0 = at::randn({4, 6, 3}), eps = at::randn({4, 6, 3});
   at::Tensor t = at::tensor({0, 1, 250, 500}, at::kLong);

@@ -62,7 +62,9 @@ class NoiseSchedule {
  private:
   ScheduleConfig config_;
   std::vector<double> betas_, alpha_bars_, posterior_std_;
-  mutable at::Tensor alpha_bars_device_;  // cached per device, float32
+  // (T + 1, 2) [√ᾱ, √(1−ᾱ)] on the device last used, float32. Not thread-safe
+  // across devices; one schedule per model.
+  mutable at::Tensor noise_coefs_device_;
 };
 
 // One reverse step of a sampler that works from the network's x̂₀.
