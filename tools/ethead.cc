@@ -18,8 +18,9 @@ struct Command {
 
 // Only commands that work are listed here.
 const Command kCommands[] = {
-    {"info", "versions, BLAS, threads and CUDA devices of this build",
-     ethead::tools::InfoMain},
+    {"info", "versions, BLAS, threads and CUDA devices of this build", ethead::tools::InfoMain},
+    {"features", "log-Mel, F0, voicing and saliency of audio files (.npz)",
+     ethead::tools::FeaturesMain},
 };
 
 void PrintUsage(FILE* out) {

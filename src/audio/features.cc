@@ -1,0 +1,106 @@
+#include "ethead/audio/features.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include "ethead/audio/decode.h"
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/core/progress.h"
+
+namespace ethead::audio {
+namespace fs = std::filesystem;
+
+void FeatureConfig::Validate() const {
+  mel.Validate();
+  f0.Validate();
+  ETHEAD_CHECK(f0.hop_length == mel.hop_length, "f0.hop_length = ", f0.hop_length,
+               " must equal mel.hop_length = ", mel.hop_length,
+               ": F0, voicing and saliency share the Mel frame grid");
+  ETHEAD_CHECK(mel.center,
+               "mel.center = false: the features need center = true so that frame "
+               "t of the Mel spectrogram and of F0 are both centred at t * hop");
+  ETHEAD_CHECK(f0.max_hz <= mel.sample_rate / 2.0, "f0.max_hz = ", f0.max_hz,
+               ": expected <= mel.sample_rate / 2 = ", mel.sample_rate / 2.0);
+  if (saliency.stats_file)
+    ETHEAD_CHECK(!saliency.stats_file->empty(), "saliency.stats_file: empty path (use null)");
+}
+
+FeatureExtractor::FeatureExtractor(const FeatureConfig& config)
+    : config_((config.Validate(), config)),
+      mel_(config.mel),
+      f0_(config.f0, config.mel.sample_rate) {
+  if (config_.saliency.stats_file) speaker_stats_ = LoadLogF0Stats(*config_.saliency.stats_file);
+}
+
+Features FeatureExtractor::Compute(const std::vector<float>& signal) const {
+  Features out;
+  out.mel = mel_.Compute(signal);
+  F0Track track = f0_.Compute(signal);
+  ETHEAD_CHECK(static_cast<int64_t>(track.f0.size()) == out.mel.rows, "internal: F0 frames ",
+               track.f0.size(), " != Mel frames ", out.mel.rows);
+  out.saliency =
+      speaker_stats_ ? SaliencyProfile(track.f0, *speaker_stats_) : SaliencyProfile(track.f0);
+  out.f0 = std::move(track.f0);
+  out.voicing = std::move(track.voicing);
+  out.frame_rate = double(config_.mel.sample_rate) / config_.mel.hop_length;
+  return out;
+}
+
+Features FeatureExtractor::ComputeFile(const std::string& path) const {
+  const std::vector<float> signal = LoadAudio(path, config_.mel.sample_rate);
+  return WithContext("computing features of '" + path + "'", [&] { return Compute(signal); });
+}
+
+std::vector<FeatureJob> PlanFeatureJobs(const std::string& input, const std::string& output) {
+  std::error_code ec;
+  ETHEAD_CHECK(fs::exists(input, ec), "input '", input, "' does not exist");
+  std::vector<FeatureJob> jobs;
+  if (!fs::is_directory(input, ec)) {
+    std::string out = output;
+    if (fs::is_directory(output, ec) || (!output.empty() && output.back() == '/'))
+      out = (fs::path(output) / fs::path(input).stem()).string() + ".npz";
+    jobs.push_back({input, out});
+    return jobs;
+  }
+  ETHEAD_CHECK(!fs::exists(output, ec) || fs::is_directory(output, ec), "input '", input,
+               "' is a folder, so output '", output, "' must be a folder too");
+  const auto& exts = AudioFileExtensions();
+  for (fs::recursive_directory_iterator
+           it(input, fs::directory_options::follow_directory_symlink, ec),
+       end;
+       it != end; it.increment(ec)) {
+    if (ec) break;
+    if (!it->is_regular_file(ec)) continue;
+    std::string ext = it->path().extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+    if (std::find(exts.begin(), exts.end(), ext) == exts.end()) continue;
+    fs::path rel = fs::relative(it->path(), input, ec);
+    rel.replace_extension(".npz");
+    jobs.push_back({it->path().string(), (fs::path(output) / rel).string()});
+  }
+  ETHEAD_CHECK(!ec, "listing folder '", input, "': ", ec.message());
+  std::sort(jobs.begin(), jobs.end(),
+            [](const FeatureJob& a, const FeatureJob& b) { return a.input < b.input; });
+  ETHEAD_CHECK(!jobs.empty(), "folder '", input, "' holds no audio files");
+  return jobs;
+}
+
+std::vector<FeatureFailure> RunFeatureJobs(const FeatureExtractor& extractor,
+                                           const std::vector<FeatureJob>& jobs) {
+  std::vector<FeatureFailure> failures;
+  Progress progress("features", static_cast<int64_t>(jobs.size()), "files");
+  for (const FeatureJob& job : jobs) {
+    try {
+      WriteFeaturesNpz(job.output, extractor.ComputeFile(job.input));
+    } catch (const std::exception& e) {
+      spdlog::error("{}", e.what());
+      failures.push_back({job.input, e.what()});
+    }
+    progress.Advance();
+  }
+  progress.Finish();
+  return failures;
+}
+
+}  // namespace ethead::audio
