@@ -7,6 +7,9 @@
 #include "ethead/io/file_util.h"
 
 namespace ethead::audio {
+namespace {
+constexpr double kMinLogF0Std = 1e-6;
+}  // namespace
 
 void LogF0StatsAccumulator::Add(const std::vector<float>& f0) {
   for (float f : f0) {
@@ -79,7 +82,9 @@ void SaveLogF0Stats(const std::string& path, const LogF0Stats& stats) {
 
 std::vector<float> SaliencyProfile(const std::vector<float>& f0, const LogF0Stats& baseline) {
   std::vector<float> s(f0.size(), 0.0f);
-  if (!(baseline.std > 0) || !std::isfinite(baseline.mean)) return s;
+  // A spread below 1e-6 in log F0 (a millionth of the pitch) is rounding, not
+  // prosody: dividing by it would turn rounding noise into unit deviations.
+  if (!(baseline.std > kMinLogF0Std) || !std::isfinite(baseline.mean)) return s;
   for (size_t t = 0; t < f0.size(); ++t) {
     if (!(f0[t] > 0)) continue;
     s[t] = static_cast<float>(std::abs((std::log(double(f0[t])) - baseline.mean) / baseline.std));

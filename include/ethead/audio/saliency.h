@@ -43,8 +43,8 @@ LogF0Stats LoadLogF0Stats(const std::string& path);
 void SaveLogF0Stats(const std::string& path, const LogF0Stats& stats);
 
 // |(log F0 - mean) / std| on voiced frames, 0 on unvoiced ones: (frames,).
-// With no voiced frames, or a baseline std of 0 (no measurable spread), every
-// frame is 0.
+// With no voiced frames, or a baseline std below 1e-6 (no measurable spread),
+// every frame is 0.
 std::vector<float> SaliencyProfile(const std::vector<float>& f0, const LogF0Stats& baseline);
 // Same, with the utterance's own statistics as the baseline.
 std::vector<float> SaliencyProfile(const std::vector<float>& f0);
