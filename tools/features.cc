@@ -37,8 +37,8 @@ int FeaturesMain(int argc, char** argv) {
   if (!args.Parse(argc, argv)) return 0;
 
   const auto config = ResolveConfig<audio::FeatureConfig>(config_file, sets);
-  const audio::FeatureExtractor extractor(config);
   const auto jobs = audio::PlanFeatureJobs(input, output);
+  const audio::FeatureExtractor extractor(config);
   const auto failures = audio::RunFeatureJobs(extractor, jobs);
 
   const size_t done = jobs.size() - failures.size();

@@ -2,12 +2,13 @@
 // several rates, channel counts and sample formats) and libsoxr resampling,
 // checked against the tones the files were made of and against
 // scipy.signal.resample_poly.
+#include "ethead/audio/decode.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
 
-#include "ethead/audio/decode.h"
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "test_util.h"
@@ -55,9 +56,14 @@ TEST(Decode, FormatsRatesAndChannels) {
   };
   Json list = Json::array();
   for (const auto& s : specs)
-    list.push_back({{"path", dir / s.name}, {"rate", s.rate}, {"channels", s.channels},
-                    {"seconds", s.seconds}, {"format", s.format}, {"subtype", s.subtype},
-                    {"freqs", s.freqs}, {"amps", s.amps}});
+    list.push_back({{"path", dir / s.name},
+                    {"rate", s.rate},
+                    {"channels", s.channels},
+                    {"seconds", s.seconds},
+                    {"format", s.format},
+                    {"subtype", s.subtype},
+                    {"freqs", s.freqs},
+                    {"amps", s.amps}});
   std::ofstream(dir / "spec.json") << list.dump();
   testing::RunPython("write_audio.py", dir / "spec.json");
 

@@ -55,9 +55,9 @@ TEST(F0Praat, AgreesOnEspeakSpeech) {
     const std::string raw = dir / ("v" + std::to_string(v) + ".wav");
     const std::string wav = dir / ("v" + std::to_string(v) + "_16k.wav");
     const std::string out = dir / ("v" + std::to_string(v) + ".txt");
-    auto r = RunCommand("espeak-ng -v " + std::string(voices[v].voice) + " -p " +
-                        std::to_string(voices[v].pitch) + " -w " + raw + " \"" + voices[v].text +
-                        "\"");
+    auto r =
+        RunCommand("espeak-ng -v " + std::string(voices[v].voice) + " -p " +
+                   std::to_string(voices[v].pitch) + " -w " + raw + " \"" + voices[v].text + "\"");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     // Both trackers see the same 16 kHz signal.
     const std::vector<float> x = LoadAudio(raw, rate);

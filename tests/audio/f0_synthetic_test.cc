@@ -39,7 +39,8 @@ std::vector<float> Synthesise(const Case& c, double snr_db, uint32_t seed) {
   power /= n;
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, std::sqrt(power / std::pow(10.0, snr_db / 10.0)));
-  for (int i = 0; i < n; ++i) x[i] = static_cast<float>(clean[i] + (snr_db < 100 ? noise(rng) : 0.0));
+  for (int i = 0; i < n; ++i)
+    x[i] = static_cast<float>(clean[i] + (snr_db < 100 ? noise(rng) : 0.0));
   return x;
 }
 
@@ -54,8 +55,8 @@ std::vector<Case> Cases() {
        [](double t) { return 120.0 * (1.0 + 0.08 * std::sin(2 * M_PI * 4.0 * t)); }, 2.0},
       {"glide up 70 -> 500 Hz", [](double t) { return 70.0 * std::pow(500.0 / 70.0, t / 2.5); },
        2.5},
-      {"glide down 500 -> 70 Hz",
-       [](double t) { return 500.0 * std::pow(70.0 / 500.0, t / 2.5); }, 2.5},
+      {"glide down 500 -> 70 Hz", [](double t) { return 500.0 * std::pow(70.0 / 500.0, t / 2.5); },
+       2.5},
       {"linear glide 80 -> 300 Hz", [](double t) { return 80.0 + 220.0 * t / 2.0; }, 2.0},
   };
 }
@@ -91,10 +92,10 @@ void Check(double snr_db) {
     double mean_voicing = 0.0;
     for (int64_t t = edge; t < frames - edge; ++t) mean_voicing += track.voicing[t];
     mean_voicing /= evaluated;
-    std::printf("%-32s snr %-5s GPE %.2f%%  median err %.3f%%  unvoiced %lld/%lld  P(voiced) %.3f\n",
-                c.name, snr_db > 100 ? "clean" : "20 dB", 100 * gpe, 100 * median,
-                static_cast<long long>(unvoiced), static_cast<long long>(evaluated),
-                mean_voicing);
+    std::printf(
+        "%-32s snr %-5s GPE %.2f%%  median err %.3f%%  unvoiced %lld/%lld  P(voiced) %.3f\n",
+        c.name, snr_db > 100 ? "clean" : "20 dB", 100 * gpe, 100 * median,
+        static_cast<long long>(unvoiced), static_cast<long long>(evaluated), mean_voicing);
     EXPECT_LT(gpe, 0.01);
     EXPECT_LT(median, 0.01);
     // Every frame of these signals is voiced.

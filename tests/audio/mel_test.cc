@@ -1,5 +1,7 @@
 // The log-Mel spectrogram against torchaudio.transforms.MelSpectrogram (float64)
 // for the default config and several others.
+#include "ethead/audio/mel.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -7,7 +9,6 @@
 #include <random>
 #include <thread>
 
-#include "ethead/audio/mel.h"
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "test_util.h"
@@ -75,8 +76,7 @@ TEST(MelSpectrogram, MatchesTorchaudio) {
   Json list = Json::array();
   for (const auto& c : configs) list.push_back(ToJson(c));
   std::ofstream(dir / "configs.json") << list.dump();
-  testing::RunPython("mel_reference.py",
-                     dir / "signal.f32 " + dir / "configs.json " + dir / "ref");
+  testing::RunPython("mel_reference.py", dir / "signal.f32 " + dir / "configs.json " + dir / "ref");
   for (size_t i = 0; i < configs.size(); ++i) {
     SCOPED_TRACE("config " + ToJson(configs[i]).dump());
     const MelSpectrogram mel(configs[i]);

@@ -1,10 +1,11 @@
 // The saliency profile and its patch aggregation against a numpy reference
 // written from the paper's appendix, on a constructed F0 track.
+#include "ethead/audio/saliency.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "ethead/audio/saliency.h"
 #include "ethead/core/error.h"
 #include "test_util.h"
 
@@ -55,8 +56,8 @@ TEST(Saliency, MatchesAppendixFormula) {
   EXPECT_DOUBLE_EQ(loaded.std, stats.std);
   EXPECT_EQ(loaded.count, 230 + 50);
   char args[256];
-  std::snprintf(args, sizeof(args), " 16 10 8 %s %.17g %.17g", (dir / "spk_").c_str(),
-                stats.mean, stats.std);
+  std::snprintf(args, sizeof(args), " 16 10 8 %s %.17g %.17g", (dir / "spk_").c_str(), stats.mean,
+                stats.std);
   testing::RunPython("saliency_reference.py", dir / "f0.f32" + args);
   ExpectClose(SaliencyProfile(f0, loaded), ReadRaw<double>(dir / "spk_profile.f64"));
 }

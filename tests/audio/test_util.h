@@ -69,8 +69,8 @@ inline CommandResult RunCommand(const std::string& command) {
 
 // Runs tests/audio/<script> with the reference Python; fails the test on error.
 inline void RunPython(const std::string& script, const std::string& args) {
-  const std::string cmd = std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR + "/tests/audio/" +
-                          script + " " + args;
+  const std::string cmd =
+      std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR + "/tests/audio/" + script + " " + args;
   const CommandResult r = RunCommand(cmd);
   ASSERT_EQ(r.exit_code, 0) << cmd << "\n" << r.output;
 }
