@@ -5,6 +5,7 @@ project(ethead VERSION 0.1.0 LANGUAGES CXX)
 # One library target per component under src/<component>, the CLI under tools/.
 
 option(ETHEAD_BUILD_TESTS "Build the test suite" ON)
+option(ETHEAD_BUILD_BENCHMARKS "Build the benchmark executables under bench/" ON)
 option(ETHEAD_WITH_OPENCV "Build the preview-video encoder (needs OpenCV)" ON)
 option(BUILD_SHARED_LIBS "Build the component libraries as shared libraries" ON)
 option(ETHEAD_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
@@ -41,6 +42,9 @@ add_subdirectory(src/core)
 add_subdirectory(src/io)
 add_subdirectory(src/audio)
 add_subdirectory(tools)
+if(ETHEAD_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
 
 if(ETHEAD_BUILD_TESTS)
   include(gtest)

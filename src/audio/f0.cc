@@ -14,8 +14,12 @@ namespace {
 struct Candidate {
   double frequency = 0.0;  // 0: the unvoiced candidate
   double strength = 0.0;
-  int lag = 0;  // integer lag of the autocorrelation peak
+  int lag = 0;         // integer lag of the autocorrelation peak
+  double log2f = 0.0;  // log2(frequency), for the transition costs
 };
+
+// Half-width of the windowed sinc used to refine peaks (samples).
+constexpr int kRefineDepth = 30;
 
 // Windowed-sinc interpolation of r at fractional lag x, using `depth` samples
 // on each side. `r` is indexed from -offset so small lags can look left of 0.
@@ -134,9 +138,9 @@ F0Tracker::F0Tracker(const F0Config& config, int sample_rate) : config_(config),
   auto real = detail::FftwAlloc<float>(m.nfft);
   auto cplx = detail::FftwAlloc<float>(m.nfft + 2);
   m.forward = fftwf_plan_dft_r2c_1d(m.nfft, real.get(),
-                                    reinterpret_cast<fftwf_complex*>(cplx.get()), FFTW_MEASURE);
+                                    reinterpret_cast<fftwf_complex*>(cplx.get()), FFTW_ESTIMATE);
   m.backward = fftwf_plan_dft_c2r_1d(m.nfft, reinterpret_cast<fftwf_complex*>(cplx.get()),
-                                     real.get(), FFTW_MEASURE);
+                                     real.get(), FFTW_ESTIMATE);
   ETHEAD_CHECK(m.forward && m.backward, "FFTW could not plan FFTs of size ", m.nfft);
 }
 
@@ -236,14 +240,17 @@ F0Track F0Tracker::Compute(const float* x, int64_t n) const {
         if (score(cand) > score(fc[weakest])) fc[weakest] = cand;
       }
     }
-    // Refine each peak: maximise the sinc-interpolated r within one sample.
+    // Refine each peak: maximise the sinc-interpolated r within one sample of
+    // the integer peak by golden-section search (14 steps: 2.4e-3 samples).
     for (size_t k = 1; k < fc.size(); ++k) {
       double a = fc[k].lag - 1.0, b = fc[k].lag + 1.0;
       const double g = 0.5 * (std::sqrt(5.0) - 1.0);
-      auto f = [&](double l) { return SincInterpolate(r, -m.interp_max, m.interp_max, l, 70); };
+      auto f = [&](double l) {
+        return SincInterpolate(r, -m.interp_max, m.interp_max, l, kRefineDepth);
+      };
       double x1 = b - g * (b - a), x2 = a + g * (b - a);
       double f1 = f(x1), f2 = f(x2);
-      while (b - a > 1e-4) {
+      for (int it = 0; it < 14; ++it) {
         if (f1 > f2) {
           b = x2;
           x2 = x1;
@@ -258,8 +265,8 @@ F0Track F0Tracker::Compute(const float* x, int64_t n) const {
           f2 = f(x2);
         }
       }
-      const double lag = 0.5 * (a + b);
-      double strength = f(lag);
+      const double lag = f1 > f2 ? x1 : x2;
+      double strength = std::max(f1, f2);
       if (strength > 1.0) strength = 1.0 / strength;
       if (lag > min_lag) {
         fc[k].frequency = sr / lag;
@@ -275,6 +282,9 @@ F0Track F0Tracker::Compute(const float* x, int64_t n) const {
   const double jump_cost = c.octave_jump_cost * step_correction;
   const double vuv_cost = c.voiced_unvoiced_cost * step_correction;
   std::vector<std::vector<double>> delta(frames);
+  for (auto& fc : cands)
+    for (auto& cd : fc)
+      if (cd.frequency > 0) cd.log2f = std::log2(cd.frequency);
   for (int64_t t = 0; t < frames; ++t) {
     double unvoiced =
         c.silence_threshold <= 0
@@ -293,7 +303,7 @@ F0Track F0Tracker::Compute(const float* x, int64_t n) const {
     const bool va = a.frequency > 0, vb = b.frequency > 0;
     if (va != vb) return vuv_cost;
     if (!va) return 0.0;
-    return jump_cost * std::abs(std::log2(a.frequency / b.frequency));
+    return jump_cost * std::abs(a.log2f - b.log2f);
   };
   std::vector<std::vector<double>> best(frames);
   std::vector<std::vector<int>> back(frames);

@@ -142,7 +142,7 @@ MelSpectrogram::MelSpectrogram(const MelConfig& config) : config_(config), impl_
   auto in = detail::FftwAlloc<float>(m.n_fft);
   auto out = detail::FftwAlloc<float>(2 * m.n_freqs);
   m.plan = fftwf_plan_dft_r2c_1d(m.n_fft, in.get(), reinterpret_cast<fftwf_complex*>(out.get()),
-                                 FFTW_MEASURE | FFTW_DESTROY_INPUT);
+                                 FFTW_ESTIMATE | FFTW_DESTROY_INPUT);
   ETHEAD_CHECK(m.plan, "FFTW could not plan a real FFT of size ", m.n_fft);
 }
 

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <functional>
 #include <random>
+#include <thread>
 
 #include "ethead/audio/f0.h"
 
@@ -123,6 +124,24 @@ TEST(F0Synthetic, SilenceAndNoiseAreUnvoiced) {
   EXPECT_LE(voiced_noise, 2);
   for (int t = 60; t < 95; ++t) EXPECT_LT(track.voicing[t], 0.05);
   EXPECT_EQ(track.f0.size(), 1u + x.size() / 160);
+}
+
+TEST(F0Synthetic, ConcurrentCallsAgree) {
+  const F0Tracker tracker(F0Config{}, kRate);
+  const auto x = Synthesise(Cases()[3], 20.0, 11);
+  const F0Track single = tracker.Compute(x);
+  std::vector<F0Track> results(4);
+  std::vector<std::thread> threads;
+  for (int i = 0; i < 4; ++i)
+    threads.emplace_back([&, i] {
+      const F0Tracker local(F0Config{}, kRate);  // planning from several threads
+      results[i] = i % 2 ? local.Compute(x) : tracker.Compute(x);
+    });
+  for (auto& t : threads) t.join();
+  for (const auto& r : results) {
+    EXPECT_EQ(r.f0, single.f0);
+    EXPECT_EQ(r.voicing, single.voicing);
+  }
 }
 
 }  // namespace

@@ -62,12 +62,11 @@ TEST(FeaturesTool, OneFile) {
   EXPECT_DOUBLE_EQ(npz.at("frame_rate").item<double>(), 100.0);
   const float* f0 = npz.at("f0").data_ptr<float>();
   EXPECT_NEAR(f0[frames / 2], 200.0, 0.5);
-  // The tool's Mel equals the library's on the decoded signal (up to FFT
-  // rounding: FFTW_MEASURE may pick another algorithm in another process).
+  // The tool's Mel equals the library's on the decoded signal (FFTW_ESTIMATE
+  // plans are the same in every process, so bit for bit).
   const Features direct = FeatureExtractor(FeatureConfig{}).ComputeFile(dir / "tone.wav");
   const float* mel = npz.at("mel").data_ptr<float>();
-  for (size_t i = 0; i < direct.mel.data.size(); ++i)
-    ASSERT_NEAR(mel[i], direct.mel.data[i], 1e-4 * (1.0 + std::abs(direct.mel.data[i])));
+  for (size_t i = 0; i < direct.mel.data.size(); ++i) ASSERT_EQ(mel[i], direct.mel.data[i]);
 
   // --config overrides key by key, --set after it; the output may be a folder.
   std::ofstream(dir / "cfg.json") << R"({"mel": {"n_mels": 80}, "f0": {"max_hz": 400.0}})";

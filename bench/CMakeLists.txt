@@ -1,0 +1,5 @@
+# Benchmarks: executables that print timings (not tests). See docs/audio.md.
+add_executable(audio_bench audio_bench.cc)
+target_link_libraries(audio_bench PRIVATE ethead::audio ethead::sndfile)
+target_compile_definitions(audio_bench PRIVATE ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                           ETHEAD_PYTHON="${ETHEAD_PYTHON}")
