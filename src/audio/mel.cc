@@ -171,8 +171,8 @@ FeatureMatrix MelSpectrogram::Compute(const float* x, int64_t n) const {
   CheckSignal(x, n, "mel spectrogram");
   const int64_t pad = config_.center ? m.n_fft / 2 : 0;
   if (config_.center && m.pad_mode == 0)
-    ETHEAD_CHECK(n > pad, "mel spectrogram: reflect padding needs more than ", pad,
-                 " samples, got ", n);
+    ETHEAD_CHECK(n > pad, "mel spectrogram: signal too short for reflect padding: needs more than ",
+                 pad, " samples, got ", n, " (mel.pad_mode = constant accepts any length)");
   if (config_.center && m.pad_mode == 3)
     ETHEAD_CHECK(n >= pad, "mel spectrogram: circular padding needs at least ", pad,
                  " samples, got ", n);
