@@ -1,8 +1,11 @@
 #include "ethead/core/device.h"
 
+#include <ATen/Parallel.h>
 #include <torch/cuda.h>
 
 #include <cctype>
+#include <cstdlib>
+#include <thread>
 
 #include "ethead/core/error.h"
 
@@ -10,7 +13,19 @@ namespace ethead {
 
 bool CudaAvailable() { return torch::cuda::is_available(); }
 
-int CudaDeviceCount() { return CudaAvailable() ? static_cast<int>(torch::cuda::device_count()) : 0; }
+int CudaDeviceCount() {
+  return CudaAvailable() ? static_cast<int>(torch::cuda::device_count()) : 0;
+}
+
+int ConfigureThreads(int n) {
+  if (n <= 0) {
+    const char* env = std::getenv("OMP_NUM_THREADS");
+    n = env && std::atoi(env) > 0 ? std::atoi(env)
+                                  : static_cast<int>(std::thread::hardware_concurrency());
+  }
+  if (n > 0 && at::get_num_threads() != n) at::set_num_threads(n);
+  return at::get_num_threads();
+}
 
 c10::Device ParseDevice(const std::string& spec) {
   if (spec == "auto") return CudaAvailable() ? c10::Device(c10::kCUDA, 0) : c10::Device(c10::kCPU);
@@ -26,8 +41,8 @@ c10::Device ParseDevice(const std::string& spec) {
     }
     ETHEAD_CHECK(CudaAvailable(), "device '", spec,
                  "': CUDA is not available (this build or machine has no usable GPU)");
-    ETHEAD_CHECK(index < CudaDeviceCount(), "device '", spec, "': only ",
-                 CudaDeviceCount(), " CUDA device(s) visible");
+    ETHEAD_CHECK(index < CudaDeviceCount(), "device '", spec, "': only ", CudaDeviceCount(),
+                 " CUDA device(s) visible");
     return c10::Device(c10::kCUDA, static_cast<c10::DeviceIndex>(index));
   }
   ETHEAD_FAIL("device '", spec, "': expected auto, cpu, cuda or cuda:N");
