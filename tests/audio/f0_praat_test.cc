@@ -67,6 +67,12 @@ TEST(F0Praat, AgreesOnEspeakSpeech) {
                    std::to_string(config.min_hz) + " " + std::to_string(config.max_hz));
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const F0Track ours = tracker.Compute(x);
+    // The voicing probability and the Viterbi decision should tell the same story.
+    int64_t consistent = 0;
+    for (size_t k = 0; k < ours.f0.size(); ++k)
+      consistent += (ours.voicing[k] > 0.5f) == (ours.f0[k] > 0);
+    const double consistency = double(consistent) / ours.f0.size();
+    EXPECT_GE(consistency, 0.95);
 
     std::ifstream in(out);
     std::string header;
@@ -91,9 +97,10 @@ TEST(F0Praat, AgreesOnEspeakSpeech) {
     std::nth_element(rel.begin(), rel.begin() + rel.size() / 2, rel.end());
     std::printf(
         "%-10s -p %-3d frames %4lld  voicing agreement %.1f%%  GPE %.2f%%  median diff %.2f%% "
-        "(%lld both voiced)\n",
+        "(%lld both voiced), P(voiced)>0.5 matches F0>0 on %.1f%%\n",
         voices[v].voice, voices[v].pitch, static_cast<long long>(frames), 100.0 * agree / frames,
-        100.0 * gross / both, 100.0 * rel[rel.size() / 2], static_cast<long long>(both));
+        100.0 * gross / both, 100.0 * rel[rel.size() / 2], static_cast<long long>(both),
+        100.0 * consistency);
     EXPECT_GE(double(agree) / frames, 0.90);
     EXPECT_LT(double(gross) / both, 0.05);
     all_frames += frames;

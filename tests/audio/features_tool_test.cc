@@ -156,6 +156,28 @@ TEST(FeaturesTool, FolderSkipsBadFiles) {
   EXPECT_NEAR(c.at("f0").data_ptr<float>()[50], 300.0, 1.5);
 }
 
+TEST(FeaturesTool, SpeakerStatisticsFile) {
+  TempDir dir;
+  WriteAudio(dir, Json::array({Tone(dir / "tone.wav", 16000, 1, 150.0)}));
+  SaveLogF0Stats(dir / "speaker.json", LogF0Stats{std::log(120.0), 0.25, 1000});
+  FeatureConfig config;
+  config.saliency.stats_file = dir / "speaker.json";
+  const Features f = FeatureExtractor(config).ComputeFile(dir / "tone.wav");
+  // |log(150 / 120)| / 0.25 on the voiced frames of a steady 150 Hz tone.
+  const double expected = std::log(150.0 / 120.0) / 0.25;
+  int voiced = 0;
+  for (size_t t = 0; t < f.f0.size(); ++t) {
+    if (f.f0[t] > 0) {
+      ++voiced;
+      EXPECT_NEAR(f.saliency[t], std::abs(std::log(f.f0[t] / 120.0)) / 0.25, 1e-5);
+      EXPECT_NEAR(f.saliency[t], expected, 0.01);
+    } else {
+      EXPECT_EQ(f.saliency[t], 0.0f);
+    }
+  }
+  EXPECT_GT(voiced, 90);
+}
+
 TEST(FeaturesTool, ShippedDefaultsMatchTheStructs) {
   const Json shipped = LoadJsonFile(std::string(ETHEAD_SOURCE_DIR) + "/configs/features.json");
   EXPECT_EQ(shipped, ToJson(FeatureConfig{})) << shipped.dump(2);
