@@ -175,7 +175,6 @@ F0Track F0Tracker::Compute(const float* x, int64_t n) const {
   // sinc interpolation near small lags can look across lag 0.
   std::vector<double> rbuf(2 * m.interp_max + 1, 0.0);
   double* r = rbuf.data() + m.interp_max;
-  std::vector<double> segment;
   const int n_voiced_max = c.max_candidates - 1;
   std::vector<std::vector<Candidate>> cands(frames);
   std::vector<double> intensity(frames, 0.0);
