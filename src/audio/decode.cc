@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "ethead/core/error.h"
+#include "ethead/core/logging.h"
 
 namespace ethead::audio {
 namespace {
@@ -143,6 +144,16 @@ std::vector<float> Load(const std::string& path, int target_rate, AudioFileInfo*
                 ")");
   }
   ETHEAD_CHECK(total > 0, "empty audio: no samples could be decoded");
+  if (sfinfo.frames != SF_COUNT_MAX && total < sfinfo.frames) {
+    // libsndfile stops quietly at a cut-off FLAC or WAV. MPEG headers only
+    // estimate the length, so there a shortfall is not evidence of damage.
+    if ((sfinfo.format & SF_FORMAT_TYPEMASK) == SF_FORMAT_MPEG) {
+      spdlog::warn("{} of {} announced frames decoded", total, sfinfo.frames);
+    } else {
+      ETHEAD_FAIL("truncated or corrupt file: the header announces ", sfinfo.frames,
+                  " frames, only ", total, " could be decoded");
+    }
+  }
   if (resampler) resampler->Finish(total);
   // Resampling may overshoot full scale slightly, float files may exceed it.
   for (float& s : out) s = std::clamp(s, -1.0f, 1.0f);

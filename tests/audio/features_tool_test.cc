@@ -79,8 +79,10 @@ TEST(FeaturesTool, OneFile) {
 
 TEST(FeaturesTool, BadInputs) {
   TempDir dir;
+  Json truncated = Tone(dir / "cut.flac", 22050, 1, 300.0, "FLAC", "PCM_16");
+  truncated["special"] = "truncate";
   WriteAudio(dir, Json::array({Special(dir / "empty.wav", "empty"), Special(dir / "nan.wav", "nan"),
-                               Special(dir / "text.wav", "text")}));
+                               Special(dir / "text.wav", "text"), truncated}));
   struct BadCase {
     std::string file, message;
   };
@@ -89,6 +91,7 @@ TEST(FeaturesTool, BadInputs) {
       {dir / "text.wav", "unsupported or unreadable audio format"},
       {dir / "empty.wav", "empty audio"},
       {dir / "nan.wav", "non-finite sample"},
+      {dir / "cut.flac", "truncated or corrupt file"},
   };
   for (const auto& c : cases) {
     const CommandResult r = RunFeatures("--input " + c.file + " --output " + dir / "out.npz");

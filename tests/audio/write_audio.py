@@ -4,7 +4,8 @@ usage: write_audio.py <spec.json>
 spec.json: a list of {"path", "rate", "channels", "seconds", "format", "subtype",
 "freqs": [Hz per channel], "amps": [per channel]} objects; channel c holds
 amps[c] * sin(2 pi freqs[c] t). "special": "empty" writes zero frames, "nan"
-puts a NaN at frame 100, "text" writes a text file instead of audio.
+puts a NaN at frame 100, "text" writes a text file instead of audio, "truncate"
+cuts the encoded file to half its bytes.
 """
 import json
 import sys
@@ -23,3 +24,6 @@ for s in json.load(open(sys.argv[1])):
         data[100, 0] = np.nan
     sf.write(s["path"], data.astype(np.float64), s["rate"], format=s["format"],
              subtype=s["subtype"])
+    if s.get("special") == "truncate":
+        data = open(s["path"], "rb").read()
+        open(s["path"], "wb").write(data[:len(data) // 2])
