@@ -1,5 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(audio)
 add_subdirectory(nn)
 add_subdirectory(diffusion)
 add_subdirectory(cli)

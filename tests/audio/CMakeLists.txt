@@ -1,0 +1,8 @@
+ethead_add_test(audio_mel_test SOURCES mel_test.cc DEPS ethead::audio)
+ethead_add_test(audio_f0_test SOURCES f0_synthetic_test.cc DEPS ethead::audio)
+ethead_add_test(audio_f0_praat_test SOURCES f0_praat_test.cc DEPS ethead::audio ethead::sndfile)
+ethead_add_test(audio_decode_test SOURCES decode_test.cc DEPS ethead::audio)
+ethead_add_test(audio_saliency_test SOURCES saliency_test.cc DEPS ethead::audio)
+ethead_add_test(audio_features_tool_test SOURCES features_tool_test.cc DEPS ethead::audio)
+target_compile_definitions(audio_features_tool_test PRIVATE ETHEAD_TOOL="$<TARGET_FILE:ethead>")
+add_dependencies(audio_features_tool_test ethead)
