@@ -7,6 +7,11 @@ namespace ethead::tools {
 
 // Each takes the arguments after the subcommand name and returns the exit code.
 int InfoMain(int argc, char** argv);
+int FlameSynthMain(int argc, char** argv);
+int ExportMain(int argc, char** argv);
+#ifdef ETHEAD_WITH_RENDER
+int RenderMain(int argc, char** argv);
+#endif
 
 }  // namespace ethead::tools
 

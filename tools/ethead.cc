@@ -20,6 +20,14 @@ struct Command {
 const Command kCommands[] = {
     {"info", "versions, BLAS, threads and CUDA devices of this build",
      ethead::tools::InfoMain},
+    {"flame-synth", "write a synthetic FLAME model and regions (tests, demos)",
+     ethead::tools::FlameSynthMain},
+    {"export", "FLAME sequence -> vertices (.npy) or meshes (.obj/.ply)",
+     ethead::tools::ExportMain},
+#ifdef ETHEAD_WITH_RENDER
+    {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
+     ethead::tools::RenderMain},
+#endif
 };
 
 void PrintUsage(FILE* out) {

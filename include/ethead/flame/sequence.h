@@ -1,0 +1,56 @@
+// FLAME parameter sequences on disk (DESIGN.md: <clip>.npz with exp [T,50],
+// jaw [T,3], neck [T,3] axis-angle radians, shape [100], fps) and what is
+// made from them: the mesh of every frame, and its export as one .npy or a
+// folder of .obj / .ply files.
+#ifndef ETHEAD_FLAME_SEQUENCE_H_
+#define ETHEAD_FLAME_SEQUENCE_H_
+
+#include <ATen/core/Tensor.h>
+
+#include <string>
+
+#include "ethead/flame/flame_model.h"
+
+namespace ethead::flame {
+
+struct FlameSequence {
+  at::Tensor exp;    // (T, 50) float32
+  at::Tensor jaw;    // (T, 3) axis-angle
+  at::Tensor neck;   // (T, 3) axis-angle: the head rotation
+  at::Tensor shape;  // (100,)
+  double fps = 25.0;
+  int64_t frames() const { return exp.defined() ? exp.size(0) : 0; }
+};
+
+// Reads and validates a sequence file; errors name the file and the member
+// (missing, wrong shape, non-finite values, fps <= 0). `shape` may be stored
+// as [100] or [1,100]; `vertices`, if present, is ignored.
+FlameSequence ReadFlameSequence(const std::string& path);
+void WriteFlameSequence(const std::string& path, const FlameSequence& seq);
+
+// Meshes of every frame, (T, V, 3) float32 on the CPU, computed under
+// InferenceMode in chunks of `chunk_frames` on the model's device. With
+// `zero_pose` the head rotation (neck) is zeroed, as the vertex metrics want;
+// the jaw is kept.
+at::Tensor SequenceVertices(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
+                            int64_t chunk_frames = 256);
+
+enum class MeshFormat { kNpy, kObj, kPly };
+
+// "npy" / "obj" / "ply"; throws naming the bad value.
+MeshFormat ParseMeshFormat(const std::string& name);
+
+// One mesh: vertices (V, 3), faces (F, 3) zero-based. OBJ is text with
+// one-based faces; PLY is binary little-endian (float vertices, int32 faces).
+void WriteObj(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces);
+void WritePly(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces);
+
+// vertices (T, V, 3). kNpy writes `path` as one float32 array; kObj / kPly
+// write <path>/frame_000000.<ext> ... into a folder that appears complete or
+// not at all.
+void ExportMeshes(const at::Tensor& vertices, const at::Tensor& faces, const std::string& path,
+                  MeshFormat format);
+
+}  // namespace ethead::flame
+
+#endif  // ETHEAD_FLAME_SEQUENCE_H_

@@ -1,0 +1,173 @@
+#include "ethead/flame/sequence.h"
+
+#include <ATen/ATen.h>
+#include <c10/core/InferenceMode.h>
+
+#include <cstdio>
+#include <cstring>
+
+#include "ethead/core/error.h"
+#include "ethead/core/progress.h"
+#include "ethead/io/file_util.h"
+#include "ethead/io/npy.h"
+
+namespace ethead::flame {
+namespace {
+
+at::Tensor Member(const io::TensorMap& m, const std::string& name, const std::string& path,
+                  int64_t rows, int64_t cols) {
+  at::Tensor t = io::NpzGet(m, name, path);
+  ETHEAD_CHECK(at::isFloatingType(t.scalar_type()), path, ": member '", name,
+               "' must be floating point, got ", t.scalar_type());
+  ETHEAD_CHECK(t.dim() == 2 && (rows < 0 || t.size(0) == rows) && t.size(1) == cols, path,
+               ": member '", name, "' has shape ", t.sizes(), ", expected [",
+               rows < 0 ? std::string("T") : std::to_string(rows), ",", cols, "]");
+  t = t.to(at::kFloat).contiguous();
+  ETHEAD_CHECK(at::isfinite(t).all().item<bool>(), path, ": member '", name,
+               "' contains NaN or infinite values");
+  return t;
+}
+
+}  // namespace
+
+FlameSequence ReadFlameSequence(const std::string& path) {
+  const io::TensorMap m = io::ReadNpz(path);
+  FlameSequence s;
+  s.exp = Member(m, "exp", path, -1, kNumExpression);
+  const int64_t T = s.exp.size(0);
+  ETHEAD_CHECK(T > 0, path, ": member 'exp' has no frames");
+  s.jaw = Member(m, "jaw", path, T, 3);
+  s.neck = Member(m, "neck", path, T, 3);
+  at::Tensor shape = io::NpzGet(m, "shape", path);
+  ETHEAD_CHECK(at::isFloatingType(shape.scalar_type()) && shape.numel() == kNumShape &&
+                   (shape.dim() == 1 || (shape.dim() == 2 && shape.size(0) == 1)),
+               path, ": member 'shape' has shape ", shape.sizes(), " and type ",
+               shape.scalar_type(), ", expected a float [100]");
+  s.shape = shape.reshape({kNumShape}).to(at::kFloat).contiguous();
+  ETHEAD_CHECK(at::isfinite(s.shape).all().item<bool>(), path,
+               ": member 'shape' contains NaN or infinite values");
+  at::Tensor fps = io::NpzGet(m, "fps", path);
+  ETHEAD_CHECK(fps.numel() == 1, path, ": member 'fps' must be a scalar, got shape ", fps.sizes());
+  s.fps = fps.to(at::kDouble).item<double>();
+  ETHEAD_CHECK(std::isfinite(s.fps) && s.fps > 0, path, ": member 'fps' is ", s.fps,
+               ", expected a positive frame rate");
+  return s;
+}
+
+void WriteFlameSequence(const std::string& path, const FlameSequence& seq) {
+  io::TensorMap m;
+  m["exp"] = seq.exp.to(at::kFloat);
+  m["jaw"] = seq.jaw.to(at::kFloat);
+  m["neck"] = seq.neck.to(at::kFloat);
+  m["shape"] = seq.shape.to(at::kFloat).reshape({-1});
+  m["fps"] = at::scalar_tensor(seq.fps, at::kDouble);
+  io::WriteNpz(path, m);
+}
+
+at::Tensor SequenceVertices(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
+                            int64_t chunk_frames) {
+  c10::InferenceMode guard;
+  ETHEAD_CHECK(chunk_frames > 0, "SequenceVertices: chunk_frames must be positive");
+  const int64_t T = seq.frames();
+  ETHEAD_CHECK(T > 0, "SequenceVertices: the sequence has no frames");
+  auto opts = at::TensorOptions().device(model.device()).dtype(model.dtype());
+  at::Tensor out = at::empty({T, model.num_vertices(), 3}, at::kFloat);
+  Progress progress("skinning", T, "frames");
+  for (int64_t t0 = 0; t0 < T; t0 += chunk_frames) {
+    const int64_t t1 = std::min(T, t0 + chunk_frames);
+    FlameParams p;
+    p.shape = seq.shape.to(opts).reshape({1, -1});
+    p.expression = seq.exp.slice(0, t0, t1).to(opts).unsqueeze(0);
+    p.jaw_pose = seq.jaw.slice(0, t0, t1).to(opts).unsqueeze(0);
+    if (!zero_pose) p.neck_pose = seq.neck.slice(0, t0, t1).to(opts).unsqueeze(0);
+    out.slice(0, t0, t1).copy_(model.Forward(p).vertices[0].to(at::kCPU, at::kFloat));
+    progress.Advance(t1 - t0);
+  }
+  progress.Finish();
+  return out;
+}
+
+MeshFormat ParseMeshFormat(const std::string& name) {
+  if (name == "npy") return MeshFormat::kNpy;
+  if (name == "obj") return MeshFormat::kObj;
+  if (name == "ply") return MeshFormat::kPly;
+  ETHEAD_FAIL("unknown mesh format '", name, "' (expected npy, obj or ply)");
+}
+
+namespace {
+
+void CheckMesh(const at::Tensor& vertices, const at::Tensor& faces, const std::string& path) {
+  ETHEAD_CHECK(vertices.dim() == 2 && vertices.size(1) == 3, path,
+               ": vertices must have shape (V, 3), got ", vertices.sizes());
+  ETHEAD_CHECK(faces.dim() == 2 && faces.size(1) == 3, path, ": faces must have shape (F, 3), got ",
+               faces.sizes());
+}
+
+}  // namespace
+
+void WriteObj(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces) {
+  CheckMesh(vertices, faces, path);
+  at::Tensor v = vertices.to(at::kCPU, at::kFloat).contiguous();
+  at::Tensor f = faces.to(at::kCPU, at::kLong).contiguous();
+  std::string out;
+  out.reserve(v.size(0) * 40 + f.size(0) * 24);
+  char line[96];
+  const float* pv = v.data_ptr<float>();
+  for (int64_t i = 0; i < v.size(0); ++i) {
+    std::snprintf(line, sizeof(line), "v %.7g %.7g %.7g\n", pv[3 * i], pv[3 * i + 1],
+                  pv[3 * i + 2]);
+    out += line;
+  }
+  const int64_t* pf = f.data_ptr<int64_t>();
+  for (int64_t i = 0; i < f.size(0); ++i) {
+    std::snprintf(line, sizeof(line), "f %lld %lld %lld\n", static_cast<long long>(pf[3 * i] + 1),
+                  static_cast<long long>(pf[3 * i + 1] + 1),
+                  static_cast<long long>(pf[3 * i + 2] + 1));
+    out += line;
+  }
+  io::WriteFileAtomic(path, out);
+}
+
+void WritePly(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces) {
+  CheckMesh(vertices, faces, path);
+  at::Tensor v = vertices.to(at::kCPU, at::kFloat).contiguous();
+  at::Tensor f = faces.to(at::kCPU, at::kInt).contiguous();
+  std::string out =
+      StrCat("ply\nformat binary_little_endian 1.0\ncomment written by ethead\n", "element vertex ",
+             v.size(0), "\nproperty float x\nproperty float y\nproperty float z\n", "element face ",
+             f.size(0), "\nproperty list uchar int vertex_indices\nend_header\n");
+  out.append(reinterpret_cast<const char*>(v.data_ptr<float>()), v.numel() * sizeof(float));
+  const int32_t* pf = f.data_ptr<int32_t>();
+  for (int64_t i = 0; i < f.size(0); ++i) {
+    out.push_back(3);
+    out.append(reinterpret_cast<const char*>(pf + 3 * i), 3 * sizeof(int32_t));
+  }
+  io::WriteFileAtomic(path, out);
+}
+
+void ExportMeshes(const at::Tensor& vertices, const at::Tensor& faces, const std::string& path,
+                  MeshFormat format) {
+  ETHEAD_CHECK(vertices.dim() == 3 && vertices.size(2) == 3, path,
+               ": vertices must have shape (T, V, 3), got ", vertices.sizes());
+  if (format == MeshFormat::kNpy) {
+    io::WriteNpy(path, vertices.to(at::kFloat));
+    return;
+  }
+  io::AtomicDirectory dir(path);
+  const char* ext = format == MeshFormat::kObj ? "obj" : "ply";
+  Progress progress("writing meshes", vertices.size(0), "files");
+  for (int64_t t = 0; t < vertices.size(0); ++t) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "frame_%06lld.%s", static_cast<long long>(t), ext);
+    if (format == MeshFormat::kObj) {
+      WriteObj(dir.Path(name), vertices[t], faces);
+    } else {
+      WritePly(dir.Path(name), vertices[t], faces);
+    }
+    progress.Advance();
+  }
+  progress.Finish();
+  dir.Commit();
+}
+
+}  // namespace ethead::flame

@@ -1,0 +1,145 @@
+// Sequence files and mesh export, read back by numpy and by a few lines of
+// Python that parse OBJ and binary PLY (read_meshes.py), through the CLI.
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "ethead/core/error.h"
+#include "ethead/flame/flame_model.h"
+#include "ethead/flame/sequence.h"
+#include "ethead/flame/synthetic.h"
+#include "ethead/io/npy.h"
+#include "test_util.h"
+
+namespace ethead::flame {
+namespace {
+
+FlameSequence MakeSequence(int64_t T) {
+  at::manual_seed(5);
+  FlameSequence s;
+  s.exp = at::randn({T, 50}) * 0.5;
+  s.jaw = at::zeros({T, 3});
+  s.jaw.select(1, 0).copy_(0.15 * (1 - at::cos(at::arange(T) * 0.7)));
+  s.neck = at::randn({T, 3}) * 0.2;
+  s.shape = at::randn({100});
+  s.fps = 25;
+  return s;
+}
+
+std::string ReadError(const io::TensorMap& m, const std::string& path) {
+  io::WriteNpz(path, m);
+  try {
+    ReadFlameSequence(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(FlameSequence, RoundTripAndErrors) {
+  testing::TempDir tmp;
+  const FlameSequence s = MakeSequence(6);
+  WriteFlameSequence(tmp.Path("seq.npz"), s);
+  const FlameSequence r = ReadFlameSequence(tmp.Path("seq.npz"));
+  EXPECT_TRUE(at::equal(r.exp, s.exp));
+  EXPECT_TRUE(at::equal(r.neck, s.neck));
+  EXPECT_EQ(r.fps, 25);
+
+  io::TensorMap good = io::ReadNpz(tmp.Path("seq.npz"));
+  const std::string bad = tmp.Path("bad.npz");
+  io::TensorMap m = good;
+  m.erase("jaw");
+  EXPECT_NE(ReadError(m, bad).find("jaw"), std::string::npos) << ReadError(m, bad);
+  EXPECT_NE(ReadError(m, bad).find("bad.npz"), std::string::npos);
+  m = good;
+  m["exp"] = at::zeros({6, 49});
+  EXPECT_NE(ReadError(m, bad).find("member 'exp' has shape [6, 49], expected [T,50]"),
+            std::string::npos)
+      << ReadError(m, bad);
+  m = good;
+  m["neck"] = at::zeros({5, 3});
+  EXPECT_NE(ReadError(m, bad).find("member 'neck' has shape [5, 3], expected [6,3]"),
+            std::string::npos)
+      << ReadError(m, bad);
+  m = good;
+  m["fps"] = at::scalar_tensor(0.0, at::kDouble);
+  EXPECT_NE(ReadError(m, bad).find("'fps' is 0"), std::string::npos) << ReadError(m, bad);
+  m = good;
+  m["shape"] = at::zeros({300});
+  EXPECT_NE(ReadError(m, bad).find("member 'shape'"), std::string::npos) << ReadError(m, bad);
+  m = good;
+  m["jaw"] = good.at("jaw").clone();
+  m["jaw"][2][1] = std::nan("");
+  EXPECT_NE(ReadError(m, bad).find("NaN"), std::string::npos) << ReadError(m, bad);
+}
+
+TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
+  testing::TempDir tmp;
+  WriteSyntheticFlame(tmp.path(), 0);
+  const int64_t T = 4;
+  const FlameSequence s = MakeSequence(T);
+  WriteFlameSequence(tmp.Path("seq.npz"), s);
+  const FlameModel model = FlameModel::Load(tmp.Path("model.npz"));
+  const at::Tensor posed = SequenceVertices(model, s, false);
+  const at::Tensor zero = SequenceVertices(model, s, true);
+  ASSERT_EQ(posed.sizes(), (at::IntArrayRef{T, 5023, 3}));
+  EXPECT_GT((posed - zero).abs().max().item<double>(), 0.005);  // the neck rotation mattered
+
+  const std::string cli = std::string(ETHEAD_CLI) + " export --flame " + tmp.Path("model.npz") +
+                          " --input " + tmp.Path("seq.npz") + " --quiet";
+  int rc = 0;
+  std::string log = testing::RunCommand(cli + " --output " + tmp.Path("v.npy"), &rc);
+  ASSERT_EQ(rc, 0) << log;
+  log = testing::RunCommand(cli + " --zero-pose --output " + tmp.Path("z.npy"), &rc);
+  ASSERT_EQ(rc, 0) << log;
+  log = testing::RunCommand(cli + " --output " + tmp.Path("objs"), &rc);
+  ASSERT_EQ(rc, 0) << log;
+  log = testing::RunCommand(cli + " --format ply --output " + tmp.Path("plys"), &rc);
+  ASSERT_EQ(rc, 0) << log;
+
+  auto read = [&](const std::string& what) {
+    int prc = 0;
+    const std::string out = testing::RunPython("flame/read_meshes.py", tmp.Path(what), &prc);
+    EXPECT_EQ(prc, 0) << out;
+    return nlohmann::json::parse(out);
+  };
+  auto vec_of = [](const nlohmann::json& j) {
+    std::vector<double> flat;
+    for (const auto& row : j["frame0"])
+      for (double x : row) flat.push_back(x);
+    return at::tensor(flat, at::kDouble).reshape({-1, 3});
+  };
+  const nlohmann::json npy = read("v.npy");
+  EXPECT_EQ(npy["frames"], T);
+  EXPECT_EQ(npy["vertices"], 5023);
+  EXPECT_EQ(npy["dtype"], "float32");
+  EXPECT_LT((vec_of(npy) - posed[0].to(at::kDouble)).abs().max().item<double>(), 1e-7);
+  const nlohmann::json z = read("z.npy");
+  EXPECT_LT((vec_of(z) - zero[0].to(at::kDouble)).abs().max().item<double>(), 1e-7);
+  for (const char* folder : {"objs", "plys"}) {
+    const nlohmann::json j = read(folder);
+    EXPECT_EQ(j["frames"], T) << folder;
+    EXPECT_EQ(j["vertices"], 5023) << folder;
+    EXPECT_EQ(j["faces"], 9976) << folder;
+    EXPECT_TRUE(j["all_vertex_counts_equal"].get<bool>()) << folder;
+    EXPECT_EQ(j["min_face_index"], 0) << folder;
+    EXPECT_EQ(j["max_face_index"], 5022) << folder;
+    EXPECT_LT((vec_of(j) - posed[0].to(at::kDouble)).abs().max().item<double>(), 1e-6) << folder;
+  }
+
+  // Errors reach the user with the file named.
+  log =
+      testing::RunCommand(std::string(ETHEAD_CLI) + " export --flame " + tmp.Path("nope.npz") +
+                              " --input " + tmp.Path("seq.npz") + " --output " + tmp.Path("x.npy"),
+                          &rc);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(log.find("nope.npz"), std::string::npos) << log;
+  log = testing::RunCommand(cli + " --format npy --output " + tmp.Path("folder"), &rc);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(log.find(".npy"), std::string::npos) << log;
+}
+
+}  // namespace
+}  // namespace ethead::flame
