@@ -1,3 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(io)
 add_subdirectory(flame)
+if(ETHEAD_WITH_RENDER)
+  add_subdirectory(render)
+endif()

@@ -1,0 +1,51 @@
+// Preview videos of FLAME sequences: every frame's mesh rendered offscreen
+// (MeshRenderer) from the front, the side or both side by side, encoded with
+// OpenCV's VideoWriter (MPEG-4 in .mp4) and, when an audio file is given,
+// muxed with it by the ffmpeg command-line tool (a warning, and a silent
+// video, where ffmpeg is not installed).
+#ifndef ETHEAD_RENDER_PREVIEW_H_
+#define ETHEAD_RENDER_PREVIEW_H_
+
+#include <ATen/core/Tensor.h>
+
+#include <functional>
+#include <string>
+
+#include "ethead/render/mesh_renderer.h"
+
+namespace ethead::render {
+
+struct PreviewOptions {
+  int size = 512;  // height of a view; each view is size x size pixels
+  View view = View::kFront;
+  double fps = 25.0;
+  std::string audio;  // optional WAV/FLAC to mux
+  // Mesh (V, 3) whose ambient occlusion shades every frame, typically the
+  // model's template (closed mouth, so the inside of the mouth stays dark);
+  // undefined: the first frame.
+  at::Tensor occlusion_reference;
+};
+
+// Renders every frame of vertices (T, V, 3) with one camera per view fitted to
+// the whole sequence (so the head does not jump) and passes the
+// (size, size * views, 3) uint8 RGB image of frame t to `sink`.
+void RenderSequence(const at::Tensor& vertices, const at::Tensor& faces,
+                    const PreviewOptions& options,
+                    const std::function<void(int64_t t, const at::Tensor& rgb)>& sink);
+
+// Writes the preview video of vertices (T, V, 3) to `path` (.mp4), atomically.
+// Returns false when audio was requested but could not be muxed (ffmpeg
+// missing or failing; the video is then written without sound and a warning
+// logged).
+bool WritePreviewVideo(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces,
+                       const PreviewOptions& options);
+
+// (H, W, 3) uint8 RGB -> PNG file (atomic).
+void WritePng(const std::string& path, const at::Tensor& rgb);
+
+// Whether the `ffmpeg` command runs on this machine.
+bool FfmpegAvailable();
+
+}  // namespace ethead::render
+
+#endif  // ETHEAD_RENDER_PREVIEW_H_

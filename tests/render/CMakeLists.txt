@@ -1,0 +1,7 @@
+ethead_add_test(render_test SOURCES render_test.cc DEPS ethead::render ethead::flame)
+target_include_directories(render_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/flame)
+find_package(OpenCV REQUIRED COMPONENTS core videoio imgcodecs)
+target_link_libraries(render_test PRIVATE ${OpenCV_LIBS})
+target_include_directories(render_test PRIVATE ${OpenCV_INCLUDE_DIRS})
+add_dependencies(render_test ethead)
+target_compile_definitions(render_test PRIVATE ETHEAD_CLI="$<TARGET_FILE:ethead>")
