@@ -40,10 +40,12 @@ include(ethead_component)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/nn)
 add_subdirectory(src/flame)
 if(ETHEAD_WITH_RENDER)
   add_subdirectory(src/render)
 endif()
+add_subdirectory(src/diffusion)
 add_subdirectory(tools)
 
 if(ETHEAD_BUILD_TESTS)

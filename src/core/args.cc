@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <sstream>
 
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
@@ -11,9 +12,11 @@ namespace ethead {
 
 ArgParser::ArgParser(std::string program, std::string usage, std::string summary)
     : program_(std::move(program)), usage_(std::move(usage)), summary_(std::move(summary)) {
-  AddString("log-level", &log_level_, "trace|debug|info|warn|error|off (default: info, "
-                                      "or ETHEAD_LOG_LEVEL)");
+  AddString("log-level", &log_level_,
+            "trace|debug|info|warn|error|off (default: info, "
+            "or ETHEAD_LOG_LEVEL)");
   AddFlag("quiet", &quiet_, "no progress display");
+  AddInt("threads", &threads_, "CPU threads (default: OMP_NUM_THREADS, else all)");
   AddFlag("help", &help_, "show this help");
 }
 
@@ -33,8 +36,8 @@ void ArgParser::AddFlag(const std::string& name, bool* out, const std::string& h
   Add(name, help, false).set = [out](const std::string&) { *out = true; };
 }
 
-void ArgParser::AddString(const std::string& name, std::string* out,
-                          const std::string& help, bool required) {
+void ArgParser::AddString(const std::string& name, std::string* out, const std::string& help,
+                          bool required) {
   auto& o = Add(name, help, true);
   o.required = required;
   o.metavar = "STR";
@@ -51,8 +54,8 @@ void ArgParser::AddInt(const std::string& name, int64_t* out, const std::string&
     } catch (const std::exception&) {
       used = 0;
     }
-    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected an integer, got '",
-                 v, "'");
+    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected an integer, got '", v,
+                 "'");
   };
 }
 
@@ -66,8 +69,7 @@ void ArgParser::AddDouble(const std::string& name, double* out, const std::strin
     } catch (const std::exception&) {
       used = 0;
     }
-    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected a number, got '",
-                 v, "'");
+    ETHEAD_CHECK(used == v.size() && !v.empty(), "--", name, ": expected a number, got '", v, "'");
   };
 }
 
@@ -114,6 +116,7 @@ bool ArgParser::Parse(int argc, char** argv) {
                  " (see --help)");
   InitLogging(log_level_);
   if (quiet_) Progress::SetQuiet(true);
+  ConfigureThreads(static_cast<int>(threads_));
   return true;
 }
 
