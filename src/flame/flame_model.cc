@@ -123,7 +123,10 @@ void FlameModel::Build(c10::Device device, c10::ScalarType dtype) {
   const auto& s = source_;
   const int64_t V = s.at("v_template").size(0);
   at::Tensor shapedirs = s.at("shapedirs");  // (V, 3, K)
-  at::Tensor dirs = shapedirs.permute({2, 0, 1}).reshape({shapedirs.size(2), V * 3});
+  // Blend shapes are kept coordinate-major, (K, 3*V) with x of every vertex,
+  // then y, then z, so that skinning works on (N, 3, V) rows that vectorise
+  // over vertices.
+  at::Tensor dirs = shapedirs.permute({2, 1, 0}).reshape({shapedirs.size(2), 3 * V});
   at::Tensor jreg = s.at("J_regressor");  // (5, V)
   // Joints are linear in v_shaped: regress the template and every direction
   // once instead of the shaped mesh of every frame.
@@ -134,7 +137,8 @@ void FlameModel::Build(c10::Device device, c10::ScalarType dtype) {
   shape_dirs_ = dirs.slice(0, 0, kShapeSpace).to(opts).contiguous();
   expr_dirs_ = dirs.slice(0, kShapeSpace).to(opts).contiguous();
   pose_dirs_ =
-      s.at("posedirs").permute({2, 0, 1}).reshape({kNumPoseFeatures, V * 3}).to(opts).contiguous();
+      s.at("posedirs").permute({2, 1, 0}).reshape({kNumPoseFeatures, 3 * V}).to(opts).contiguous();
+  v_template_cm_ = s.at("v_template").t().reshape({1, 3 * V}).to(opts).contiguous();
   j_template_ = at::matmul(jreg, s.at("v_template")).to(opts).contiguous();
   j_shape_dirs_ = j_dirs.slice(0, 0, kShapeSpace).to(opts).contiguous();
   j_expr_dirs_ = j_dirs.slice(0, kShapeSpace).to(opts).contiguous();
@@ -215,9 +219,8 @@ FlameOutput FlameModel::ForwardRotations(const at::Tensor& shape, const at::Tens
 
   // Blend shapes, and the joints regressed from the shaped mesh (linear, so
   // from the pre-regressed directions).
-  at::Tensor v_shaped = v_template_.reshape({1, V * 3}) +
-                        at::matmul(betas, shape_dirs_.slice(0, 0, S)) +
-                        at::matmul(psi, expr_dirs_.slice(0, 0, E));  // (N, V*3)
+  at::Tensor v_shaped = v_template_cm_ + at::matmul(betas, shape_dirs_.slice(0, 0, S)) +
+                        at::matmul(psi, expr_dirs_.slice(0, 0, E));  // (N, 3*V)
   at::Tensor joints = j_template_.reshape({1, J * 3}) +
                       at::matmul(betas, j_shape_dirs_.slice(0, 0, S)) +
                       at::matmul(psi, j_expr_dirs_.slice(0, 0, E));
@@ -226,7 +229,7 @@ FlameOutput FlameModel::ForwardRotations(const at::Tensor& shape, const at::Tens
   at::Tensor rot = rotations.to(opts).reshape({N, J, 3, 3});
   at::Tensor ident = at::eye(3, opts);
   at::Tensor pose_feature = (rot.slice(1, 1) - ident).reshape({N, (J - 1) * 9});
-  at::Tensor v_posed = (v_shaped + at::matmul(pose_feature, pose_dirs_)).reshape({N, V, 3});
+  at::Tensor v_posed = (v_shaped + at::matmul(pose_feature, pose_dirs_)).reshape({N, 3, V});
 
   // Kinematic chain: world rotation and translation of every joint.
   std::vector<at::Tensor> g_rot(J), g_t(J);
@@ -244,12 +247,16 @@ FlameOutput FlameModel::ForwardRotations(const at::Tensor& shape, const at::Tens
   }
   at::Tensor G_r = at::stack(g_rot, 1);         // (N, J, 3, 3)
   at::Tensor posed_joints = at::stack(g_t, 1);  // (N, J, 3)
-  // Relative transforms: x -> G_r (x - J_rest) + G_t.
+  // Relative transforms: x -> G_r (x - J_rest) + G_t, as 3x4 matrices.
   at::Tensor A_t = posed_joints - at::matmul(G_r, joints.unsqueeze(-1)).squeeze(-1);
-  at::Tensor A = at::cat({G_r, A_t.unsqueeze(-1)}, -1).reshape({N, J, 12});  // (N, J, 3x4)
-  at::Tensor Tv = at::matmul(weights_, A).reshape({N, V, 3, 4});             // per vertex
-  at::Tensor verts =
-      (Tv.slice(-1, 0, 3) * v_posed.unsqueeze(-2)).sum(-1) + Tv.select(-1, 3);  // (N, V, 3)
+  at::Tensor A = at::cat({G_r, A_t.unsqueeze(-1)}, -1);  // (N, J, 3, 4)
+  // Blended per-vertex transforms as one GEMM: (N*12, J) x (J, V) -> (N, 3, 4, V).
+  at::Tensor Tv =
+      at::matmul(A.permute({0, 2, 3, 1}).reshape({N * 12, J}), weights_.t()).reshape({N, 3, 4, V});
+  at::Tensor skinned = Tv.select(2, 3);
+  for (int64_t k = 0; k < 3; ++k)
+    skinned = at::addcmul(skinned, Tv.select(2, k), v_posed.slice(1, k, k + 1));  // (N, 3, V)
+  at::Tensor verts = skinned.transpose(1, 2).contiguous();                        // (N, V, 3)
 
   FlameOutput out;
   out.vertices = verts.reshape({B, T, V, 3});

@@ -24,10 +24,10 @@ int main(int argc, char** argv) {
   const c10::Device device = ethead::ParseDevice(argc > 2 ? argv[2] : "cpu");
   const int64_t frames = argc > 3 ? std::atoll(argv[3]) : 10000;
   const int64_t chunk = argc > 4 ? std::atoll(argv[4]) : 500;
-  const FlameModel model =
-      (src == "synthetic" ? FlameModel::FromArrays(MakeSyntheticFlame(0).model, "synthetic")
-                          : FlameModel::Load(src))
-          .To(device, at::kFloat);
+  const FlameModel base = src == "synthetic"
+                              ? FlameModel::FromArrays(MakeSyntheticFlame(0).model, "synthetic")
+                              : FlameModel::Load(src);
+  const FlameModel model = base.To(device, at::kFloat);
   c10::InferenceMode guard;
   auto opts = at::TensorOptions().device(device).dtype(at::kFloat);
   at::manual_seed(0);
@@ -61,5 +61,22 @@ int main(int argc, char** argv) {
       "(checksum %.3f)\n",
       device.str().c_str(), at::get_num_threads(), static_cast<long long>(frames),
       static_cast<long long>(chunk), s, frames / s, 1e3 * s / frames, checksum);
-  return 0;
+  // The device's float32 result against the CPU's float64 one (first frames).
+  const int64_t n = std::min<int64_t>(frames, 100);
+  const FlameModel ref = base.To(at::kCPU, at::kDouble);
+  FlameParams q;
+  q.shape = p.shape.to(at::kCPU, at::kDouble);
+  q.expression = exp.slice(1, 0, n).to(at::kCPU, at::kDouble);
+  q.jaw_pose = jaw.slice(1, 0, n).to(at::kCPU, at::kDouble);
+  q.neck_pose = neck.slice(1, 0, n).to(at::kCPU, at::kDouble);
+  p.expression = exp.slice(1, 0, n);
+  p.jaw_pose = jaw.slice(1, 0, n);
+  p.neck_pose = neck.slice(1, 0, n);
+  const double err = (model.Forward(p).vertices.to(at::kCPU, at::kDouble) - ref.Forward(q).vertices)
+                         .abs()
+                         .max()
+                         .item<double>();
+  std::printf("max |vertex - float64 CPU reference| over %lld frames: %.3g m\n",
+              static_cast<long long>(n), err);
+  return err < 1e-5 ? 0 : 1;
 }

@@ -88,16 +88,17 @@ class FlameModel {
 
   io::TensorMap source_;  // validated float64 / int64 originals on the CPU
   // Working tensors (device, dtype):
-  at::Tensor v_template_;    // (V, 3)
-  at::Tensor shape_dirs_;    // (300, V*3) rows are components
-  at::Tensor expr_dirs_;     // (E_max, V*3)
-  at::Tensor pose_dirs_;     // (36, V*3)
-  at::Tensor j_template_;    // (5, 3) = J_regressor . v_template
-  at::Tensor j_shape_dirs_;  // (300, 15) = J_regressor . shape_dirs
-  at::Tensor j_expr_dirs_;   // (E_max, 15)
-  at::Tensor weights_;       // (V, 5)
-  at::Tensor faces_;         // (F, 3) int64
-  at::Tensor parents_;       // (5,) int64 on the CPU
+  at::Tensor v_template_;     // (V, 3)
+  at::Tensor v_template_cm_;  // (1, 3*V) coordinate-major
+  at::Tensor shape_dirs_;     // (300, 3*V) rows are components, coordinate-major
+  at::Tensor expr_dirs_;      // (E_max, 3*V)
+  at::Tensor pose_dirs_;      // (36, 3*V)
+  at::Tensor j_template_;     // (5, 3) = J_regressor . v_template
+  at::Tensor j_shape_dirs_;   // (300, 15) = J_regressor . shape_dirs
+  at::Tensor j_expr_dirs_;    // (E_max, 15)
+  at::Tensor weights_;        // (V, 5)
+  at::Tensor faces_;          // (F, 3) int64
+  at::Tensor parents_;        // (5,) int64 on the CPU
   std::vector<int64_t> parent_list_;
 };
 
