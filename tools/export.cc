@@ -13,7 +13,7 @@ namespace ethead::tools {
 int ExportMain(int argc, char** argv) {
   std::string flame_path, input, output, format, device = "cpu";
   bool zero_pose = false;
-  int64_t chunk = 256;
+  int64_t chunk = 64;
   ArgParser args("ethead export",
                  "ethead export --flame model.npz --input seq.npz --output <out.npy | folder> "
                  "[--format npy|obj|ply] [--zero-pose]",
@@ -27,7 +27,7 @@ int ExportMain(int argc, char** argv) {
                  "npy, obj or ply (default: npy when --output ends in .npy, else obj)");
   args.AddFlag("zero-pose", &zero_pose, "zero the head rotation (neck), keep the jaw");
   args.AddString("device", &device, "auto, cpu or cuda[:N] (default cpu)");
-  args.AddInt("chunk", &chunk, "frames skinned at once (default 256)");
+  args.AddInt("chunk", &chunk, "frames skinned at once (default 64: fits the CPU caches)");
   args.SetEpilog(
       "examples:\n"
       "  ethead export --flame model.npz --input clip.npz --output clip_vertices.npy\n"

@@ -23,7 +23,7 @@ int main(int argc, char** argv) {
   const std::string src = argc > 1 ? argv[1] : "synthetic";
   const c10::Device device = ethead::ParseDevice(argc > 2 ? argv[2] : "cpu");
   const int64_t frames = argc > 3 ? std::atoll(argv[3]) : 10000;
-  const int64_t chunk = argc > 4 ? std::atoll(argv[4]) : 500;
+  const int64_t chunk = argc > 4 ? std::atoll(argv[4]) : 64;
   const FlameModel base = src == "synthetic"
                               ? FlameModel::FromArrays(MakeSyntheticFlame(0).model, "synthetic")
                               : FlameModel::Load(src);

@@ -33,7 +33,7 @@ void WriteFlameSequence(const std::string& path, const FlameSequence& seq);
 // `zero_pose` the head rotation (neck) is zeroed, as the vertex metrics want;
 // the jaw is kept.
 at::Tensor SequenceVertices(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
-                            int64_t chunk_frames = 256);
+                            int64_t chunk_frames = 64);
 
 enum class MeshFormat { kNpy, kObj, kPly };
 
