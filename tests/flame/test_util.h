@@ -3,6 +3,8 @@
 #ifndef ETHEAD_TESTS_FLAME_TEST_UTIL_H_
 #define ETHEAD_TESTS_FLAME_TEST_UTIL_H_
 
+#include <sys/wait.h>
+
 #include <array>
 #include <cstdio>
 #include <cstdlib>

@@ -190,6 +190,16 @@ TEST(Preview, VideoWithAudioAndStill) {
   EXPECT_EQ(still.cols, 64);
   EXPECT_EQ(still.rows, 64);
   EXPECT_TRUE(std::filesystem::file_size(tmp.Path("cli.mp4")) > 1000);
+  // Without ffmpeg on the PATH: a silent video and a warning that says so.
+  log =
+      testing::RunCommand("env PATH=/nonexistent " + std::string(ETHEAD_CLI) + " render --flame " +
+                              tmp.Path("synth/model.npz") + " --input " + tmp.Path("seq.npz") +
+                              " --output " + tmp.Path("silent.mp4") + " --size 32 --audio " + wav,
+                          &rc);
+  ASSERT_EQ(rc, 0) << log;
+  EXPECT_NE(log.find("ffmpeg is not installed"), std::string::npos) << log;
+  EXPECT_NE(log.find("WITHOUT audio"), std::string::npos) << log;
+  EXPECT_TRUE(std::filesystem::exists(tmp.Path("silent.mp4")));
   log =
       testing::RunCommand(std::string(ETHEAD_CLI) + " render --flame " +
                               tmp.Path("synth/model.npz") + " --input " + tmp.Path("seq.npz") +
