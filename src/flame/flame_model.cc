@@ -198,10 +198,11 @@ FlameOutput FlameModel::ForwardRotations(const at::Tensor& shape, const at::Tens
   const int64_t V = v_template_.size(0), J = kNumJoints;
   auto opts = v_template_.options();
 
-  ETHEAD_CHECK(expression.dim() == 3 && expression.size(0) == B && expression.size(1) == T &&
-                   expression.size(2) <= expr_dirs_.size(0),
+  const at::Tensor expr = expression.defined() ? expression : at::zeros({B, T, 0}, opts);
+  ETHEAD_CHECK(expr.dim() == 3 && expr.size(0) == B && expr.size(1) == T &&
+                   expr.size(2) <= expr_dirs_.size(0),
                "FlameModel::Forward: expression must have shape (", B, ", ", T,
-               ", E) with E <= ", expr_dirs_.size(0), ", got ", expression.sizes());
+               ", E) with E <= ", expr_dirs_.size(0), ", got ", expr.sizes());
   at::Tensor betas;  // (N, S)
   if (!shape.defined()) {
     betas = at::zeros({N, 0}, opts);
@@ -213,9 +214,9 @@ FlameOutput FlameModel::ForwardRotations(const at::Tensor& shape, const at::Tens
     ETHEAD_FAIL("FlameModel::Forward: shape must have shape (", B, ", S) or (", B, ", ", T,
                 ", S), got ", shape.sizes());
   }
-  const int64_t S = betas.size(1), E = expression.size(2);
+  const int64_t S = betas.size(1), E = expr.size(2);
   ETHEAD_CHECK(S <= kShapeSpace, "FlameModel::Forward: at most 300 shape coefficients, got ", S);
-  at::Tensor psi = expression.to(opts).reshape({N, E});
+  at::Tensor psi = expr.to(opts).reshape({N, E});
 
   // Blend shapes, and the joints regressed from the shaped mesh (linear, so
   // from the pre-regressed directions).

@@ -68,7 +68,8 @@ class FlameModel {
 
   FlameOutput Forward(const FlameParams& params) const;
   // Skinning from rotation matrices (for networks that predict 6D rotations).
-  // shape (B, S) or (B, T, S); expression (B, T, E); rotations (B, T, 5, 3, 3).
+  // shape (B, S) or (B, T, S); expression (B, T, E); rotations (B, T, 5, 3, 3);
+  // undefined shape or expression are zero.
   FlameOutput ForwardRotations(const at::Tensor& shape, const at::Tensor& expression,
                                const at::Tensor& rotations) const;
 
