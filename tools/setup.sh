@@ -14,7 +14,7 @@ PACKAGES=(
   libeigen3-dev libsndfile1-dev libsoxr-dev libfftw3-dev nlohmann-json3-dev
   libspdlog-dev libzip-dev zlib1g-dev libopencv-dev
   # OpenGL offscreen rendering for preview videos (EGL surfaceless / OSMesa)
-  libegl-dev libegl-mesa0 libgl-dev libgles-dev libosmesa6-dev
+  libegl-dev libegl-mesa0 libgl-dev libgles-dev libopengl-dev libosmesa6-dev
   # tests: GoogleTest, and the independent references run by /usr/bin/python3
   libgtest-dev python3 python3-numpy python3-scipy python3-torch python3-torchaudio
   python3-soundfile praat espeak-ng libespeak-ng-dev
