@@ -21,6 +21,14 @@ const Command kCommands[] = {
     {"info", "versions, BLAS, threads and CUDA devices of this build", ethead::tools::InfoMain},
     {"features", "log-Mel, F0, voicing and saliency of audio files (.npz)",
      ethead::tools::FeaturesMain},
+    {"flame-synth", "write a synthetic FLAME model and regions (tests, demos)",
+     ethead::tools::FlameSynthMain},
+    {"export", "FLAME sequence -> vertices (.npy) or meshes (.obj/.ply)",
+     ethead::tools::ExportMain},
+#ifdef ETHEAD_WITH_RENDER
+    {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
+     ethead::tools::RenderMain},
+#endif
 };
 
 void PrintUsage(FILE* out) {
