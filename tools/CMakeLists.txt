@@ -1,5 +1,6 @@
-add_executable(ethead ethead.cc info.cc features.cc flame_synth.cc export.cc)
-target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::flame)
+add_executable(ethead ethead.cc info.cc features.cc flame_synth.cc export.cc eval.cc)
+target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::flame ethead::metrics
+                      ethead::data)
 if(TARGET ethead_render)
   target_sources(ethead PRIVATE render.cc)
   target_link_libraries(ethead PRIVATE ethead::render)

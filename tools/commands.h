@@ -10,6 +10,7 @@ int InfoMain(int argc, char** argv);
 int FeaturesMain(int argc, char** argv);
 int FlameSynthMain(int argc, char** argv);
 int ExportMain(int argc, char** argv);
+int EvalMain(int argc, char** argv);
 #ifdef ETHEAD_WITH_RENDER
 int RenderMain(int argc, char** argv);
 #endif

@@ -25,6 +25,8 @@ const Command kCommands[] = {
      ethead::tools::FlameSynthMain},
     {"export", "FLAME sequence -> vertices (.npy) or meshes (.obj/.ply)",
      ethead::tools::ExportMain},
+    {"eval", "LVE, EVE, FDD, BA, FID_k of predicted vs ground-truth sequence folders",
+     ethead::tools::EvalMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},

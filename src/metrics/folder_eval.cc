@@ -68,42 +68,6 @@ std::vector<SequencePair> MatchSequenceFolders(const std::string& gt_dir,
   return pairs;
 }
 
-FlameSequence ReadFlameSequence(const std::string& path) {
-  const io::TensorMap m = io::ReadNpz(path);
-  return WithContext(StrCat("sequence '", path, "'"), [&] {
-    FlameSequence s;
-    s.exp = io::NpzGet(m, "exp", path, 2);
-    s.jaw = io::NpzGet(m, "jaw", path, 2);
-    s.neck = io::NpzGet(m, "neck", path, 2);
-    const int64_t t = s.exp.size(0);
-    ETHEAD_CHECK(t > 0, "member 'exp' has no frames");
-    for (const auto& [name, x] :
-         {std::pair<const char*, const at::Tensor*>{"jaw", &s.jaw}, {"neck", &s.neck}}) {
-      ETHEAD_CHECK(x->size(1) == 3, "member '", name, "' has shape ", detail::ShapeString(*x),
-                   ", expected (T, 3)");
-      ETHEAD_CHECK(x->size(0) == t, "member '", name, "' has ", x->size(0), " frames, 'exp' has ",
-                   t);
-    }
-    for (const at::Tensor* x : {&s.exp, &s.jaw, &s.neck}) {
-      ETHEAD_CHECK(x->is_floating_point(), "FLAME parameters must be floating point, got ",
-                   x->scalar_type());
-    }
-    if (m.count("shape")) {
-      s.shape = m.at("shape");
-      if (s.shape.dim() == 2 && s.shape.size(0) == 1) s.shape = s.shape.squeeze(0);
-      ETHEAD_CHECK(s.shape.dim() == 1, "member 'shape' has shape ", detail::ShapeString(s.shape),
-                   ", expected (S)");
-    }
-    if (m.count("fps")) {
-      const at::Tensor f = m.at("fps");
-      ETHEAD_CHECK(f.numel() == 1, "member 'fps' must be a scalar");
-      s.fps = f.to(at::kDouble).item<double>();
-      ETHEAD_CHECK(s.fps > 0, "member 'fps' is ", s.fps, ", expected > 0");
-    }
-    return s;
-  });
-}
-
 MetricsReport EvaluateFolders(const std::string& gt_dir, const std::string& pred_dir,
                               const SequenceSkinner& skinner, const Regions& regions,
                               const MetricsConfig& config, const FolderEvalOptions& options) {
@@ -114,14 +78,11 @@ MetricsReport EvaluateFolders(const std::string& gt_dir, const std::string& pred
   Progress progress("eval", static_cast<int64_t>(pairs.size()), "seq");
   for (const auto& p : pairs) {
     WithContext(StrCat("clip '", p.name, "' ('", p.gt_path, "' vs '", p.pred_path, "')"), [&] {
-      const FlameSequence gt = ReadFlameSequence(p.gt_path);
-      const FlameSequence pred = ReadFlameSequence(p.pred_path);
-      ETHEAD_CHECK(gt.exp.size(1) == pred.exp.size(1), "ground truth has ", gt.exp.size(1),
-                   " expression coefficients, the prediction ", pred.exp.size(1));
-      ETHEAD_CHECK(gt.fps == 0 || pred.fps == 0 || std::abs(gt.fps - pred.fps) < 1e-6,
-                   "ground truth is at ", gt.fps, " fps, the prediction at ", pred.fps);
-      ETHEAD_CHECK(gt.shape.defined(), "the ground truth has no 'shape' (needed for vertices)");
-      if (pred.shape.defined()) {
+      const flame::FlameSequence gt = flame::ReadFlameSequence(p.gt_path);
+      const flame::FlameSequence pred = flame::ReadFlameSequence(p.pred_path);
+      ETHEAD_CHECK(std::abs(gt.fps - pred.fps) < 1e-6, "ground truth is at ", gt.fps,
+                   " fps, the prediction at ", pred.fps);
+      {
         const bool same =
             pred.shape.sizes() == gt.shape.sizes() &&
             pred.shape.to(at::kDouble).allclose(gt.shape.to(at::kDouble), /*rtol=*/0.0, 1e-6);

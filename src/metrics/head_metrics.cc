@@ -7,15 +7,31 @@
 #include <limits>
 
 #include "ethead/core/error.h"
-#include "rotation_util.h"
+#include "ethead/flame/rotations.h"
+#include "tensor_util.h"
 
 namespace ethead::metrics {
 
 std::vector<double> GeodesicSpeed(const at::Tensor& rotations, int64_t frames) {
-  const auto r = detail::RotationMatrices(rotations, frames, "rotations");
-  std::vector<double> out;
-  for (size_t t = 0; t + 1 < r.size(); ++t) out.push_back(detail::GeodesicAngle(r[t], r[t + 1]));
-  return out;
+  ETHEAD_CHECK(rotations.defined(), "rotations: tensor is missing");
+  const bool axis_angle = rotations.dim() == 2 && rotations.size(1) == 3;
+  const bool matrices = rotations.dim() == 3 && rotations.size(1) == 3 && rotations.size(2) == 3;
+  ETHEAD_CHECK(axis_angle || matrices,
+               "rotations: expected (T, 3) axis-angle or (T, 3, 3) rotation matrices, got ",
+               detail::ShapeString(rotations));
+  at::Tensor r = detail::ToCpuDouble(rotations, "rotations");
+  if (frames >= 0) {
+    ETHEAD_CHECK(frames <= r.size(0), "rotations: ", frames, " frames asked for, ", r.size(0),
+                 " available");
+    r = r.slice(0, 0, frames);
+  }
+  if (r.size(0) < 2) return {};
+  if (axis_angle) r = flame::AxisAngleToMatrix(r);
+  const int64_t t = r.size(0);
+  const at::Tensor angle =
+      flame::GeodesicDistance(r.slice(0, 0, t - 1), r.slice(0, 1, t)).contiguous();
+  const double* p = angle.data_ptr<double>();
+  return std::vector<double>(p, p + angle.numel());
 }
 
 std::vector<double> GaussianFilter1d(const std::vector<double>& x, double sigma, double truncate) {

@@ -17,3 +17,7 @@ set_tests_properties(cli.unknown_option_message PROPERTIES
   PASS_REGULAR_EXPRESSION "ethead info: error: ethead info: unknown option --bogus")
 add_test(NAME cli.bad_log_level COMMAND sh -c "ETHEAD_LOG_LEVEL=loud ${_ethead} info 2>&1; test $? -eq 1")
 set_tests_properties(cli.bad_log_level PROPERTIES PASS_REGULAR_EXPRESSION "unknown log level 'loud'")
+# ethead eval end to end on the synthetic FLAME model (tests/cli/eval_test.sh).
+add_test(NAME cli.eval COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/eval_test.sh ${_ethead} ${ETHEAD_PYTHON})
+set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "eval_cli_test: ok"
+                     ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")

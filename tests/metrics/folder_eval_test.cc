@@ -17,7 +17,7 @@ namespace ethead::metrics {
 namespace {
 namespace fs = std::filesystem;
 
-constexpr int64_t kV = 40, kE = 6, kS = 4;
+constexpr int64_t kV = 40, kE = 50, kS = 100;  // exp and shape as in sequence files
 
 at::Tensor Rotate(const at::Tensor& aa) {  // (T, 3) -> (T, 3, 3) by the matrix exponential
   const at::Tensor z = at::zeros_like(aa.select(1, 0));
@@ -61,10 +61,13 @@ io::TensorMap Sequence(int64_t t, uint64_t seed, const at::Tensor& shape) {
   m["exp"] =
       (at::sin(0.2 * tt + at::randn({1, kE}, at::kDouble)) + 0.1 * at::randn({t, kE}, at::kDouble))
           .to(at::kFloat);
-  m["jaw"] = 0.05 * at::sin(0.3 * tt + at::randn({1, 3}, at::kDouble));
-  m["neck"] = 0.1 * at::sin((0.05 + 0.02 * static_cast<double>(seed % 4)) * tt +
-                            at::randn({1, 3}, at::kDouble));
-  m["shape"] = shape;
+  // float32 like the files flame::ReadFlameSequence returns, so that the
+  // references see exactly the values the evaluation sees.
+  m["jaw"] = (0.05 * at::sin(0.3 * tt + at::randn({1, 3}, at::kDouble))).to(at::kFloat);
+  m["neck"] = (0.1 * at::sin((0.05 + 0.02 * static_cast<double>(seed % 4)) * tt +
+                             at::randn({1, 3}, at::kDouble)))
+                  .to(at::kFloat);
+  m["shape"] = shape.to(at::kFloat);
   m["fps"] = at::tensor(25.0);
   return m;
 }
@@ -95,12 +98,12 @@ TEST_F(FolderEval, MatchesReferencesOnSkinnedSequences) {
   io::TensorMap vin, bin, fin;
   const int n = 12;
   for (int i = 0; i < n; ++i) {
-    const at::Tensor shape = at::randn({kS}, at::kDouble);
+    const at::Tensor shape = at::randn({kS}, at::kFloat);
     const int64_t t = 50 + 7 * i;
     const std::string name = "clip" + std::to_string(100 + i);
     const io::TensorMap g = Sequence(t, 10 + i, shape);
     io::TensorMap p = Sequence(t + i % 3, 50 + i, shape);
-    if (i == 0) p["shape"] = at::zeros({kS}, at::kDouble);  // ignored, with a warning
+    if (i == 0) p["shape"] = at::zeros({kS}, at::kFloat);  // ignored, with a warning
     Write("gt", name, g);
     Write("pred", name, p);
     // The reference inputs: the same skinning, computed here, the prediction cut.
@@ -146,7 +149,7 @@ TEST_F(FolderEval, MatchesReferencesOnSkinnedSequences) {
 
 TEST_F(FolderEval, UnmatchedAndMismatchedFiles) {
   const LinearSkinner skin;
-  const at::Tensor shape = at::zeros({kS}, at::kDouble);
+  const at::Tensor shape = at::zeros({kS}, at::kFloat);
   Write("gt", "a", Sequence(20, 1, shape));
   Write("gt", "b", Sequence(20, 2, shape));
   Write("pred", "a", Sequence(20, 3, shape));
@@ -169,7 +172,7 @@ TEST_F(FolderEval, UnmatchedAndMismatchedFiles) {
   bad["exp"] = at::zeros({20, kE + 1});
   Write("pred", "a", bad);
   m = message();
-  EXPECT_NE(m.find("expression coefficients"), std::string::npos) << m;
+  EXPECT_NE(m.find("member 'exp' has shape"), std::string::npos) << m;
   EXPECT_NE(m.find("a.npz"), std::string::npos) << m;
 
   bad = Sequence(20, 3, shape);
@@ -182,7 +185,7 @@ TEST_F(FolderEval, UnmatchedAndMismatchedFiles) {
   bad["jaw"] = at::zeros({19, 3});
   Write("pred", "a", bad);
   m = message();
-  EXPECT_NE(m.find("'jaw' has 19 frames"), std::string::npos) << m;
+  EXPECT_NE(m.find("member 'jaw' has shape"), std::string::npos) << m;
 
   Write("pred", "a", Sequence(15, 3, shape));  // shorter than the ground truth
   m = message();

@@ -1,7 +1,7 @@
 // Evaluation of two folders of sequence files, the library side of
 // `ethead eval`: pair ground-truth and predicted `<clip>.npz` files by name,
-// read FLAME parameters in the shared sequence format (exp [T,50], jaw [T,3],
-// neck [T,3], shape [100], fps), turn them into vertices and joint
+// read FLAME parameters in the shared sequence format (flame::ReadFlameSequence:
+// exp [T,50], jaw [T,3], neck [T,3], shape [100], fps), turn them into vertices and joint
 // trajectories through a SequenceSkinner, and run the Evaluator.
 //
 // The skinning is an interface so that this code does not depend on how FLAME
@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "ethead/flame/sequence.h"
 #include "ethead/metrics/evaluator.h"
 
 namespace ethead::metrics {
@@ -30,21 +31,6 @@ struct SequencePair {
 // only (listing the unmatched names of both sides).
 std::vector<SequencePair> MatchSequenceFolders(const std::string& gt_dir,
                                                const std::string& pred_dir);
-
-// FLAME parameters of one sequence file.
-struct FlameSequence {
-  at::Tensor exp;    // (T, E)
-  at::Tensor jaw;    // (T, 3) axis-angle
-  at::Tensor neck;   // (T, 3) axis-angle: the head rotation
-  at::Tensor shape;  // (S), undefined when the file has none
-  double fps = 0.0;  // 0 when the file has none
-  int64_t frames() const { return exp.size(0); }
-};
-
-// Reads and checks a sequence file: exp, jaw and neck present with T rows,
-// jaw and neck with 3 columns, shape 1-D, fps a positive scalar. Errors name
-// the file and the member.
-FlameSequence ReadFlameSequence(const std::string& path);
 
 class SequenceSkinner {
  public:
@@ -70,9 +56,9 @@ struct FolderEvalOptions {
 
 // Evaluates every matched pair. The ground truth's `shape` is used for both
 // sides (the prediction is of the same subject; a prediction's own `shape`
-// is ignored, with a warning when it differs). Throws naming the files when
-// exp widths or fps disagree, and for a prediction shorter than its ground
-// truth under the default length policy.
+// is ignored, with a warning when it differs). Throws naming the files when a
+// file does not read as a sequence, when the frame rates disagree, and for a
+// prediction shorter than its ground truth under the default length policy.
 MetricsReport EvaluateFolders(const std::string& gt_dir, const std::string& pred_dir,
                               const SequenceSkinner& skinner, const Regions& regions,
                               const MetricsConfig& config, const FolderEvalOptions& options = {});

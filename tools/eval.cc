@@ -1,0 +1,66 @@
+// ethead eval: the paper's metrics table for folders of predicted and
+// ground-truth FLAME sequences.
+#include <cstdio>
+
+#include "commands.h"
+#include "ethead/core/args.h"
+#include "ethead/core/config.h"
+#include "ethead/core/device.h"
+#include "ethead/data/protocols.h"
+#include "ethead/flame/flame_model.h"
+#include "ethead/flame/regions.h"
+#include "ethead/io/file_util.h"
+#include "ethead/metrics/flame_skinner.h"
+#include "ethead/metrics/folder_eval.h"
+
+namespace ethead::tools {
+
+int EvalMain(int argc, char** argv) {
+  std::string flame_path, regions_path, gt, pred, output, markdown, config_file, device = "cpu";
+  std::vector<std::string> sets;
+  bool per_emotion = false, signed_fdd = false;
+  ArgParser args("ethead eval",
+                 "ethead eval --flame model.npz --regions regions.npz --gt <folder> "
+                 "--pred <folder> --output report.json [--markdown report.md] [options]",
+                 "Computes LVE, EVE, FDD (zero head pose), BA and FID_k (head motion) over "
+                 "the sequence files <clip>.npz of two folders, matched by name; predictions "
+                 "are cut to the ground-truth length. Writes a JSON report and optionally the "
+                 "paper's table in Markdown (LVE x1e-5, EVE x1e-6, FDD x1e-7, BA x1e-1, "
+                 "FID x1e-2). Definitions: docs/metrics.md.");
+  args.AddString("flame", &flame_path, "FLAME model .npz (tools/convert_flame.py)", true);
+  args.AddString("regions", &regions_path, "vertex regions .npz (lips, eye_region, forehead)",
+                 true);
+  args.AddString("gt", &gt, "folder of ground-truth sequence .npz files", true);
+  args.AddString("pred", &pred, "folder of predicted sequence .npz files", true);
+  args.AddString("output", &output, "JSON report to write", true);
+  args.AddString("markdown", &markdown, "also write the Markdown table here");
+  args.AddFlag("per-emotion", &per_emotion, "add one row per emotion (RAVDESS / MEAD names)");
+  args.AddFlag("signed-fdd", &signed_fdd, "CodeTalker's signed FDD instead of |D_gt - D_pred|");
+  args.AddString("config", &config_file, "metrics config JSON (see MetricsConfig)");
+  args.AddRepeated("set", &sets, "override a config key, e.g. --set beat_average_over=gt");
+  args.AddString("device", &device, "auto, cpu or cuda[:N] for the skinning (default cpu)");
+  args.SetEpilog(
+      "examples:\n"
+      "  ethead eval --flame model.npz --regions regions.npz --gt data/test --pred out/test \\\n"
+      "      --output report.json --markdown report.md --per-emotion\n");
+  if (!args.Parse(argc, argv)) return 0;
+  metrics::MetricsConfig defaults;
+  defaults.per_emotion = per_emotion;
+  defaults.fdd_signed = signed_fdd;
+  const auto config = ResolveConfig<metrics::MetricsConfig>(config_file, sets, defaults);
+  const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
+  const flame::FlameRegions regions = flame::FlameRegions::Load(regions_path, model.num_vertices());
+  const metrics::Regions r{regions.Get("lips"), regions.Union({"eye_region", "forehead"})};
+  metrics::FolderEvalOptions options;
+  options.emotion_of = data::EmotionOfClip;
+  const metrics::MetricsReport report =
+      metrics::EvaluateFolders(gt, pred, metrics::FlameSkinner(model), r, config, options);
+  io::WriteFileAtomic(output, report.ToJson().dump(2) + "\n");
+  const std::string table = report.ToMarkdown();
+  if (!markdown.empty()) io::WriteFileAtomic(markdown, table);
+  std::printf("%s\nwrote %s%s%s\n", table.c_str(), output.c_str(), markdown.empty() ? "" : " and ",
+              markdown.c_str());
+  return 0;
+}
+
+}  // namespace ethead::tools
