@@ -39,6 +39,7 @@ include(ethead_component)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/backbones)
 add_subdirectory(tools)
 
 if(ETHEAD_BUILD_TESTS)

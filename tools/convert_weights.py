@@ -262,6 +262,15 @@ def convert_emotion2vec(state, conf):
     return tensors, config
 
 
+def _plain(v):
+    """OmegaConf DictConfig / ListConfig (fairseq checkpoints) -> dict / list."""
+    if hasattr(v, "keys") and hasattr(v, "__getitem__"):
+        return {str(k): _plain(v[k]) for k in v.keys()}
+    if isinstance(v, (list, tuple)) or type(v).__name__ == "ListConfig":
+        return [_plain(x) for x in v]
+    return v
+
+
 def _numbers(v):
     if isinstance(v, dict):
         return {k: _numbers(x) for k, x in v.items()}
@@ -302,8 +311,10 @@ def convert(model, src, out, config_path=None):
         if not os.path.exists(config_path):
             raise ConvertError(f"no config.json for '{src}' (looked for '{config_path}'; pass --config)")
         state = _torch_load(src)
-        if isinstance(state, dict) and "state_dict" in state:
+        if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
             state = state["state_dict"]
+        if isinstance(state, dict) and isinstance(state.get("model"), dict):
+            state = state["model"]  # a training checkpoint: weights under `model`
         tensors, config = convert_wavlm(state, _load_config_file(config_path))
     elif model == "emotion2vec":
         ckpt = _torch_load(src)
@@ -327,11 +338,12 @@ def convert(model, src, out, config_path=None):
                     conf = _load_config_file(side)
         if conf is None:
             raise ConvertError(f"no architecture for '{src}': pass --config config.yaml")
-        conf = json.loads(json.dumps(conf, default=str))  # OmegaConf/dataclass-free plain dict
+        conf = json.loads(json.dumps(_plain(conf), default=str))  # OmegaConf-free plain dict
         tensors, config = convert_emotion2vec(ckpt["model"], conf)
     else:
         raise ConvertError(f"unknown --model '{model}' (wavlm or emotion2vec)")
     if out.endswith(".safetensors"):
+        os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
         weights, cfg_out = out, os.path.join(os.path.dirname(out) or ".", "config.json")
     else:
         os.makedirs(out, exist_ok=True)

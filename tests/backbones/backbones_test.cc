@@ -1,0 +1,277 @@
+// Parity of WavLM and emotion2vec with their reference implementations (HF
+// transformers' WavLMModel; the official FunASR emotion2vec code), on the
+// random-weight fixtures written by make_fixtures.py, plus loading errors,
+// frame alignment and the fine-tuning switches.
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <torch/autograd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "ethead/backbones/align.h"
+#include "ethead/backbones/emotion2vec.h"
+#include "ethead/backbones/wavlm.h"
+#include "ethead/core/error.h"
+#include "ethead/io/npy.h"
+#include "ethead/io/safetensors.h"
+
+namespace fs = std::filesystem;
+using namespace ethead;
+using namespace ethead::backbones;
+
+namespace {
+
+const std::string kFixtures = std::string(ETHEAD_SOURCE_DIR) + "/tests/backbones/fixtures/";
+
+double MaxAbs(const at::Tensor& a, const at::Tensor& b) {
+  EXPECT_EQ(a.sizes(), b.sizes());
+  return (a.to(at::kDouble) - b.to(at::kDouble)).abs().max().item<double>();
+}
+
+std::string TempDir(const std::string& name) {
+  fs::path p = fs::temp_directory_path() / ("ethead_backbones_" + name + "_" +
+                                            std::to_string(::getpid()));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+template <typename Fn>
+std::string ErrorOf(Fn&& fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void CheckWavLM(const std::string& name) {
+  WavLM model = LoadWavLM(kFixtures + name + ".safetensors");
+  io::TensorMap ref = io::ReadNpz(kFixtures + name + ".npz");
+  at::Tensor audio = ref.at("audio");
+  at::Tensor expected = ref.at("hidden_states");  // (L + 1, B, T, C)
+  WavLMOutput out;
+  {
+    torch::InferenceMode guard;
+    out = model->forward(audio);
+  }
+  ASSERT_EQ(static_cast<int64_t>(out.hidden_states.size()), expected.size(0));
+  ASSERT_EQ(out.last().size(1), model->config().NumFrames(audio.size(1)));
+  for (size_t i = 0; i < out.hidden_states.size(); ++i) {
+    double err = MaxAbs(out.hidden_states[i], expected[i]);
+    EXPECT_LE(err, 1e-4) << name << " hidden state " << i;
+    EXPECT_GT(expected[i].abs().max().item<double>(), 0.1);  // a real signal, not zeros
+  }
+  EXPECT_LE(MaxAbs(out.extract_features, ref.at("extract_features")), 1e-4) << name;
+}
+
+}  // namespace
+
+TEST(WavLM, MatchesHFGroupNormPostLN) { CheckWavLM("wavlm_group_postln"); }
+
+TEST(WavLM, MatchesHFLayerNormPreLN) { CheckWavLM("wavlm_layer_preln"); }
+
+TEST(Emotion2vec, MatchesOfficialModel) {
+  Emotion2vec model = LoadEmotion2vec(kFixtures + "emotion2vec_tiny.safetensors");
+  io::TensorMap ref = io::ReadNpz(kFixtures + "emotion2vec_tiny.npz");
+  at::Tensor audio = ref.at("audio");
+  at::Tensor expected = ref.at("hidden_states");  // (depth + 1, B, T, C)
+  Emotion2vecOutput out;
+  {
+    torch::InferenceMode guard;
+    out = model->forward(audio);
+  }
+  ASSERT_EQ(static_cast<int64_t>(out.hidden_states.size()), expected.size(0));
+  for (size_t i = 0; i < out.hidden_states.size(); ++i)
+    EXPECT_LE(MaxAbs(out.hidden_states[i], expected[i]), 1e-4) << "hidden state " << i;
+  EXPECT_LE(MaxAbs(out.frames(), ref.at("x")), 1e-4);
+  EXPECT_LE(MaxAbs(out.utterance(), ref.at("utterance")), 1e-4);
+  EXPECT_EQ(out.frames().size(1), model->config().NumFrames(audio.size(1)));
+}
+
+TEST(Emotion2vec, AlibiSlopesFollowTheReferenceRule) {
+  // Powers of two: geometric from 2^(-8/n). 12 heads: the 8-head slopes, then
+  // every other slope of the 16-head set (the reference's interleaving).
+  auto s8 = AlibiSlopes(8), s16 = AlibiSlopes(16), s12 = AlibiSlopes(12);
+  for (int i = 0; i < 8; ++i) EXPECT_DOUBLE_EQ(s8[i], std::pow(2.0, -(i + 1.0)));
+  ASSERT_EQ(s12.size(), 12u);
+  for (int i = 0; i < 8; ++i) EXPECT_DOUBLE_EQ(s12[i], s8[i]);
+  for (int i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(s12[8 + i], s16[2 * i]);
+}
+
+TEST(Backbones, WrongModelIsNamed) {
+  std::string e = ErrorOf([] { LoadWavLM(kFixtures + "emotion2vec_tiny.safetensors"); });
+  EXPECT_NE(e.find("holds no WavLM weights"), std::string::npos) << e;
+  EXPECT_NE(e.find("emotion2vec"), std::string::npos) << e;
+  e = ErrorOf([] { LoadEmotion2vec(kFixtures + "wavlm_group_postln.safetensors"); });
+  EXPECT_NE(e.find("holds no emotion2vec weights"), std::string::npos) << e;
+  EXPECT_NE(e.find("WavLM"), std::string::npos) << e;
+}
+
+TEST(Backbones, TruncatedFileIsNamed) {
+  const std::string dir = TempDir("trunc");
+  const std::string src = kFixtures + "wavlm_group_postln.safetensors";
+  const std::string dst = dir + "/wavlm_group_postln.safetensors";
+  fs::copy_file(kFixtures + "wavlm_group_postln.json", dir + "/wavlm_group_postln.json");
+  std::ifstream in(src, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::ofstream(dst, std::ios::binary).write(bytes.data(), bytes.size() / 2);
+  std::string e = ErrorOf([&] { LoadWavLM(dst); });
+  EXPECT_FALSE(e.empty());
+  EXPECT_NE(e.find(dst), std::string::npos) << e;
+  fs::remove_all(dir);
+}
+
+TEST(Backbones, MismatchesAreAllListed) {
+  const std::string dir = TempDir("mismatch");
+  io::TensorMap t = io::LoadSafeTensors(kFixtures + "emotion2vec_tiny.safetensors");
+  for (auto& [k, v] : t) v = v.clone();
+  t.erase("blocks.1.mlp.fc1.bias");
+  t["blocks.0.attn.proj.weight"] = at::zeros({3, 3});
+  t["blocks.0.surprise"] = at::zeros({2});
+  io::SaveSafeTensors(dir + "/m.safetensors", t);
+  std::string e = ErrorOf([&] {
+    LoadEmotion2vec(dir + "/m.safetensors", kFixtures + "emotion2vec_tiny.yaml");
+  });
+  EXPECT_NE(e.find("1 missing: blocks.1.mlp.fc1.bias"), std::string::npos) << e;
+  EXPECT_NE(e.find("1 unexpected: blocks.0.surprise"), std::string::npos) << e;
+  EXPECT_NE(e.find("blocks.0.attn.proj.weight: file (3, 3), model (48, 48)"), std::string::npos)
+      << e;
+  fs::remove_all(dir);
+}
+
+TEST(Backbones, MissingConfigIsNamed) {
+  const std::string dir = TempDir("nocfg");
+  fs::copy_file(kFixtures + "wavlm_layer_preln.safetensors", dir + "/w.safetensors");
+  std::string e = ErrorOf([&] { LoadWavLM(dir + "/w.safetensors"); });
+  EXPECT_NE(e.find("no configuration found"), std::string::npos) << e;
+  EXPECT_NE(e.find("config.json"), std::string::npos) << e;
+  fs::remove_all(dir);
+}
+
+TEST(Backbones, AudioShorterThanReceptiveField) {
+  WavLM wavlm = LoadWavLM(kFixtures + "wavlm_group_postln.safetensors");
+  Emotion2vec e2v = LoadEmotion2vec(kFixtures + "emotion2vec_tiny.safetensors");
+  EXPECT_EQ(wavlm->config().ReceptiveField(), 400);
+  EXPECT_EQ(e2v->config().ReceptiveField(), 400);
+  torch::InferenceMode guard;
+  std::string e = ErrorOf([&] { wavlm->forward(at::zeros({1, 399})); });
+  EXPECT_NE(e.find("399 samples is shorter than the receptive field of 400"), std::string::npos)
+      << e;
+  e = ErrorOf([&] { e2v->forward(at::zeros({1, 399})); });
+  EXPECT_NE(e.find("shorter than the receptive field of 400"), std::string::npos) << e;
+  // Exactly the receptive field gives one frame; the HF count floor((S-400)/320)+1 in general.
+  EXPECT_EQ(wavlm->forward(at::randn({1, 400})).last().size(1), 1);
+  EXPECT_EQ(e2v->forward(at::randn({1, 400})).frames().size(1), 1);
+  for (int64_t s : {400, 719, 720, 16000, 16399, 160000})
+    EXPECT_EQ(wavlm->config().NumFrames(s), (s - 400) / 320 + 1) << s;
+}
+
+TEST(Align, MotionFramesAreExactForAnyDuration) {
+  EXPECT_EQ(MotionFrames(16000), 25);
+  EXPECT_EQ(MotionFrames(160000), 250);
+  EXPECT_EQ(MotionFrames(8000 + 320), 13);  // 0.52 s -> 13
+  EXPECT_EQ(MotionFrames(16000 / 25 * 7 + 319), 7);  // 7.4985 frames rounds down
+  EXPECT_EQ(MotionFrames(16000 / 50 * 3), 2);  // 1.5 frames: halves round away from zero
+  for (int64_t s = 400; s < 40000; s += 997) {
+    const double frames = s / 16000.0 * 25.0;
+    const int64_t n = MotionFrames(s);
+    EXPECT_LE(std::abs(n - frames), 0.5) << s;
+  }
+}
+
+TEST(Align, LinearAlignCornersInterpolation) {
+  at::Tensor x = at::randn({2, 49, 5}, at::kDouble);
+  const int64_t n = 25;
+  at::Tensor y = ResampleFrames(x, n);
+  ASSERT_EQ(y.sizes(), (at::IntArrayRef{2, n, 5}));
+  auto xa = x.accessor<double, 3>();
+  auto ya = y.accessor<double, 3>();
+  for (int64_t b = 0; b < 2; ++b)
+    for (int64_t i = 0; i < n; ++i) {
+      double pos = i * (49.0 - 1) / (n - 1);  // align_corners: ends map to ends
+      int64_t lo = static_cast<int64_t>(std::floor(pos));
+      int64_t hi = std::min<int64_t>(lo + 1, 48);
+      double w = pos - lo;
+      for (int64_t c = 0; c < 5; ++c)
+        EXPECT_NEAR(ya[b][i][c], (1 - w) * xa[b][lo][c] + w * xa[b][hi][c], 1e-12);
+    }
+  // Any duration: the WavLM frame count of the clip becomes round(duration * 25).
+  for (int64_t s : {400, 1234, 16000, 33333, 160000}) {
+    const int64_t t = (s - 400) / 320 + 1;
+    at::Tensor f = AlignToMotion(at::randn({1, t, 3}), s);
+    EXPECT_EQ(f.size(1), std::max<int64_t>(1, MotionFrames(s))) << s;
+  }
+  EXPECT_EQ(ResampleFrames(at::ones({1, 1, 4}), 6).size(1), 6);
+}
+
+TEST(FineTune, FreezeWavLMFeatureExtractor) {
+  WavLM model = LoadWavLM(kFixtures + "wavlm_group_postln.safetensors");
+  model->train();
+  model->FreezeFeatureExtractor(true);
+  for (auto& p : model->named_parameters())
+    EXPECT_EQ(p.value().requires_grad(), p.key().rfind("feature_extractor.", 0) != 0) << p.key();
+  at::Tensor loss = model->forward(at::randn({1, 4000})).last().pow(2).mean();
+  loss.backward();
+  for (auto& p : model->named_parameters()) {
+    const bool frozen = p.key().rfind("feature_extractor.", 0) == 0;
+    EXPECT_EQ(p.value().grad().defined(), !frozen) << p.key();
+  }
+  model->FreezeFeatureExtractor(false);
+  for (auto& p : model->parameters()) EXPECT_TRUE(p.requires_grad());
+}
+
+TEST(FineTune, TrainOnlyLastEmotion2vecBlocks) {
+  Emotion2vec model = LoadEmotion2vec(kFixtures + "emotion2vec_tiny.safetensors");
+  model->train();
+  model->TrainOnlyLastBlocks(1);  // depth 3: blocks.2 only
+  at::Tensor loss = model->forward(at::randn({1, 4000})).frames().pow(2).mean();
+  loss.backward();
+  int trained = 0;
+  for (auto& p : model->named_parameters()) {
+    const bool train = p.key().rfind("blocks.2.", 0) == 0;
+    EXPECT_EQ(p.value().requires_grad(), train) << p.key();
+    EXPECT_EQ(p.value().grad().defined(), train) << p.key();
+    trained += train;
+  }
+  EXPECT_EQ(trained, 12);
+  model->TrainOnlyLastBlocks(3);
+  for (auto& p : model->parameters()) EXPECT_TRUE(p.requires_grad());
+}
+
+TEST(Backbones, ConvertedOfficialCheckpointsLoad) {
+  // tools/convert_weights.py on checkpoints written the way the originals are
+  // (a torch.save'd state dict + config.json; a dict with `model` and `cfg`),
+  // then loaded here with the config.json it writes.
+  const std::string dir = TempDir("convert");
+  const std::string cmd = std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR +
+                          "/tests/backbones/convert_weights_test.py --make-originals " + dir;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const std::string conv = std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR +
+                           "/tools/convert_weights.py";
+  ASSERT_EQ(std::system((conv + " --model wavlm " + dir + "/wavlm " + dir + "/wavlm_out").c_str()), 0);
+  ASSERT_EQ(std::system((conv + " --model emotion2vec " + dir + "/e2v/model.pt " + dir +
+                         "/e2v_out/model.safetensors").c_str()),
+            0);
+  {
+    WavLM model = LoadWavLM(dir + "/wavlm_out/model.safetensors");
+    io::TensorMap ref = io::ReadNpz(kFixtures + "wavlm_group_postln.npz");
+    torch::InferenceMode guard;
+    auto out = model->forward(ref.at("audio"));
+    EXPECT_LE(MaxAbs(out.last(), ref.at("hidden_states")[-1]), 1e-4);
+  }
+  {
+    Emotion2vec model = LoadEmotion2vec(dir + "/e2v_out/model.safetensors");
+    io::TensorMap ref = io::ReadNpz(kFixtures + "emotion2vec_tiny.npz");
+    torch::InferenceMode guard;
+    auto out = model->forward(ref.at("audio"));
+    EXPECT_LE(MaxAbs(out.frames(), ref.at("x")), 1e-4);
+  }
+  fs::remove_all(dir);
+}
