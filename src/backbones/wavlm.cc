@@ -331,8 +331,11 @@ WavLMOutput WavLMImpl::forward(const at::Tensor& waveform) {
     out.hidden_states.push_back(h);
     h = layer->forward(h, position_bias);
   }
-  if (config_.do_stable_layer_norm) h = enc_layer_norm_->forward(h);
+  // transformers 5.x (the reference the fixtures come from) keeps the last
+  // layer's raw output in hidden_states and applies the final pre-LN layer norm
+  // only to last_hidden_state (4.x put the normed state in both).
   out.hidden_states.push_back(h);
+  out.last_hidden_state = config_.do_stable_layer_norm ? enc_layer_norm_->forward(h) : h;
   return out;
 }
 

@@ -69,6 +69,7 @@ void CheckWavLM(const std::string& name) {
     EXPECT_GT(expected[i].abs().max().item<double>(), 0.1);  // a real signal, not zeros
   }
   EXPECT_LE(MaxAbs(out.extract_features, ref.at("extract_features")), 1e-4) << name;
+  EXPECT_LE(MaxAbs(out.last_hidden_state, ref.at("last_hidden_state")), 1e-4) << name;
 }
 
 }  // namespace
@@ -264,7 +265,7 @@ TEST(Backbones, ConvertedOfficialCheckpointsLoad) {
     io::TensorMap ref = io::ReadNpz(kFixtures + "wavlm_group_postln.npz");
     torch::InferenceMode guard;
     auto out = model->forward(ref.at("audio"));
-    EXPECT_LE(MaxAbs(out.last(), ref.at("hidden_states")[-1]), 1e-4);
+    EXPECT_LE(MaxAbs(out.last(), ref.at("last_hidden_state")), 1e-4);
   }
   {
     Emotion2vec model = LoadEmotion2vec(dir + "/e2v_out/model.safetensors");

@@ -67,14 +67,16 @@ struct WavLMConfig {
   int64_t NumFrames(int64_t samples) const;
 };
 
-// Hidden states in HF order: (layers + 1) tensors of (B, T, hidden_size):
-// the encoder input after the positional embedding (and, post-LN, its layer
-// norm), then every layer's output; for pre-LN the last one has the final
-// layer norm applied.
+// Outputs in HF order (transformers 5.x): `hidden_states` are (layers + 1)
+// tensors of (B, T, hidden_size): the encoder input after the positional
+// embedding (and, post-LN, its layer norm), then every layer's output.
+// `last_hidden_state` is the last layer's output, with the encoder's final
+// layer norm for pre-LN (large); post-LN it equals hidden_states.back().
 struct WavLMOutput {
   std::vector<at::Tensor> hidden_states;
-  at::Tensor extract_features;  // (B, T, conv_dim[-1]): layer-normed conv features
-  const at::Tensor& last() const { return hidden_states.back(); }
+  at::Tensor last_hidden_state;  // (B, T, hidden_size)
+  at::Tensor extract_features;   // (B, T, conv_dim[-1]): layer-normed conv features
+  const at::Tensor& last() const { return last_hidden_state; }
 };
 
 class WavLMFeatureEncoderImpl : public torch::nn::Module {
