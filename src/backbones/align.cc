@@ -9,8 +9,8 @@
 namespace ethead::backbones {
 
 int64_t MotionFrames(int64_t samples, double sample_rate, double fps) {
-  ETHEAD_CHECK(sample_rate > 0 && fps > 0, "MotionFrames: sample rate ", sample_rate,
-               " and fps ", fps, " must be positive");
+  ETHEAD_CHECK(sample_rate > 0 && fps > 0, "MotionFrames: sample rate ", sample_rate, " and fps ",
+               fps, " must be positive");
   ETHEAD_CHECK(samples >= 0, "MotionFrames: negative sample count ", samples);
   // samples * fps / rate in one division keeps e.g. 16000 * 25 / 16000 exact.
   return static_cast<int64_t>(std::llround(static_cast<double>(samples) * fps / sample_rate));

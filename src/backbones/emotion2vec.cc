@@ -63,7 +63,8 @@ Emotion2vecConfig Emotion2vecConfig::FromModelConf(const Json& in, const std::st
 }
 
 std::vector<std::tuple<int64_t, int64_t, int64_t>> Emotion2vecConfig::ConvLayers() const {
-  // Grammar: term ('+' term)*, term = '[' tuple (',' tuple)* ']' ('*' int)?, tuple = '(' int ',' int ',' int ')'.
+  // Grammar: term ('+' term)*, term = '[' tuple (',' tuple)* ']' ('*' int)?, tuple = '(' int ','
+  // int ',' int ')'.
   std::vector<std::tuple<int64_t, int64_t, int64_t>> out;
   const std::string& s = feature_encoder_spec;
   size_t i = 0;
@@ -122,10 +123,11 @@ std::vector<std::tuple<int64_t, int64_t, int64_t>> Emotion2vecConfig::ConvLayers
 void Emotion2vecConfig::Validate() const {
   ETHEAD_CHECK(embed_dim > 0 && num_heads > 0 && embed_dim % num_heads == 0, "embed_dim ",
                embed_dim, " must be a positive multiple of num_heads ", num_heads);
-  ETHEAD_CHECK(depth >= 1 && prenet_depth >= 0, "depth ", depth, " / prenet_depth ",
-               prenet_depth, " out of range");
-  ETHEAD_CHECK(!layer_norm_first, "layer_norm_first = true is not supported (the published "
-                                  "emotion2vec models are post-LN)");
+  ETHEAD_CHECK(depth >= 1 && prenet_depth >= 0, "depth ", depth, " / prenet_depth ", prenet_depth,
+               " out of range");
+  ETHEAD_CHECK(!layer_norm_first,
+               "layer_norm_first = true is not supported (the published "
+               "emotion2vec models are post-LN)");
   ETHEAD_CHECK(extractor_mode == "layer_norm", "extractor_mode '", extractor_mode,
                "' is not supported (layer_norm)");
   ETHEAD_CHECK(conv_pos_depth >= 1 && embed_dim % conv_pos_groups == 0, "conv_pos_depth ",
@@ -197,7 +199,9 @@ at::Tensor Emotion2vecBlockImpl::forward(const at::Tensor& x, const at::Tensor& 
   const int64_t b = x.size(0), n = x.size(1), c = x.size(2);
   const int64_t h = config_.num_heads, d = c / h;
   const bool train = is_training();
-  auto drop = [&](const at::Tensor& y, double p) { return train && p > 0 ? at::dropout(y, p, true) : y; };
+  auto drop = [&](const at::Tensor& y, double p) {
+    return train && p > 0 ? at::dropout(y, p, true) : y;
+  };
   // qkv: (B, N, 3, H, D) -> 3 x (B, H, N, D)
   at::Tensor qkv = qkv_->forward(x).view({b, n, 3, h, d}).permute({2, 0, 3, 1, 4});
   at::Tensor q = qkv[0] * std::pow(static_cast<double>(d), -0.5);
@@ -237,8 +241,7 @@ Emotion2vecImpl::Emotion2vecImpl(const Emotion2vecConfig& config)
   int idx = 0;
   for (auto& [dim, k, s] : config.ConvLayers()) {
     auto seq = std::make_shared<torch::nn::Module>();
-    auto conv =
-        torch::nn::Conv1d(torch::nn::Conv1dOptions(in, dim, k).stride(s).bias(false));
+    auto conv = torch::nn::Conv1d(torch::nn::Conv1dOptions(in, dim, k).stride(s).bias(false));
     seq->register_module("0", conv);
     auto ln_holder = std::make_shared<torch::nn::Module>();
     auto ln = torch::nn::LayerNorm(torch::nn::LayerNormOptions({dim}));
@@ -271,15 +274,16 @@ Emotion2vecImpl::Emotion2vecImpl(const Emotion2vecConfig& config)
   if (config.conv_pos_pre_ln) {
     // Sequential(LayerNorm, Sequential(T, blocks..., T)): keys "0." and "1.<i>.0".
     auto outer = std::make_shared<torch::nn::Module>();
-    pos_pre_ln_ = outer->register_module("0", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c})));
+    pos_pre_ln_ =
+        outer->register_module("0", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c})));
     outer->register_module("1", rpe);
     audio->register_module("relative_positional_encoder", outer);
   } else {
     audio->register_module("relative_positional_encoder", rpe);
   }
 
-  extra_tokens_ = audio->register_parameter("extra_tokens",
-                                            torch::zeros({1, config.num_extra_tokens, c}));
+  extra_tokens_ =
+      audio->register_parameter("extra_tokens", torch::zeros({1, config.num_extra_tokens, c}));
   if (config.use_alibi_encoder) {
     const int64_t layers =
         config.learned_alibi_scale_per_layer ? config.prenet_depth + config.depth : 1;
@@ -315,7 +319,8 @@ Emotion2vecImpl::Emotion2vecImpl(const Emotion2vecConfig& config)
 
 at::Tensor Emotion2vecImpl::AlibiBias(int64_t frames, const at::Tensor& like) {
   // -|i - j| * slope_h, (1, H, T, T), float32 as in the reference.
-  auto pos = torch::arange(frames, torch::TensorOptions().dtype(torch::kFloat).device(like.device()));
+  auto pos =
+      torch::arange(frames, torch::TensorOptions().dtype(torch::kFloat).device(like.device()));
   at::Tensor dist = -(pos.unsqueeze(0) - pos.unsqueeze(1)).abs();
   return alibi_slopes_.to(like.device()).view({1, -1, 1, 1}) * dist.unsqueeze(0);
 }
@@ -352,7 +357,7 @@ Emotion2vecOutput Emotion2vecImpl::forward(const at::Tensor& waveform) {
 
   at::Tensor x = waveform;
   if (config_.normalize) x = at::layer_norm(x.to(torch::kFloat), {x.size(1)});  // per utterance
-  x = x.to(dtype).unsqueeze(1);  // (B, 1, S)
+  x = x.to(dtype).unsqueeze(1);                                                 // (B, 1, S)
   for (size_t i = 0; i < local_convs_.size(); ++i) {
     x = local_convs_[i]->forward(x);
     // Fp32LayerNorm over channels.
@@ -381,10 +386,12 @@ Emotion2vecOutput Emotion2vecImpl::forward(const at::Tensor& waveform) {
   if (config_.use_alibi_encoder) {
     bias = AlibiBias(t, x);
     // learned per-head scale, clamped at 0 as in the reference; (1, H, 1, 1)
-    if (alibi_scale_.size(0) == 1) bias = bias * alibi_scale_.clamp_min(0).squeeze(0).to(torch::kFloat);
+    if (alibi_scale_.size(0) == 1)
+      bias = bias * alibi_scale_.clamp_min(0).squeeze(0).to(torch::kFloat);
     if (e > 0) bias = at::constant_pad_nd(bias, {e, 0, e, 0}, 0.0);
   }
-  if (e > 0) x = at::cat({extra_tokens_.to(x.scalar_type()).expand({x.size(0), e, x.size(2)}), x}, 1);
+  if (e > 0)
+    x = at::cat({extra_tokens_.to(x.scalar_type()).expand({x.size(0), e, x.size(2)}), x}, 1);
 
   auto scaled = [&](int64_t layer) {
     if (!bias.defined() || alibi_scale_.size(0) == 1) return bias;
@@ -440,8 +447,9 @@ Emotion2vec LoadEmotion2vec(const std::string& weights, const std::string& confi
     if (cfg.empty()) {
       fs::path w(weights);
       const std::string stem = (w.parent_path() / w.stem()).string();
-      cfg = detail::FindConfig(weights, {stem + ".json", (w.parent_path() / "config.json").string(),
-                                         stem + ".yaml", (w.parent_path() / "config.yaml").string()});
+      cfg =
+          detail::FindConfig(weights, {stem + ".json", (w.parent_path() / "config.json").string(),
+                                       stem + ".yaml", (w.parent_path() / "config.yaml").string()});
     }
     Emotion2vecConfig config =
         Emotion2vecConfig::FromModelConf(detail::LoadConfigFile(cfg), "'" + cfg + "'");

@@ -82,9 +82,8 @@ void WavLMConfig::Validate() const {
                " must be a multiple of num_conv_pos_embedding_groups ",
                num_conv_pos_embedding_groups);
   ETHEAD_CHECK(num_hidden_layers >= 1, "num_hidden_layers must be >= 1, got ", num_hidden_layers);
-  ETHEAD_CHECK(num_buckets >= 4 && max_bucket_distance > num_buckets / 4,
-               "num_buckets ", num_buckets, " / max_bucket_distance ", max_bucket_distance,
-               " are out of range");
+  ETHEAD_CHECK(num_buckets >= 4 && max_bucket_distance > num_buckets / 4, "num_buckets ",
+               num_buckets, " / max_bucket_distance ", max_bucket_distance, " are out of range");
   ETHEAD_CHECK(hidden_act == "gelu", "hidden_act '", hidden_act, "' is not supported (gelu)");
   ETHEAD_CHECK(feat_extract_activation == "gelu", "feat_extract_activation '",
                feat_extract_activation, "' is not supported (gelu)");
@@ -121,10 +120,10 @@ WavLMFeatureEncoderImpl::WavLMFeatureEncoderImpl(const WavLMConfig& config) : co
   for (size_t i = 0; i < config.conv_dim.size(); ++i) {
     auto layer = std::make_shared<torch::nn::Module>();
     int64_t in = i == 0 ? 1 : config.conv_dim[i - 1];
-    auto conv = torch::nn::Conv1d(
-        torch::nn::Conv1dOptions(in, config.conv_dim[i], config.conv_kernel[i])
-            .stride(config.conv_stride[i])
-            .bias(config.conv_bias));
+    auto conv =
+        torch::nn::Conv1d(torch::nn::Conv1dOptions(in, config.conv_dim[i], config.conv_kernel[i])
+                              .stride(config.conv_stride[i])
+                              .bias(config.conv_bias));
     layer->register_module("conv", conv);
     convs_.push_back(conv);
     if (config.feat_extract_norm == "layer") {
@@ -190,7 +189,7 @@ at::Tensor WavLMAttentionImpl::ComputeBias(int64_t length) {
   large_b = at::minimum(large_b, at::full_like(large_b, half - 1));
   buckets = buckets + at::where(is_small, rel, large_b);
   at::Tensor values = rel_attn_embed_->forward(buckets);  // (T, T, H)
-  return values.permute({2, 0, 1}).unsqueeze(0);         // (1, H, T, T)
+  return values.permute({2, 0, 1}).unsqueeze(0);          // (1, H, T, T)
 }
 
 at::Tensor WavLMAttentionImpl::forward(const at::Tensor& x, at::Tensor& position_bias) {
@@ -201,9 +200,9 @@ at::Tensor WavLMAttentionImpl::forward(const at::Tensor& x, at::Tensor& position
   // Gate of the relative position bias from the (per-head) input.
   at::Tensor gated = x.view({b, t, h, d}).permute({0, 2, 1, 3});  // (B, H, T, D)
   at::Tensor proj = gru_rel_pos_linear_->forward(gated).view({b, h, t, 2, 4}).sum(-1);
-  auto gates = at::sigmoid(proj).chunk(2, -1);                     // 2 x (B, H, T, 1)
+  auto gates = at::sigmoid(proj).chunk(2, -1);  // 2 x (B, H, T, 1)
   at::Tensor gate = gates[0] * (gates[1] * gru_rel_pos_const_ - 1.0) + 2.0;
-  at::Tensor bias = gate * position_bias.to(x.scalar_type());      // (B, H, T, T)
+  at::Tensor bias = gate * position_bias.to(x.scalar_type());  // (B, H, T, T)
 
   auto heads = [&](const at::Tensor& y) { return y.view({b, t, h, d}).transpose(1, 2); };
   at::Tensor q = heads(q_proj_->forward(x)) * std::pow(static_cast<double>(d), -0.5);
@@ -231,8 +230,8 @@ WavLMEncoderLayerImpl::WavLMEncoderLayerImpl(const WavLMConfig& config,
   };
   layer_norm_ = register_module("layer_norm", ln());
   auto ff = std::make_shared<torch::nn::Module>();
-  intermediate_dense_ = ff->register_module("intermediate_dense",
-                                            torch::nn::Linear(c, config.intermediate_size));
+  intermediate_dense_ =
+      ff->register_module("intermediate_dense", torch::nn::Linear(c, config.intermediate_size));
   output_dense_ =
       ff->register_module("output_dense", torch::nn::Linear(config.intermediate_size, c));
   register_module("feed_forward", ff);
@@ -243,7 +242,8 @@ at::Tensor WavLMEncoderLayerImpl::forward(const at::Tensor& x, at::Tensor& posit
   const bool train = is_training();
   auto feed_forward = [&](const at::Tensor& y) {
     at::Tensor z = at::gelu(intermediate_dense_->forward(y));
-    if (train && config_.activation_dropout > 0) z = at::dropout(z, config_.activation_dropout, true);
+    if (train && config_.activation_dropout > 0)
+      z = at::dropout(z, config_.activation_dropout, true);
     z = output_dense_->forward(z);
     if (train && config_.hidden_dropout > 0) z = at::dropout(z, config_.hidden_dropout, true);
     return z;
@@ -268,10 +268,9 @@ WavLMImpl::WavLMImpl(const WavLMConfig& config) : config_(config) {
   auto fp = std::make_shared<torch::nn::Module>();
   fp_layer_norm_ = fp->register_module(
       "layer_norm",
-      torch::nn::LayerNorm(torch::nn::LayerNormOptions({config.conv_dim.back()})
-                               .eps(config.layer_norm_eps)));
-  fp_projection_ =
-      fp->register_module("projection", torch::nn::Linear(config.conv_dim.back(), c));
+      torch::nn::LayerNorm(
+          torch::nn::LayerNormOptions({config.conv_dim.back()}).eps(config.layer_norm_eps)));
+  fp_projection_ = fp->register_module("projection", torch::nn::Linear(config.conv_dim.back(), c));
   register_module("feature_projection", fp);
 
   auto encoder = std::make_shared<torch::nn::Module>();
@@ -282,7 +281,8 @@ WavLMImpl::WavLMImpl(const WavLMConfig& config) : config_(config) {
                                     .groups(config.num_conv_pos_embedding_groups)));
   encoder->register_module("pos_conv_embed", pos);
   enc_layer_norm_ = encoder->register_module(
-      "layer_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c}).eps(config.layer_norm_eps)));
+      "layer_norm",
+      torch::nn::LayerNorm(torch::nn::LayerNormOptions({c}).eps(config.layer_norm_eps)));
   auto layers = encoder->register_module("layers", torch::nn::ModuleList());
   for (int64_t i = 0; i < config.num_hidden_layers; ++i) {
     layers_.push_back(WavLMEncoderLayer(config, i == 0));
@@ -297,12 +297,12 @@ void WavLMImpl::FreezeFeatureExtractor(bool freeze) {
 }
 
 WavLMOutput WavLMImpl::forward(const at::Tensor& waveform) {
-  ETHEAD_CHECK(waveform.dim() == 2, "WavLM: expected a waveform batch (B, S), got ",
-               waveform.dim(), " dimensions");
+  ETHEAD_CHECK(waveform.dim() == 2, "WavLM: expected a waveform batch (B, S), got ", waveform.dim(),
+               " dimensions");
   const int64_t rf = config_.ReceptiveField();
   ETHEAD_CHECK(waveform.size(1) >= rf, "WavLM: audio of ", waveform.size(1),
-               " samples is shorter than the receptive field of ", rf, " samples (",
-               rf / 16.0, " ms at 16 kHz)");
+               " samples is shorter than the receptive field of ", rf, " samples (", rf / 16.0,
+               " ms at 16 kHz)");
   const bool train = is_training();
   at::Tensor x = waveform.to(pos_conv_->weight.scalar_type());
   at::Tensor features;
@@ -344,9 +344,10 @@ WavLMOutput WavLMImpl::forward(const at::Tensor& waveform) {
 namespace {
 
 bool WavLMIgnorable(const std::string& k) {
-  static const char* kPrefixes[] = {"quantizer.",  "project_q.",  "project_hid.", "lm_head.",
-                                    "projector.",  "classifier.", "tdnn.",        "objective.",
-                                    "feature_extractor_adapter.", "layer_weights"};
+  static const char* kPrefixes[] = {"quantizer.",   "project_q.", "project_hid.",
+                                    "lm_head.",     "projector.", "classifier.",
+                                    "tdnn.",        "objective.", "feature_extractor_adapter.",
+                                    "layer_weights"};
   if (k == "masked_spec_embed") return true;
   for (const char* p : kPrefixes)
     if (k.rfind(p, 0) == 0) return true;
@@ -384,8 +385,8 @@ WavLM LoadWavLM(const std::string& weights, const std::string& config_path) {
     if (t.count(gk) && t.count(vk)) {
       at::Tensor g = t.at(gk).to(torch::kFloat), v = t.at(vk).to(torch::kFloat);
       ETHEAD_CHECK(v.dim() == 3 && g.numel() == v.size(2), "'", weights,
-                   "': weight norm tensors of the positional convolution have shapes ",
-                   g.sizes(), " and ", v.sizes());
+                   "': weight norm tensors of the positional convolution have shapes ", g.sizes(),
+                   " and ", v.sizes());
       at::Tensor norm = v.pow(2).sum(at::IntArrayRef{0, 1}, /*keepdim=*/true).sqrt();
       t[p + "weight"] = v * (g.reshape({1, 1, -1}) / norm);
       t.erase(gk);

@@ -38,7 +38,8 @@ void LoadInto(torch::nn::Module& module, const io::TensorMap& tensors, const std
               const std::set<std::string>& skip,
               const std::function<bool(const std::string&)>& ignorable) {
   std::vector<std::pair<std::string, at::Tensor>> targets;
-  for (auto& p : module.named_parameters(/*recurse=*/true)) targets.emplace_back(p.key(), p.value());
+  for (auto& p : module.named_parameters(/*recurse=*/true))
+    targets.emplace_back(p.key(), p.value());
   for (auto& b : module.named_buffers(/*recurse=*/true)) {
     if (!skip.count(b.key())) targets.emplace_back(b.key(), b.value());
   }
@@ -71,8 +72,8 @@ void LoadInto(torch::nn::Module& module, const io::TensorMap& tensors, const std
   torch::NoGradGuard no_grad;
   for (auto& [name, target] : targets) {
     const at::Tensor& src = tensors.at(name);
-    ETHEAD_CHECK(src.is_floating_point() || !target.is_floating_point(), origin, ": tensor '",
-                 name, "' is not floating point");
+    ETHEAD_CHECK(src.is_floating_point() || !target.is_floating_point(), origin, ": tensor '", name,
+                 "' is not floating point");
     target.copy_(src.to(target.scalar_type()));
   }
 }
@@ -161,7 +162,8 @@ Json ParseSimpleYaml(const std::string& text, const std::string& origin) {
     if (Trim(line).empty()) continue;
     int indent = 0;
     while (indent < static_cast<int>(line.size()) && line[indent] == ' ') ++indent;
-    ETHEAD_CHECK(line[indent] != '\t', origin, ":", line_no, ": tabs are not valid YAML indentation");
+    ETHEAD_CHECK(line[indent] != '\t', origin, ":", line_no,
+                 ": tabs are not valid YAML indentation");
     std::string body = Trim(line);
     if (body.rfind("- ", 0) == 0 || body == "-") {
       // Block lists are not needed by the configs we read: keep them out.
@@ -191,10 +193,11 @@ Json ParseSimpleYaml(const std::string& text, const std::string& origin) {
         break;
       }
     }
-    ETHEAD_CHECK(colon != std::string::npos, origin, ":", line_no,
-                 ": expected 'key: value', got '", body, "'");
+    ETHEAD_CHECK(colon != std::string::npos, origin, ":", line_no, ": expected 'key: value', got '",
+                 body, "'");
     std::string key = Trim(body.substr(0, colon));
-    if (key.size() >= 2 && (key.front() == '\'' || key.front() == '"')) key = key.substr(1, key.size() - 2);
+    if (key.size() >= 2 && (key.front() == '\'' || key.front() == '"'))
+      key = key.substr(1, key.size() - 2);
     std::string value = Trim(body.substr(colon + 1));
     if (value.empty()) {
       pending_key = key;

@@ -34,8 +34,8 @@ double MaxAbs(const at::Tensor& a, const at::Tensor& b) {
 }
 
 std::string TempDir(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("ethead_backbones_" + name + "_" +
-                                            std::to_string(::getpid()));
+  fs::path p =
+      fs::temp_directory_path() / ("ethead_backbones_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   fs::create_directories(p);
   return p.string();
@@ -137,9 +137,8 @@ TEST(Backbones, MismatchesAreAllListed) {
   t["blocks.0.attn.proj.weight"] = at::zeros({3, 3});
   t["blocks.0.surprise"] = at::zeros({2});
   io::SaveSafeTensors(dir + "/m.safetensors", t);
-  std::string e = ErrorOf([&] {
-    LoadEmotion2vec(dir + "/m.safetensors", kFixtures + "emotion2vec_tiny.yaml");
-  });
+  std::string e = ErrorOf(
+      [&] { LoadEmotion2vec(dir + "/m.safetensors", kFixtures + "emotion2vec_tiny.yaml"); });
   EXPECT_NE(e.find("1 missing: blocks.1.mlp.fc1.bias"), std::string::npos) << e;
   EXPECT_NE(e.find("1 unexpected: blocks.0.surprise"), std::string::npos) << e;
   EXPECT_NE(e.find("blocks.0.attn.proj.weight: file (3, 3), model (48, 48)"), std::string::npos)
@@ -177,9 +176,9 @@ TEST(Backbones, AudioShorterThanReceptiveField) {
 TEST(Align, MotionFramesAreExactForAnyDuration) {
   EXPECT_EQ(MotionFrames(16000), 25);
   EXPECT_EQ(MotionFrames(160000), 250);
-  EXPECT_EQ(MotionFrames(8000 + 320), 13);  // 0.52 s -> 13
+  EXPECT_EQ(MotionFrames(8000 + 320), 13);           // 0.52 s -> 13
   EXPECT_EQ(MotionFrames(16000 / 25 * 7 + 319), 7);  // 7.4985 frames rounds down
-  EXPECT_EQ(MotionFrames(16000 / 50 * 3), 2);  // 1.5 frames: halves round away from zero
+  EXPECT_EQ(MotionFrames(16000 / 50 * 3), 2);        // 1.5 frames: halves round away from zero
   for (int64_t s = 400; s < 40000; s += 997) {
     const double frames = s / 16000.0 * 25.0;
     const int64_t n = MotionFrames(s);
@@ -254,11 +253,13 @@ TEST(Backbones, ConvertedOfficialCheckpointsLoad) {
   const std::string cmd = std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR +
                           "/tests/backbones/convert_weights_test.py --make-originals " + dir;
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  const std::string conv = std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR +
-                           "/tools/convert_weights.py";
-  ASSERT_EQ(std::system((conv + " --model wavlm " + dir + "/wavlm " + dir + "/wavlm_out").c_str()), 0);
+  const std::string conv =
+      std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR + "/tools/convert_weights.py";
+  ASSERT_EQ(std::system((conv + " --model wavlm " + dir + "/wavlm " + dir + "/wavlm_out").c_str()),
+            0);
   ASSERT_EQ(std::system((conv + " --model emotion2vec " + dir + "/e2v/model.pt " + dir +
-                         "/e2v_out/model.safetensors").c_str()),
+                         "/e2v_out/model.safetensors")
+                            .c_str()),
             0);
   {
     WavLM model = LoadWavLM(dir + "/wavlm_out/model.safetensors");

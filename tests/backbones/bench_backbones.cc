@@ -49,7 +49,8 @@ int Speed(int argc, char** argv) {
   std::string device = "cpu", dtype = "both";
   double seconds = 10;
   int64_t iters = 5;
-  ArgParser args("backbones_bench speed", "[options]", "Speed of WavLM-base-plus and emotion2vec-base");
+  ArgParser args("backbones_bench speed", "[options]",
+                 "Speed of WavLM-base-plus and emotion2vec-base");
   args.AddString("device", &device, "cpu | cuda[:N] | auto");
   args.AddString("dtype", &dtype, "fp32 | bf16 | both");
   args.AddDouble("seconds", &seconds, "audio length in seconds (default 10)");
@@ -108,13 +109,14 @@ int Parity(const std::string& dir) {
                  " states, reference ", expected.size(0));
     double err = 0, scale = 0;
     for (size_t i = 0; i < got.size(); ++i) {
-      err = std::max(err, (got[i].to(at::kDouble) - expected[i].to(at::kDouble)).abs().max().item<double>());
+      err = std::max(
+          err, (got[i].to(at::kDouble) - expected[i].to(at::kDouble)).abs().max().item<double>());
       scale = std::max(scale, expected[i].abs().max().item<double>());
     }
     std::printf("%-16s %zu states of (%lld, %lld, %lld): max abs error %.3g (max |value| %.3g)\n",
                 name.c_str(), got.size(), static_cast<long long>(got[0].size(0)),
-                static_cast<long long>(got[0].size(1)), static_cast<long long>(got[0].size(2)),
-                err, scale);
+                static_cast<long long>(got[0].size(1)), static_cast<long long>(got[0].size(2)), err,
+                scale);
     worst = std::max(worst, err);
     ++checked;
   }

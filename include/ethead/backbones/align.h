@@ -21,8 +21,8 @@ int64_t MotionFrames(int64_t samples, double sample_rate = 16000.0, double fps =
 at::Tensor ResampleFrames(const at::Tensor& features, int64_t frames);
 
 // Both steps for a clip of `samples` audio samples: (B, T, C) -> (B, MotionFrames, C).
-at::Tensor AlignToMotion(const at::Tensor& features, int64_t samples,
-                         double sample_rate = 16000.0, double fps = 25.0);
+at::Tensor AlignToMotion(const at::Tensor& features, int64_t samples, double sample_rate = 16000.0,
+                         double fps = 25.0);
 
 }  // namespace ethead::backbones
 

@@ -77,7 +77,7 @@ struct Emotion2vecOutput {
   // main block's output, extra tokens removed.
   std::vector<at::Tensor> hidden_states;
   const at::Tensor& frames() const { return hidden_states.back(); }  // (B, T, C)
-  at::Tensor utterance() const;                                       // (B, C): mean over T
+  at::Tensor utterance() const;                                      // (B, C): mean over T
 };
 
 // One data2vec "AltBlock": fused-qkv attention with an additive bias, GELU MLP.
