@@ -14,6 +14,7 @@
 #include <string>
 
 #include "ethead/backbones/align.h"
+#include "ethead/backbones/embed.h"
 #include "ethead/backbones/emotion2vec.h"
 #include "ethead/backbones/wavlm.h"
 #include "ethead/core/error.h"
@@ -276,4 +277,43 @@ TEST(Backbones, ConvertedOfficialCheckpointsLoad) {
     EXPECT_LE(MaxAbs(out.frames(), ref.at("x")), 1e-4);
   }
   fs::remove_all(dir);
+}
+
+TEST(Embed, LayersRatesAndErrors) {
+  io::TensorMap ref = io::ReadNpz(kFixtures + "wavlm_layer_preln.npz");
+  at::Tensor audio = ref.at("audio")[0].contiguous();
+  const int64_t n = audio.size(0);
+  EmbedOptions o;
+  o.model = "wavlm";
+  o.weights = kFixtures + "wavlm_layer_preln.safetensors";
+  o.device = "cpu";
+  io::TensorMap last = Embedder(o).Embed(audio.data_ptr<float>(), n);
+  EXPECT_LE(MaxAbs(last.at("features"), ref.at("last_hidden_state")[0]), 1e-4);
+  EXPECT_DOUBLE_EQ(last.at("frame_rate").item<double>(), 50.0);
+  o.layer = "all";
+  io::TensorMap all = Embedder(o).Embed(audio.data_ptr<float>(), n);
+  EXPECT_LE(MaxAbs(all.at("features"), ref.at("hidden_states").select(1, 0)), 1e-4);
+  o.layer = "1";
+  o.fps = 25;
+  io::TensorMap one = Embedder(o).Embed(audio.data_ptr<float>(), n);
+  EXPECT_EQ(one.at("features").size(0), MotionFrames(n));
+  EXPECT_LE(MaxAbs(one.at("features"),
+                   ResampleFrames(ref.at("hidden_states")[1].narrow(0, 0, 1), MotionFrames(n))[0]),
+            1e-4);
+  o.layer = "4";
+  std::string e = ErrorOf([&] { Embedder{o}; });
+  EXPECT_NE(e.find("--layer 4 is out of range"), std::string::npos) << e;
+  o.layer = "first";
+  e = ErrorOf([&] { Embedder{o}; });
+  EXPECT_NE(e.find("--layer must be"), std::string::npos) << e;
+
+  io::TensorMap eref = io::ReadNpz(kFixtures + "emotion2vec_tiny.npz");
+  EmbedOptions eo;
+  eo.model = "emotion2vec";
+  eo.weights = kFixtures + "emotion2vec_tiny.safetensors";
+  eo.device = "cpu";
+  at::Tensor a = eref.at("audio")[1].contiguous();
+  io::TensorMap r = Embedder(eo).Embed(a.data_ptr<float>(), a.size(0));
+  EXPECT_LE(MaxAbs(r.at("features"), eref.at("x")[1]), 1e-4);
+  EXPECT_LE(MaxAbs(r.at("utterance"), eref.at("utterance")[1]), 1e-4);
 }
