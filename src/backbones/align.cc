@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 
 #include <cmath>
+#include <vector>
 
 #include "ethead/core/error.h"
 
@@ -25,7 +26,8 @@ at::Tensor ResampleFrames(const at::Tensor& features, int64_t frames) {
   if (features.size(1) == 1) return features.expand({features.size(0), frames, features.size(2)});
   at::Tensor x = features.transpose(1, 2);  // (B, C, T)
   if (!x.is_floating_point()) x = x.to(at::kFloat);
-  at::Tensor y = at::upsample_linear1d(x, {frames}, /*align_corners=*/true);
+  const std::vector<int64_t> size = {frames};
+  at::Tensor y = at::upsample_linear1d(x, at::IntArrayRef(size), /*align_corners=*/true);
   return y.transpose(1, 2);
 }
 

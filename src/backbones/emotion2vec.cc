@@ -2,6 +2,7 @@
 
 #include <ATen/ATen.h>
 #include <torch/types.h>
+#include <torch/version.h>
 
 #include <cctype>
 #include <cmath>
@@ -175,6 +176,30 @@ at::Tensor Emotion2vecOutput::utterance() const { return frames().mean(1); }
 
 // --------------------------------------------------------------------------------- block
 
+namespace {
+
+// Attention with the reference's numerics: scaled scores, the bias added to
+// the first heads in float32, softmax in float32. qkv: 3 x (B, H, N, D).
+at::Tensor Attend(const at::Tensor& qkv, const at::Tensor& bias, int64_t b, int64_t n, int64_t c,
+                  int64_t h, int64_t d, double attn_drop) {
+  at::Tensor q = qkv[0] * std::pow(static_cast<double>(d), -0.5);
+  at::Tensor scores = at::matmul(q, qkv[1].transpose(-2, -1));  // (B, H, N, N)
+  if (bias.defined()) {
+    scores = scores.to(torch::kFloat);
+    const int64_t hb = bias.size(1);
+    if (hb == h) {
+      scores = scores + bias;
+    } else {
+      scores = at::cat({scores.narrow(1, 0, hb) + bias, scores.narrow(1, hb, h - hb)}, 1);
+    }
+  }
+  at::Tensor probs = at::softmax(scores, -1, at::kFloat).to(qkv.scalar_type());
+  if (attn_drop > 0) probs = at::dropout(probs, attn_drop, true);
+  return at::matmul(probs, qkv[2]).transpose(1, 2).reshape({b, n, c});
+}
+
+}  // namespace
+
 Emotion2vecBlockImpl::Emotion2vecBlockImpl(const Emotion2vecConfig& config) : config_(config) {
   const int64_t c = config.embed_dim;
   const int64_t hidden = static_cast<int64_t>(c * config.mlp_ratio);
@@ -204,21 +229,19 @@ at::Tensor Emotion2vecBlockImpl::forward(const at::Tensor& x, const at::Tensor& 
   };
   // qkv: (B, N, 3, H, D) -> 3 x (B, H, N, D)
   at::Tensor qkv = qkv_->forward(x).view({b, n, 3, h, d}).permute({2, 0, 3, 1, 4});
-  at::Tensor q = qkv[0] * std::pow(static_cast<double>(d), -0.5);
-  at::Tensor scores = at::matmul(q, qkv[1].transpose(-2, -1));  // (B, H, N, N)
-  if (bias.defined()) {
-    // The reference adds the bias to the first num_alibi_heads heads, in float32.
-    scores = scores.to(torch::kFloat);
-    const int64_t hb = bias.size(1);
-    if (hb == h) {
-      scores = scores + bias;
-    } else {
-      scores = at::cat({scores.narrow(1, 0, hb) + bias, scores.narrow(1, hb, h - hb)}, 1);
-    }
+  at::Tensor a;
+#if TORCH_VERSION_MAJOR >= 2
+  if (x.is_cuda() && (!bias.defined() || bias.size(1) == h)) {
+    // Fused kernel with the ALiBi bias (in the input's dtype); CPU keeps the
+    // explicit float32-score path the parity tests cover.
+    a = at::scaled_dot_product_attention(
+        qkv[0], qkv[1], qkv[2],
+        bias.defined() ? c10::optional<at::Tensor>(bias.to(x.scalar_type())) : c10::nullopt,
+        train ? config_.attention_dropout : 0.0);
+    a = a.transpose(1, 2).reshape({b, n, c});
   }
-  at::Tensor probs = at::softmax(scores, -1, at::kFloat).to(x.scalar_type());
-  probs = drop(probs, config_.attention_dropout);
-  at::Tensor a = at::matmul(probs, qkv[2]).transpose(1, 2).reshape({b, n, c});
+#endif
+  if (!a.defined()) a = Attend(qkv, bias, b, n, c, h, d, train ? config_.attention_dropout : 0.0);
   a = drop(proj_->forward(a), config_.encoder_dropout);
   // Post-LN (layer_norm_first = false): x = norm2(r + mlp(r)), r = norm1(x + attn(x)).
   at::Tensor r = norm1_->forward(x + a);

@@ -4,6 +4,7 @@
 #include <torch/nn/functional/activation.h>
 #include <torch/nn/functional/dropout.h>
 #include <torch/types.h>
+#include <torch/version.h>
 
 #include <cmath>
 #include <filesystem>
@@ -205,9 +206,19 @@ at::Tensor WavLMAttentionImpl::forward(const at::Tensor& x, at::Tensor& position
   at::Tensor bias = gate * position_bias.to(x.scalar_type());  // (B, H, T, T)
 
   auto heads = [&](const at::Tensor& y) { return y.view({b, t, h, d}).transpose(1, 2); };
-  at::Tensor q = heads(q_proj_->forward(x)) * std::pow(static_cast<double>(d), -0.5);
+  at::Tensor q = heads(q_proj_->forward(x));
   at::Tensor k = heads(k_proj_->forward(x));
   at::Tensor v = heads(v_proj_->forward(x));
+#if TORCH_VERSION_MAJOR >= 2
+  if (x.is_cuda()) {
+    // Fused kernel with the additive bias; CPU keeps the explicit path the
+    // parity tests cover.
+    const double p = is_training() ? config_.attention_dropout : 0.0;
+    at::Tensor o = at::scaled_dot_product_attention(q, k, v, bias, p);
+    return out_proj_->forward(o.transpose(1, 2).reshape({b, t, c}));
+  }
+#endif
+  q = q * std::pow(static_cast<double>(d), -0.5);
   at::Tensor scores = at::baddbmm(bias.reshape({b * h, t, t}), q.reshape({b * h, t, d}),
                                   k.reshape({b * h, t, d}).transpose(1, 2));
   at::Tensor probs = at::softmax(scores, -1, at::kFloat).to(x.scalar_type());
