@@ -1,4 +1,6 @@
 add_subdirectory(core)
 add_subdirectory(io)
+add_subdirectory(nn)
+add_subdirectory(diffusion)
 add_subdirectory(cli)
 add_subdirectory(backbones)
