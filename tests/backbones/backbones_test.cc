@@ -11,8 +11,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <string>
 
+#include "../../src/backbones/weights_util.h"
 #include "ethead/backbones/align.h"
 #include "ethead/backbones/embed.h"
 #include "ethead/backbones/emotion2vec.h"
@@ -316,4 +318,41 @@ TEST(Embed, LayersRatesAndErrors) {
   io::TensorMap r = Embedder(eo).Embed(a.data_ptr<float>(), a.size(0));
   EXPECT_LE(MaxAbs(r.at("features"), eref.at("x")[1]), 1e-4);
   EXPECT_LE(MaxAbs(r.at("utterance"), eref.at("utterance")[1]), 1e-4);
+}
+
+TEST(Config, YamlReaderAgreesWithPyYAML) {
+  // The model_conf of the fixture's config.yaml, read by our reader and by
+  // PyYAML (numbers PyYAML leaves as strings, like 1e-05, compared as numbers).
+  const std::string yaml = kFixtures + "emotion2vec_tiny.yaml";
+  const std::string dir = TempDir("yaml");
+  const std::string cmd =
+      std::string(ETHEAD_PYTHON) +
+      " -c \"import yaml, json, sys; json.dump(yaml.safe_load(open(sys.argv[1])),"
+      " open(sys.argv[2], 'w'))\" " +
+      yaml + " " + dir + "/py.json";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  Json py = LoadJsonFile(dir + "/py.json");
+  Json ours = ethead::backbones::detail::LoadConfigFile(yaml);
+  std::function<void(const Json&, const Json&, const std::string&)> same =
+      [&](const Json& a, const Json& b, const std::string& path) {
+        if (a.is_object()) {
+          ASSERT_TRUE(b.is_object()) << path;
+          EXPECT_EQ(a.size(), b.size()) << path;
+          for (auto it = a.begin(); it != a.end(); ++it) {
+            ASSERT_TRUE(b.contains(it.key())) << path << "." << it.key();
+            same(it.value(), b.at(it.key()), path + "." + it.key());
+          }
+        } else if (a.is_number() && b.is_string()) {
+          EXPECT_DOUBLE_EQ(a.get<double>(), std::stod(b.get<std::string>())) << path;
+        } else if (a.is_number()) {
+          EXPECT_DOUBLE_EQ(a.get<double>(), b.get<double>()) << path;
+        } else {
+          EXPECT_EQ(a, b) << path;
+        }
+      };
+  same(ours, py, "");
+  Emotion2vecConfig c = Emotion2vecConfig::FromModelConf(ours, yaml);
+  EXPECT_EQ(c.embed_dim, py["model_conf"]["embed_dim"].get<int64_t>());
+  EXPECT_EQ(c.ConvLayers().size(), 7u);
+  fs::remove_all(dir);
 }
