@@ -234,10 +234,10 @@ at::Tensor Emotion2vecBlockImpl::forward(const at::Tensor& x, const at::Tensor& 
   if (x.is_cuda() && (!bias.defined() || bias.size(1) == h)) {
     // Fused kernel with the ALiBi bias (in the input's dtype); CPU keeps the
     // explicit float32-score path the parity tests cover.
-    a = at::scaled_dot_product_attention(
-        qkv[0], qkv[1], qkv[2],
-        bias.defined() ? c10::optional<at::Tensor>(bias.to(x.scalar_type())) : c10::nullopt,
-        train ? config_.attention_dropout : 0.0);
+    c10::optional<at::Tensor> mask;
+    if (bias.defined()) mask = bias.to(x.scalar_type());
+    a = at::scaled_dot_product_attention(qkv[0], qkv[1], qkv[2], mask,
+                                         train ? config_.attention_dropout : 0.0);
     a = a.transpose(1, 2).reshape({b, n, c});
   }
 #endif
