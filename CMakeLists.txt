@@ -5,6 +5,7 @@ project(ethead VERSION 0.1.0 LANGUAGES CXX)
 # One library target per component under src/<component>, the CLI under tools/.
 
 option(ETHEAD_BUILD_TESTS "Build the test suite" ON)
+option(ETHEAD_BUILD_BENCHMARKS "Build the benchmark executables under bench/" ON)
 option(ETHEAD_WITH_OPENCV "Build the preview-video encoder (needs OpenCV)" ON)
 option(BUILD_SHARED_LIBS "Build the component libraries as shared libraries" ON)
 option(ETHEAD_WARNINGS_AS_ERRORS "Treat compiler warnings as errors" OFF)
@@ -39,10 +40,14 @@ include(ethead_component)
 
 add_subdirectory(src/core)
 add_subdirectory(src/io)
+add_subdirectory(src/audio)
 add_subdirectory(src/backbones)
 add_subdirectory(src/nn)
 add_subdirectory(src/diffusion)
 add_subdirectory(tools)
+if(ETHEAD_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
 
 if(ETHEAD_BUILD_TESTS)
   include(gtest)
