@@ -3,3 +3,6 @@ add_executable(audio_bench audio_bench.cc)
 target_link_libraries(audio_bench PRIVATE ethead::audio ethead::sndfile)
 target_compile_definitions(audio_bench PRIVATE ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            ETHEAD_PYTHON="${ETHEAD_PYTHON}")
+# Speed and full-size parity of the speech backbones. See docs/backbones.md.
+add_executable(backbones_bench backbones_bench.cc)
+target_link_libraries(backbones_bench PRIVATE ethead::backbones)

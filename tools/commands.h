@@ -8,6 +8,7 @@ namespace ethead::tools {
 // Each takes the arguments after the subcommand name and returns the exit code.
 int InfoMain(int argc, char** argv);
 int FeaturesMain(int argc, char** argv);
+int EmbedMain(int argc, char** argv);
 
 }  // namespace ethead::tools
 

@@ -21,6 +21,7 @@ const Command kCommands[] = {
     {"info", "versions, BLAS, threads and CUDA devices of this build", ethead::tools::InfoMain},
     {"features", "log-Mel, F0, voicing and saliency of audio files (.npz)",
      ethead::tools::FeaturesMain},
+    {"embed", "WavLM or emotion2vec features of audio files (.npz)", ethead::tools::EmbedMain},
 };
 
 void PrintUsage(FILE* out) {

@@ -1,0 +1,79 @@
+// ethead embed: WavLM or emotion2vec features of one audio file or of every
+// audio file in a folder tree, written as .npz.
+#include "ethead/backbones/embed.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "ethead/audio/decode.h"
+#include "ethead/audio/features.h"
+#include "ethead/core/args.h"
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/core/progress.h"
+#include "ethead/io/npy.h"
+
+namespace ethead::tools {
+
+int EmbedMain(int argc, char** argv) {
+  backbones::EmbedOptions o;
+  std::string input, output;
+  ArgParser args("ethead embed",
+                 "embed --model wavlm|emotion2vec --weights <file.safetensors> "
+                 "--input <file|folder> --output <file.npz|folder> [--layer N|all] [--fps N] "
+                 "[--device auto|cpu|cuda[:N]]",
+                 "Runs a speech backbone on audio (decoded and resampled to 16 kHz mono) and "
+                 "writes an .npz with features (frames, C), or (layers + 1, frames, C) for "
+                 "--layer all, frame_rate and num_samples (emotion2vec: also utterance (C)). "
+                 "Without --fps the model's 50 Hz frames are kept: floor((samples - 400) / 320) "
+                 "+ 1 of them; with --fps N, round(duration * N) frames by linear interpolation. "
+                 "The config is found beside the weights (config.json, or config.yaml for "
+                 "emotion2vec). A folder is processed recursively into a mirrored folder.");
+  args.AddString("model", &o.model, "wavlm | emotion2vec", /*required=*/true);
+  args.AddString("weights", &o.weights, ".safetensors (tools/convert_weights.py)", true);
+  args.AddString("config", &o.config, "config file, when not beside the weights");
+  args.AddString("input", &input, "audio file or folder", /*required=*/true);
+  args.AddString("output", &output, ".npz file (or folder) for a file; folder for a folder", true);
+  args.AddString("layer", &o.layer, "last (default) | all | hidden-state index (0 = input)");
+  args.AddDouble("fps", &o.fps, "resample to this frame rate (e.g. 25); default: 50 Hz frames");
+  args.AddString("device", &o.device, "auto (default) | cpu | cuda[:N]");
+  args.SetEpilog(
+      "examples:\n"
+      "  ethead embed --model wavlm --weights wavlm-base-plus/model.safetensors \\\n"
+      "      --input speech.wav --output speech_wavlm.npz --fps 25\n"
+      "  ethead embed --model emotion2vec --weights e2v/model.safetensors --input corpus/ \\\n"
+      "      --output e2v_feats/ --layer all\n");
+  if (!args.Parse(argc, argv)) return 0;
+
+  const backbones::Embedder embedder(o);
+  const auto jobs = audio::PlanFeatureJobs(input, output);
+  std::vector<std::string> failures;
+  Progress progress("embed", static_cast<int64_t>(jobs.size()), "files");
+  for (const auto& job : jobs) {
+    try {
+      WithContext("'" + job.input + "'", [&] {
+        const std::vector<float> signal = audio::LoadAudio(job.input, 16000);
+        io::TensorMap result = embedder.Embed(signal.data(), static_cast<int64_t>(signal.size()));
+        const auto parent = std::filesystem::path(job.output).parent_path();
+        if (!parent.empty()) std::filesystem::create_directories(parent);
+        io::WriteNpz(job.output, result);
+      });
+    } catch (const Error& e) {
+      spdlog::warn("skipped: {}", e.what());
+      failures.push_back(e.what());
+    }
+    progress.Advance();
+  }
+  progress.Finish();
+  spdlog::info("{} of {} file(s) written to '{}'", jobs.size() - failures.size(), jobs.size(),
+               output);
+  if (failures.empty()) return 0;
+  std::fprintf(stderr, "ethead embed: %zu of %zu file(s) failed:\n", failures.size(), jobs.size());
+  for (const auto& f : failures) std::fprintf(stderr, "  %s\n", f.c_str());
+  return 1;
+}
+
+}  // namespace ethead::tools
