@@ -356,3 +356,24 @@ TEST(Config, YamlReaderAgreesWithPyYAML) {
   EXPECT_EQ(c.ConvLayers().size(), 7u);
   fs::remove_all(dir);
 }
+
+TEST(Backbones, Bfloat16RunsCloseToFloat32) {
+  // bf16 is a speed option (no parity promise): outputs keep bf16 and stay
+  // within bf16's precision of the fp32 reference states.
+  io::TensorMap wref = io::ReadNpz(kFixtures + "wavlm_group_postln.npz");
+  io::TensorMap eref = io::ReadNpz(kFixtures + "emotion2vec_tiny.npz");
+  WavLM wavlm = LoadWavLM(kFixtures + "wavlm_group_postln.safetensors");
+  Emotion2vec e2v = LoadEmotion2vec(kFixtures + "emotion2vec_tiny.safetensors");
+  wavlm->to(at::kBFloat16);
+  e2v->to(at::kBFloat16);
+  torch::InferenceMode guard;
+  at::Tensor w = wavlm->forward(wref.at("audio")).last();
+  at::Tensor e = e2v->forward(eref.at("audio")).frames();
+  EXPECT_EQ(w.scalar_type(), at::kBFloat16);
+  EXPECT_EQ(e.scalar_type(), at::kBFloat16);
+  auto rel = [](const at::Tensor& a, const at::Tensor& b) {
+    return ((a.to(at::kFloat) - b).norm() / b.norm()).item<double>();
+  };
+  EXPECT_LT(rel(w, wref.at("last_hidden_state")), 0.05);
+  EXPECT_LT(rel(e, eref.at("x")), 0.05);
+}
