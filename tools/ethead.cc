@@ -21,6 +21,7 @@ const Command kCommands[] = {
     {"info", "versions, BLAS, threads and CUDA devices of this build", ethead::tools::InfoMain},
     {"features", "log-Mel, F0, voicing and saliency of audio files (.npz)",
      ethead::tools::FeaturesMain},
+    {"embed", "WavLM or emotion2vec features of audio files (.npz)", ethead::tools::EmbedMain},
     {"flame-synth", "write a synthetic FLAME model and regions (tests, demos)",
      ethead::tools::FlameSynthMain},
     {"export", "FLAME sequence -> vertices (.npy) or meshes (.obj/.ply)",

@@ -17,7 +17,7 @@ PACKAGES=(
   libegl-dev libegl-mesa0 libgl-dev libgles-dev libopengl-dev libosmesa6-dev
   # tests: GoogleTest, and the independent references run by /usr/bin/python3
   libgtest-dev python3 python3-numpy python3-scipy python3-torch python3-torchaudio
-  python3-soundfile praat espeak-ng libespeak-ng-dev
+  python3-soundfile python3-yaml praat espeak-ng libespeak-ng-dev
   # optional at run time: muxing audio into previews, plots
   ffmpeg gnuplot-nox
 )
