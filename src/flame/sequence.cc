@@ -5,6 +5,8 @@
 
 #include <cstdio>
 #include <cstring>
+#include <memory>
+#include <vector>
 
 #include "ethead/core/error.h"
 #include "ethead/core/progress.h"
@@ -64,27 +66,38 @@ void WriteFlameSequence(const std::string& path, const FlameSequence& seq) {
   io::WriteNpz(path, m);
 }
 
-at::Tensor SequenceVertices(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
-                            int64_t chunk_frames) {
+SkinnedFrames SkinFrames(const FlameModel& model, const at::Tensor& exp, const at::Tensor& jaw,
+                         const at::Tensor& neck, const at::Tensor& shape, int64_t chunk_frames,
+                         bool progress) {
   c10::InferenceMode guard;
-  ETHEAD_CHECK(chunk_frames > 0, "SequenceVertices: chunk_frames must be positive");
-  const int64_t T = seq.frames();
-  ETHEAD_CHECK(T > 0, "SequenceVertices: the sequence has no frames");
+  ETHEAD_CHECK(chunk_frames > 0, "SkinFrames: chunk_frames must be positive");
+  const int64_t T = exp.size(0);
+  ETHEAD_CHECK(T > 0, "SkinFrames: the sequence has no frames");
   auto opts = at::TensorOptions().device(model.device()).dtype(model.dtype());
-  at::Tensor out = at::empty({T, model.num_vertices(), 3}, at::kFloat);
-  Progress progress("skinning", T, "frames");
+  std::vector<at::Tensor> vertices, joints;
+  std::unique_ptr<Progress> bar;
+  if (progress) bar = std::make_unique<Progress>("skinning", T, "frames");
   for (int64_t t0 = 0; t0 < T; t0 += chunk_frames) {
     const int64_t t1 = std::min(T, t0 + chunk_frames);
     FlameParams p;
-    p.shape = seq.shape.to(opts).reshape({1, -1});
-    p.expression = seq.exp.slice(0, t0, t1).to(opts).unsqueeze(0);
-    p.jaw_pose = seq.jaw.slice(0, t0, t1).to(opts).unsqueeze(0);
-    if (!zero_pose) p.neck_pose = seq.neck.slice(0, t0, t1).to(opts).unsqueeze(0);
-    out.slice(0, t0, t1).copy_(model.Forward(p).vertices[0].to(at::kCPU, at::kFloat));
-    progress.Advance(t1 - t0);
+    p.shape = shape.to(opts).reshape({1, -1});
+    p.expression = exp.slice(0, t0, t1).to(opts).unsqueeze(0);
+    p.jaw_pose = jaw.slice(0, t0, t1).to(opts).unsqueeze(0);
+    if (neck.defined()) p.neck_pose = neck.slice(0, t0, t1).to(opts).unsqueeze(0);
+    FlameOutput out = model.Forward(p);
+    vertices.push_back(out.vertices[0].to(at::kCPU));
+    joints.push_back(out.joints[0].to(at::kCPU));
+    if (bar) bar->Advance(t1 - t0);
   }
-  progress.Finish();
-  return out;
+  if (bar) bar->Finish();
+  return {at::cat(vertices, 0), at::cat(joints, 0)};
+}
+
+at::Tensor SequenceVertices(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
+                            int64_t chunk_frames) {
+  return SkinFrames(model, seq.exp, seq.jaw, zero_pose ? at::Tensor() : seq.neck, seq.shape,
+                    chunk_frames, /*progress=*/true)
+      .vertices.to(at::kFloat);
 }
 
 MeshFormat ParseMeshFormat(const std::string& name) {

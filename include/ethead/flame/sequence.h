@@ -28,6 +28,18 @@ struct FlameSequence {
 FlameSequence ReadFlameSequence(const std::string& path);
 void WriteFlameSequence(const std::string& path, const FlameSequence& seq);
 
+// Skinning of T frames in chunks of `chunk_frames` on the model's device,
+// under InferenceMode: exp (T, E), jaw (T, 3), neck (T, 3) or undefined for
+// zero head pose, shape (S,). Returns vertices (T, V, 3) and joints (T, 5, 3)
+// on the CPU in the model's dtype. `progress` shows a progress bar.
+struct SkinnedFrames {
+  at::Tensor vertices;
+  at::Tensor joints;
+};
+SkinnedFrames SkinFrames(const FlameModel& model, const at::Tensor& exp, const at::Tensor& jaw,
+                         const at::Tensor& neck, const at::Tensor& shape, int64_t chunk_frames = 64,
+                         bool progress = false);
+
 // Meshes of every frame, (T, V, 3) float32 on the CPU, computed under
 // InferenceMode in chunks of `chunk_frames` on the model's device. With
 // `zero_pose` the head rotation (neck) is zeroed, as the vertex metrics want;
