@@ -4,34 +4,16 @@
 #define ETHEAD_TESTS_AUDIO_TEST_UTIL_H_
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
-#include <cstdio>
-#include <cstdlib>
-#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
 
+#include "common/test_util.h"
+
 namespace ethead::audio::testing {
 
-// A fresh folder under the system temp dir, removed at destruction.
-class TempDir {
- public:
-  TempDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "ethead_audio_XXXXXX").string();
-    path_ = mkdtemp(tmpl.data());
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  std::string operator/(const std::string& name) const { return path_ + "/" + name; }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+using ethead::testing::TempDir;
 
 template <typename T>
 void WriteRaw(const std::string& path, const std::vector<T>& v) {
@@ -57,13 +39,7 @@ struct CommandResult {
 
 inline CommandResult RunCommand(const std::string& command) {
   CommandResult r;
-  FILE* p = popen((command + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
-  const int status = pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.exit_code = ethead::testing::RunCommand(command, &r.output);
   return r;
 }
 

@@ -28,6 +28,7 @@ class TempDir {
   }
   const std::string& path() const { return path_; }
   std::string operator/(const std::string& name) const { return path_ + "/" + name; }
+  std::string Path(const std::string& name) const { return *this / name; }
 
  private:
   std::string path_;
