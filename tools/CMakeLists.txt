@@ -1,6 +1,8 @@
-add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc)
+add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc prep.cc
+                      train.cc)
 target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::backbones
-                                     ethead::flame ethead::metrics ethead::data)
+                                     ethead::flame ethead::metrics ethead::data
+                                     ethead::train)
 if(TARGET ethead_render)
   target_sources(ethead PRIVATE render.cc)
   target_link_libraries(ethead PRIVATE ethead::render)

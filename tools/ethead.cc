@@ -28,6 +28,8 @@ const Command kCommands[] = {
      ethead::tools::ExportMain},
     {"eval", "LVE, EVE, FDD, BA, FID_k of predicted vs ground-truth sequence folders",
      ethead::tools::EvalMain},
+    {"prep", "prep 3d: cache the speech features of 3D clips", ethead::tools::PrepMain},
+    {"train", "train the face and head diffusion generators", ethead::tools::TrainMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},

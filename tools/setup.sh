@@ -10,6 +10,8 @@ PACKAGES=(
   # LibTorch 1.13 (CPU) and a fast BLAS: without OpenBLAS Debian's LibTorch
   # falls back to the reference BLAS and runs ~15x slower
   libtorch-dev libopenblas-dev
+  # c10d's Gloo headers (distributed training on CPUs)
+  libgloo-dev
   # component libraries
   libeigen3-dev libsndfile1-dev libsoxr-dev libfftw3-dev nlohmann-json3-dev
   libspdlog-dev libzip-dev zlib1g-dev libopencv-dev

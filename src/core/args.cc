@@ -117,6 +117,7 @@ bool ArgParser::Parse(int argc, char** argv) {
   InitLogging(log_level_);
   if (quiet_) Progress::SetQuiet(true);
   ConfigureThreads(static_cast<int>(threads_));
+  ConfigureAllocator();
   return true;
 }
 

@@ -7,6 +7,10 @@
 #include <cstdlib>
 #include <thread>
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
 #include "ethead/core/error.h"
 
 namespace ethead {
@@ -25,6 +29,14 @@ int ConfigureThreads(int n) {
   }
   if (n > 0 && at::get_num_threads() != n) at::set_num_threads(n);
   return at::get_num_threads();
+}
+
+void ConfigureAllocator() {
+#ifdef __GLIBC__
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, 256 << 20);
+#endif
 }
 
 c10::Device ParseDevice(const std::string& spec) {

@@ -1,3 +1,3 @@
 ethead_add_component(data
-  SOURCES protocols.cc
-  PUBLIC_DEPS ethead::core)
+  SOURCES motion_dataset.cc protocols.cc speech_features.cc
+  PUBLIC_DEPS ethead::core ethead::io ethead::audio ethead::flame ethead::backbones)

@@ -203,28 +203,32 @@ FlameOutput FlameModel::ForwardRotations(const at::Tensor& shape, const at::Tens
                    expr.size(2) <= expr_dirs_.size(0),
                "FlameModel::Forward: expression must have shape (", B, ", ", T,
                ", E) with E <= ", expr_dirs_.size(0), ", got ", expr.sizes());
-  at::Tensor betas;  // (N, S)
+  // Shape offsets are computed per row of `shape` (per sequence when it is
+  // (B, S): T times fewer products) and broadcast over the frames.
+  at::Tensor betas;  // (B, 1, S) or (B, T, S)
   if (!shape.defined()) {
-    betas = at::zeros({N, 0}, opts);
+    betas = at::zeros({B, 1, 0}, opts);
   } else if (shape.dim() == 2 && shape.size(0) == B) {
-    betas = shape.to(opts).unsqueeze(1).expand({B, T, shape.size(1)}).reshape({N, -1});
+    betas = shape.to(opts).unsqueeze(1);
   } else if (shape.dim() == 3 && shape.size(0) == B && shape.size(1) == T) {
-    betas = shape.to(opts).reshape({N, -1});
+    betas = shape.to(opts);
   } else {
     ETHEAD_FAIL("FlameModel::Forward: shape must have shape (", B, ", S) or (", B, ", ", T,
                 ", S), got ", shape.sizes());
   }
-  const int64_t S = betas.size(1), E = expr.size(2);
+  const int64_t S = betas.size(2), E = expr.size(2);
   ETHEAD_CHECK(S <= kShapeSpace, "FlameModel::Forward: at most 300 shape coefficients, got ", S);
-  at::Tensor psi = expr.to(opts).reshape({N, E});
+  at::Tensor psi = expr.to(opts).reshape({B, T, E});
 
   // Blend shapes, and the joints regressed from the shaped mesh (linear, so
   // from the pre-regressed directions).
-  at::Tensor v_shaped = v_template_cm_ + at::matmul(betas, shape_dirs_.slice(0, 0, S)) +
-                        at::matmul(psi, expr_dirs_.slice(0, 0, E));  // (N, 3*V)
-  at::Tensor joints = j_template_.reshape({1, J * 3}) +
-                      at::matmul(betas, j_shape_dirs_.slice(0, 0, S)) +
-                      at::matmul(psi, j_expr_dirs_.slice(0, 0, E));
+  at::Tensor v_shaped = (v_template_cm_ + at::matmul(betas, shape_dirs_.slice(0, 0, S)) +
+                         at::matmul(psi, expr_dirs_.slice(0, 0, E)))
+                            .reshape({N, 3 * V});
+  at::Tensor joints =
+      (j_template_.reshape({1, J * 3}) + at::matmul(betas, j_shape_dirs_.slice(0, 0, S)) +
+       at::matmul(psi, j_expr_dirs_.slice(0, 0, E)))
+          .reshape({N, J * 3});
   joints = joints.reshape({N, J, 3});
 
   at::Tensor rot = rotations.to(opts).reshape({N, J, 3, 3});

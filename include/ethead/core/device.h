@@ -19,6 +19,14 @@ bool CudaAvailable();
 // then every hardware thread (Debian's LibTorch otherwise starts with one
 // thread on some machines). Returns the count in effect.
 int ConfigureThreads(int n = 0);
+
+// Keeps large CPU tensor buffers in the heap instead of mapping and unmapping
+// them on every allocation (glibc's default for blocks above its dynamic mmap
+// threshold): training on the CPU allocates the same large activations every
+// step, and the page faults of fresh mappings cost up to 7x the arithmetic
+// (docs/talking-head.md). Serves blocks below 1 GiB from the heap and trims
+// it only above 1 GiB of free space. No-op outside glibc; idempotent.
+void ConfigureAllocator();
 int CudaDeviceCount();
 
 }  // namespace ethead

@@ -1,0 +1,85 @@
+// The per-frame speech conditions of the talking-head generators, at the
+// motion frame rate (25 fps): content features (WavLM in the paper's
+// configuration) for the cross-attention and emotion features (emotion2vec)
+// for the AdaLN modulation. A clip of `n` samples gets
+// round(n / 16000 · 25) frames (backbones/align.h), whatever the source.
+//
+// Sources:
+//   content "wavlm"        WavLM hidden states from published weights (paper)
+//   content "mel"          four log-Mel frames (10 ms hop) stacked per motion
+//                          frame: (T, 4 · n_mels)
+//   emotion "emotion2vec"  emotion2vec frame features from published weights (paper)
+//   emotion "prosody"      per frame log2(F0 / 100 Hz), voicing, saliency,
+//                          energy, its delta and 8 coarse Mel bands, plus the
+//                          utterance's mean/std of log-F0 and energy, voiced
+//                          fraction and mean saliency: (T, 19)
+// The paper's sources need weights that are downloaded once and converted
+// (tools/convert_weights.py); "mel" and "prosody" need nothing and are what
+// the tiny configuration, the demo and CI train on (docs/talking-head.md).
+#ifndef ETHEAD_DATA_SPEECH_FEATURES_H_
+#define ETHEAD_DATA_SPEECH_FEATURES_H_
+
+#include <ATen/core/Tensor.h>
+
+#include <memory>
+#include <string>
+
+#include "ethead/core/config.h"
+
+namespace ethead::data {
+
+struct SpeechFeatureConfig {
+  std::string content = "wavlm";        // "wavlm" | "mel"
+  std::string emotion = "emotion2vec";  // "emotion2vec" | "prosody"
+  std::string wavlm_weights;            // .safetensors (config.json beside it)
+  std::string emotion2vec_weights;      // .safetensors
+  std::string wavlm_layer = "last";     // hidden state: "last" or an index
+  std::string emotion2vec_layer = "last";
+  double fps = 25.0;
+  template <typename V>
+  void Fields(V& v) {
+    v("content", content);
+    v("emotion", emotion);
+    v("wavlm_weights", wavlm_weights);
+    v("emotion2vec_weights", emotion2vec_weights);
+    v("wavlm_layer", wavlm_layer);
+    v("emotion2vec_layer", emotion2vec_layer);
+    v("fps", fps);
+  }
+  void Validate() const;
+  bool uses_backbones() const { return content == "wavlm" || emotion == "emotion2vec"; }
+};
+
+// Features of one clip, on the CPU, float32.
+struct SpeechFeatureFrames {
+  at::Tensor content;  // (T, content_dim)
+  at::Tensor emotion;  // (T, emotion_dim)
+};
+
+class SpeechFeaturizer {
+ public:
+  // Loads the backbones the config names onto `device` ("auto|cpu|cuda[:N]").
+  SpeechFeaturizer(const SpeechFeatureConfig& config, const std::string& device = "auto");
+  ~SpeechFeaturizer();
+  SpeechFeaturizer(const SpeechFeaturizer&) = delete;
+  SpeechFeaturizer& operator=(const SpeechFeaturizer&) = delete;
+
+  // signal: n samples of 16 kHz mono audio (n >= 400, 25 ms). Thread-safe for
+  // the "mel" / "prosody" sources; backbones run one call at a time.
+  SpeechFeatureFrames Compute(const float* signal, int64_t n) const;
+  int64_t content_dim() const;
+  int64_t emotion_dim() const;
+  const SpeechFeatureConfig& config() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Feature widths of the parameter-free sources.
+int64_t MelContentDim();
+inline constexpr int64_t kProsodyDim = 19;
+
+}  // namespace ethead::data
+
+#endif  // ETHEAD_DATA_SPEECH_FEATURES_H_

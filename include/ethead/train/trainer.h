@@ -1,0 +1,134 @@
+// Training of the two cascaded generators (paper, "Training Losses" and
+// "Implementation Details"): the facade behind `ethead train`.
+//
+// One step draws a batch of windows (data/motion_dataset.h), noises the
+// window frames of both motions at one diffusion step per window, predicts
+// the clean face motion and then the clean head motion conditioned on the
+// face motion of the same frames, and minimises TalkingHeadLosses (L_base,
+// the face vertex terms through the differentiable FLAME LBS, the head
+// rotation terms) with AdamW, warm-up and gradient clipping; bf16 autocast on
+// CUDA. Every `log_every` steps one JSONL record goes to <run>/log.jsonl;
+// every `validate_every` steps the validation clips are sampled end to end
+// and scored with the paper's metrics (the first validation also scores the
+// mean-motion and zero-motion baselines); every `checkpoint_every` steps a
+// checkpoint folder <run>/checkpoints/step_<N> is written atomically.
+// `resume` continues from the newest checkpoint bit for bit (same windows,
+// noise, dropout draws and optimiser state).
+#ifndef ETHEAD_TRAIN_TRAINER_H_
+#define ETHEAD_TRAIN_TRAINER_H_
+
+#include <memory>
+#include <string>
+
+#include "ethead/core/config.h"
+#include "ethead/diffusion/losses.h"
+#include "ethead/diffusion/schedule.h"
+#include "ethead/metrics/evaluator.h"
+#include "ethead/train/optimizer.h"
+#include "ethead/train/talking_head_model.h"
+
+namespace ethead::train {
+
+struct TrainLoopConfig {
+  int64_t steps = 50000;
+  int64_t batch = 64;
+  OptimizerConfig optimizer;
+  bool bf16 = true;  // autocast to bfloat16 on CUDA (CPU runs stay float32)
+  // The head generator's face condition during training: "gt" (the ground
+  // truth face motion of the window, teacher forcing) or "pred" (the face
+  // generator's x̂₀ of this step, detached).
+  std::string head_condition = "gt";
+  int64_t log_every = 50;
+  int64_t checkpoint_every = 1000;
+  int64_t keep_checkpoints = 3;  // newest checkpoint folders kept
+  int64_t validate_every = 5000;
+  int64_t val_clips = 32;  // the first N validation clips (sorted by name); 0 = all
+  int64_t val_batch = 16;
+  diffusion::SamplerConfig val_sampler = DefaultValSampler();
+  int64_t seed = 0;
+  std::string device = "auto";
+  template <typename V>
+  void Fields(V& v) {
+    v("steps", steps);
+    v("batch", batch);
+    v("optimizer", optimizer);
+    v("bf16", bf16);
+    v("head_condition", head_condition);
+    v("log_every", log_every);
+    v("checkpoint_every", checkpoint_every);
+    v("keep_checkpoints", keep_checkpoints);
+    v("validate_every", validate_every);
+    v("val_clips", val_clips);
+    v("val_batch", val_batch);
+    v("val_sampler", val_sampler);
+    v("seed", seed);
+    v("device", device);
+  }
+  void Validate() const;
+  static diffusion::SamplerConfig DefaultValSampler();
+};
+
+// configs/talking_head.json: {"model": ..., "losses": ..., "train": ..., "metrics": ...}.
+struct RunConfig {
+  TalkingHeadConfig model;
+  diffusion::LossWeights losses;
+  TrainLoopConfig train;
+  metrics::MetricsConfig metrics;
+  template <typename V>
+  void Fields(V& v) {
+    v("model", model);
+    v("losses", losses);
+    v("train", train);
+    v("metrics", metrics);
+  }
+};
+
+struct TrainOptions {
+  std::string data;       // training clips (folder tree)
+  std::string val;        // validation clips; empty = no validation
+  std::string output;     // run folder
+  std::string cache;      // `ethead prep 3d` cache of `data`; empty = compute on load
+  std::string val_cache;  // the same for `val`
+  bool resume = false;
+  // Distributed data parallel (train/distributed.h): this process's rank
+  // among `world` (1 = single process).
+  int64_t rank = 0, world = 1;
+};
+
+// What a finished (or stopped) run reports.
+struct TrainResult {
+  int64_t start_step = 0, final_step = 0;
+  Json last_train = Json::object();  // the last train log record
+  Json last_val = Json::object();    // the last validation record (may be empty)
+  std::string checkpoint;            // the newest checkpoint folder
+};
+
+TrainResult Train(const RunConfig& config, const TrainOptions& options);
+
+// The newest checkpoint of a run folder (<run>/checkpoints/step_<N> with the
+// largest N), or `path` itself when it is a checkpoint folder. Throws naming
+// `path` when there is none.
+std::string ResolveCheckpoint(const std::string& path);
+
+// Scores a model's samples of `clips` with the paper's metrics: every clip
+// generated whole (sliding windows), cut to its length, FLAME vertices at
+// zero head pose. `flame` and `regions` are the run's FLAME source.
+metrics::MetricsReport EvaluateModel(TalkingHeadModel& model,
+                                     const std::vector<data::MotionClip>& clips,
+                                     const diffusion::SamplerConfig& sampler, uint64_t seed,
+                                     int64_t batch, const flame::FlameModel& flame,
+                                     const flame::FlameRegions& regions,
+                                     const metrics::MetricsConfig& metrics);
+
+// The same metrics for constant predictions: "mean" (the mean motion of
+// `train`) or "zero" (zero expression, jaw and head rotation).
+metrics::MetricsReport EvaluateBaseline(const std::string& kind,
+                                        const std::vector<data::MotionClip>& train,
+                                        const std::vector<data::MotionClip>& clips,
+                                        const flame::FlameModel& flame,
+                                        const flame::FlameRegions& regions,
+                                        const metrics::MetricsConfig& metrics);
+
+}  // namespace ethead::train
+
+#endif  // ETHEAD_TRAIN_TRAINER_H_

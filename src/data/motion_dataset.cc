@@ -1,0 +1,339 @@
+#include "ethead/data/motion_dataset.h"
+
+#include <ATen/ATen.h>
+#include <ATen/CPUGeneratorImpl.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <numeric>
+
+#include "ethead/audio/decode.h"
+#include "ethead/backbones/align.h"
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/core/progress.h"
+#include "ethead/core/random.h"
+#include "ethead/data/protocols.h"
+#include "ethead/flame/rotations.h"
+#include "ethead/flame/sequence.h"
+#include "ethead/io/file_util.h"
+
+namespace ethead::data {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string FindAudio(const fs::path& npz) {
+  for (const auto& ext : audio::AudioFileExtensions()) {
+    fs::path p = npz;
+    p.replace_extension(ext);
+    if (fs::exists(p)) return p.string();
+  }
+  return "";
+}
+
+// Motion arrays cut or padded (repeating the last frame) to `frames`.
+at::Tensor FitFrames(const at::Tensor& x, int64_t frames) {
+  const int64_t t = x.size(0);
+  if (t == frames) return x;
+  if (t > frames) return x.narrow(0, 0, frames).contiguous();
+  return at::cat({x, x.narrow(0, t - 1, 1).expand({frames - t, x.size(1)})}, 0);
+}
+
+constexpr double kStdFloor = 1e-4;
+
+}  // namespace
+
+std::vector<ClipFiles> ListClips(const std::string& root) {
+  ETHEAD_CHECK(fs::is_directory(root), "data folder '", root, "' does not exist");
+  std::vector<ClipFiles> clips;
+  for (const auto& e : fs::recursive_directory_iterator(root)) {
+    if (!e.is_regular_file() || e.path().extension() != ".npz") continue;
+    const std::string audio = FindAudio(e.path());
+    if (audio.empty()) continue;
+    fs::path rel = fs::relative(e.path(), root);
+    rel.replace_extension();
+    clips.push_back({rel.generic_string(), e.path().string(), audio});
+  }
+  std::sort(clips.begin(), clips.end(),
+            [](const ClipFiles& a, const ClipFiles& b) { return a.name < b.name; });
+  ETHEAD_CHECK(!clips.empty(), "data folder '", root,
+               "' holds no clip (a <clip>.npz FLAME sequence with a <clip>.wav beside it)");
+  return clips;
+}
+
+at::Tensor FaceMotion(const MotionClip& clip, int64_t jaw_dims) {
+  return at::cat({clip.exp, clip.jaw.narrow(1, 0, jaw_dims)}, 1);
+}
+
+at::Tensor HeadMotion(const MotionClip& clip) {
+  return flame::MatrixToSixD(flame::AxisAngleToMatrix(clip.neck));
+}
+
+std::vector<MotionClip> LoadClips(const std::string& root, const SpeechFeaturizer& featurizer,
+                                  const LoadOptions& options) {
+  const auto files = ListClips(root);
+  if (!options.cache.empty()) {
+    const std::string meta = (fs::path(options.cache) / "features.json").string();
+    ETHEAD_CHECK(fs::exists(meta), "feature cache '", options.cache,
+                 "' has no features.json (made by `ethead prep 3d`)");
+    const Json cached = LoadJsonFile(meta);
+    ETHEAD_CHECK(cached == ToJson(featurizer.config()), "feature cache '", options.cache,
+                 "' was made with other features: ", cached.dump(), " vs the config's ",
+                 ToJson(featurizer.config()).dump());
+  }
+  std::vector<MotionClip> clips(files.size());
+  Progress progress("load " + root, static_cast<int64_t>(files.size()), "clips");
+  for (size_t i = 0; i < files.size(); ++i) {
+    const ClipFiles& f = files[i];
+    MotionClip& c = clips[i];
+    WithContext("clip '" + f.motion + "'", [&] {
+      c.name = f.name;
+      try {
+        c.emotion = EmotionOfClip(f.name);
+      } catch (const Error&) {
+        c.emotion = "";
+      }
+      const flame::FlameSequence seq = flame::ReadFlameSequence(f.motion);
+      ETHEAD_CHECK(std::abs(seq.fps - featurizer.config().fps) < 1e-6, "motion at ", seq.fps,
+                   " fps, the features at ", featurizer.config().fps);
+      const std::vector<float> signal = audio::LoadAudio(f.audio, 16000);
+      const int64_t n = static_cast<int64_t>(signal.size());
+      const int64_t frames = backbones::MotionFrames(n, 16000.0, seq.fps);
+      ETHEAD_CHECK(std::abs(seq.frames() - frames) <= 1, "the motion has ", seq.frames(),
+                   " frames but its audio '", f.audio, "' lasts ", n / 16000.0, " s = ", frames,
+                   " frames at ", seq.fps, " fps");
+      c.exp = FitFrames(seq.exp.to(at::kFloat), frames);
+      c.jaw = FitFrames(seq.jaw.to(at::kFloat), frames);
+      c.neck = FitFrames(seq.neck.to(at::kFloat), frames);
+      c.shape = seq.shape.to(at::kFloat).reshape({-1});
+      if (options.keep_audio)
+        c.audio = at::from_blob(const_cast<float*>(signal.data()), {n}, at::kFloat).clone();
+      if (!options.cache.empty()) {
+        const std::string path = (fs::path(options.cache) / (f.name + ".npz")).string();
+        ETHEAD_CHECK(fs::exists(path), "no cached features '", path, "' (run `ethead prep 3d`)");
+        const io::TensorMap m = io::ReadNpz(path);
+        c.content = io::NpzGet(m, "content", path).to(at::kFloat);
+        c.emotion_features = io::NpzGet(m, "emotion", path).to(at::kFloat);
+      } else {
+        SpeechFeatureFrames sf = featurizer.Compute(signal.data(), n);
+        c.content = std::move(sf.content);
+        c.emotion_features = std::move(sf.emotion);
+      }
+      ETHEAD_CHECK(c.content.dim() == 2 && c.content.size(0) == frames &&
+                       c.content.size(1) == featurizer.content_dim(),
+                   "content features of shape ", c.content.sizes(), ", expected (", frames, ", ",
+                   featurizer.content_dim(), ")");
+      ETHEAD_CHECK(c.emotion_features.dim() == 2 && c.emotion_features.size(0) == frames &&
+                       c.emotion_features.size(1) == featurizer.emotion_dim(),
+                   "emotion features of shape ", c.emotion_features.sizes(), ", expected (", frames,
+                   ", ", featurizer.emotion_dim(), ")");
+    });
+    progress.Advance();
+  }
+  progress.Finish();
+  return clips;
+}
+
+int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
+                          const SpeechFeaturizer& featurizer) {
+  const auto files = ListClips(root);
+  fs::create_directories(cache);
+  Progress progress("prep 3d", static_cast<int64_t>(files.size()), "clips");
+  for (const auto& f : files) {
+    WithContext("clip '" + f.audio + "'", [&] {
+      const std::vector<float> signal = audio::LoadAudio(f.audio, 16000);
+      SpeechFeatureFrames sf =
+          featurizer.Compute(signal.data(), static_cast<int64_t>(signal.size()));
+      const fs::path out = fs::path(cache) / (f.name + ".npz");
+      fs::create_directories(out.parent_path());
+      io::WriteNpz(out.string(), {{"content", sf.content}, {"emotion", sf.emotion}});
+    });
+    progress.Advance();
+  }
+  progress.Finish();
+  // Written last: a cache without it is incomplete and is refused.
+  io::WriteFileAtomic((fs::path(cache) / "features.json").string(),
+                      ToJson(featurizer.config()).dump(2) + "\n");
+  return static_cast<int64_t>(files.size());
+}
+
+// --- statistics ------------------------------------------------------------
+
+MotionStats MotionStats::Compute(const std::vector<MotionClip>& clips, int64_t jaw_dims) {
+  ETHEAD_CHECK(!clips.empty(), "motion statistics: no clips");
+  std::vector<at::Tensor> face, head;
+  for (const auto& c : clips) {
+    face.push_back(FaceMotion(c, jaw_dims).to(at::kDouble));
+    head.push_back(HeadMotion(c).to(at::kDouble));
+  }
+  const at::Tensor f = at::cat(face, 0), h = at::cat(head, 0);
+  MotionStats s;
+  s.face_mean = f.mean(0).to(at::kFloat);
+  s.face_std = f.std(0, /*unbiased=*/false).clamp_min(kStdFloor).to(at::kFloat);
+  s.head_mean = h.mean(0).to(at::kFloat);
+  s.head_std = h.std(0, /*unbiased=*/false).clamp_min(kStdFloor).to(at::kFloat);
+  return s;
+}
+
+void MotionStats::Save(io::TensorMap& out) const {
+  out["stats.face_mean"] = face_mean.cpu();
+  out["stats.face_std"] = face_std.cpu();
+  out["stats.head_mean"] = head_mean.cpu();
+  out["stats.head_std"] = head_std.cpu();
+}
+
+MotionStats MotionStats::Load(const io::TensorMap& in, const std::string& origin) {
+  MotionStats s;
+  s.face_mean = io::NpzGet(in, "stats.face_mean", origin);
+  s.face_std = io::NpzGet(in, "stats.face_std", origin);
+  s.head_mean = io::NpzGet(in, "stats.head_mean", origin);
+  s.head_std = io::NpzGet(in, "stats.head_std", origin);
+  return s;
+}
+
+at::Tensor MotionStats::NormaliseFace(const at::Tensor& x) const {
+  return (x - face_mean) / face_std;
+}
+at::Tensor MotionStats::DenormaliseFace(const at::Tensor& x) const {
+  return x * face_std + face_mean;
+}
+at::Tensor MotionStats::NormaliseHead(const at::Tensor& x) const {
+  return (x - head_mean) / head_std;
+}
+at::Tensor MotionStats::DenormaliseHead(const at::Tensor& x) const {
+  return x * head_std + head_mean;
+}
+MotionStats MotionStats::To(const c10::Device& d) const {
+  return {face_mean.to(d), face_std.to(d), head_mean.to(d), head_std.to(d)};
+}
+
+// --- windows ---------------------------------------------------------------
+
+WindowSampler::WindowSampler(const std::vector<MotionClip>& clips, const MotionStats& stats,
+                             int64_t jaw_dims, int64_t window, int64_t prefix, int64_t num_steps,
+                             uint64_t seed, int64_t rank, int64_t world)
+    : clips_(clips),
+      jaw_dims_(jaw_dims),
+      window_(window),
+      prefix_(prefix),
+      num_steps_(num_steps),
+      rank_(rank),
+      world_(world),
+      seed_(seed) {
+  ETHEAD_CHECK(!clips.empty(), "window sampler: no clips");
+  ETHEAD_CHECK(world >= 1 && rank >= 0 && rank < world, "window sampler: rank ", rank,
+               " outside a world of ", world);
+  for (const auto& c : clips) {
+    face_.push_back(stats.NormaliseFace(FaceMotion(c, jaw_dims)));
+    head_.push_back(stats.NormaliseHead(HeadMotion(c)));
+  }
+}
+
+const std::vector<int64_t>& WindowSampler::Order(int64_t epoch) {
+  if (epoch != order_epoch_) {
+    order_.resize(clips_.size());
+    std::iota(order_.begin(), order_.end(), 0);
+    auto engine = MakeEngine(seed_, static_cast<uint64_t>(epoch) * 2 + 1);
+    std::shuffle(order_.begin(), order_.end(), engine);
+    order_epoch_ = epoch;
+  }
+  return order_;
+}
+
+int64_t WindowSampler::epoch() const { return drawn_ / static_cast<int64_t>(clips_.size()); }
+
+WindowBatch WindowSampler::Next(int64_t batch) {
+  const int64_t n = static_cast<int64_t>(clips_.size());
+  const int64_t tw = window_, tp = prefix_, l = tp + tw;
+  std::vector<at::Tensor> face, head, content, emotion, shape, first, padding, exp, jaw, neck,
+      audio, fnoise, hnoise, steps;
+  WindowBatch b;
+  for (int64_t k = 0; k < batch; ++k) {
+    const int64_t g = drawn_ + rank_ + k * world_;  // global draw index
+    const int64_t epoch = g / n, pos = g % n;
+    const int64_t ci = Order(epoch)[pos];
+    const MotionClip& c = clips_[ci];
+    const int64_t t = c.frames();
+    // One engine per draw: identical on every rank and after a resume.
+    auto engine = MakeEngine(seed_, (static_cast<uint64_t>(g) + 1) * 2);
+    int64_t start = std::uniform_int_distribution<int64_t>(0, std::max<int64_t>(t - tw, 0))(engine);
+    const bool is_first = start < tp;
+    if (is_first) start = 0;
+    const int64_t from = start - tp;
+    // Frame indices of the L slots, clamped into the clip; flags for padding.
+    std::vector<int64_t> idx(l);
+    std::vector<uint8_t> pad(l);
+    for (int64_t i = 0; i < l; ++i) {
+      const int64_t f = from + i;
+      idx[i] = std::clamp<int64_t>(f, 0, t - 1);
+      pad[i] = f >= t;
+    }
+    const at::Tensor index = at::tensor(idx, at::kLong);
+    at::Tensor fm = face_[ci].index_select(0, index), hm = head_[ci].index_select(0, index);
+    at::Tensor cf = c.content.index_select(0, index);
+    at::Tensor ef = c.emotion_features.index_select(0, index);
+    if (is_first && tp > 0) {
+      // The prefix of a first window is the learned start prefix (the
+      // trainer fills motion and content); emotion repeats the first frame,
+      // as the sampler does.
+      fm.narrow(0, 0, tp).zero_();
+      hm.narrow(0, 0, tp).zero_();
+      cf.narrow(0, 0, tp).zero_();
+    }
+    face.push_back(fm);
+    head.push_back(hm);
+    content.push_back(cf);
+    emotion.push_back(ef);
+    shape.push_back(c.shape);
+    first.push_back(at::scalar_tensor(is_first, at::kBool));
+    padding.push_back(at::tensor(std::vector<uint8_t>(pad), at::kByte).to(at::kBool));
+    const at::Tensor widx = index.narrow(0, tp, tw);
+    at::Tensor we = c.exp.index_select(0, widx), wj = c.jaw.index_select(0, widx),
+               wn = c.neck.index_select(0, widx);
+    exp.push_back(we);
+    jaw.push_back(wj);
+    neck.push_back(wn);
+    if (c.audio.defined()) {
+      // Audio of the L slots: 640 samples per frame at 25 fps, zeros outside.
+      const int64_t spf = 16000 / 25, total = c.audio.size(0);
+      at::Tensor a = at::zeros({l * spf}, at::kFloat);
+      const int64_t s0 = from * spf;
+      const int64_t lo = std::max<int64_t>(s0, 0), hi = std::min<int64_t>(s0 + l * spf, total);
+      if (hi > lo) a.narrow(0, lo - s0, hi - lo).copy_(c.audio.narrow(0, lo, hi - lo));
+      audio.push_back(a);
+    }
+    at::Generator gen = at::detail::createCPUGenerator(engine());
+    fnoise.push_back(at::randn({tw, fm.size(1)}, gen, at::kFloat));
+    hnoise.push_back(at::randn({tw, hm.size(1)}, gen, at::kFloat));
+    steps.push_back(at::scalar_tensor(std::uniform_int_distribution<int64_t>(1, num_steps_)(engine),
+                                      at::kLong));
+    b.names.push_back(c.name);
+  }
+  drawn_ += batch * world_;
+  b.face = at::stack(face);
+  b.head = at::stack(head);
+  b.content = at::stack(content);
+  b.emotion = at::stack(emotion);
+  b.shape = at::stack(shape);
+  b.first = at::stack(first);
+  b.padding = at::stack(padding);
+  b.exp = at::stack(exp);
+  b.jaw = at::stack(jaw);
+  b.neck = at::stack(neck);
+  if (!audio.empty()) b.audio = at::stack(audio);
+  b.face_noise = at::stack(fnoise);
+  b.head_noise = at::stack(hnoise);
+  b.steps = at::stack(steps);
+  return b;
+}
+
+Json WindowSampler::State() const { return {{"drawn", drawn_}, {"epoch", epoch()}}; }
+
+void WindowSampler::SetState(const Json& state) {
+  ETHEAD_CHECK(state.contains("drawn") && state["drawn"].is_number_integer(),
+               "sampler state without 'drawn': ", state.dump());
+  drawn_ = state["drawn"].get<int64_t>();
+}
+
+}  // namespace ethead::data

@@ -1,0 +1,608 @@
+#include "ethead/train/trainer.h"
+
+#include <ATen/ATen.h>
+#include <ATen/autocast_mode.h>
+#include <c10/core/GradMode.h>
+#include <c10/core/InferenceMode.h>
+#include <torch/version.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "ethead/core/device.h"
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/core/progress.h"
+#include "ethead/core/random.h"
+#include "ethead/flame/rotations.h"
+#include "ethead/io/checkpoint.h"
+#include "ethead/io/file_util.h"
+#include "ethead/metrics/flame_skinner.h"
+#include "ethead/train/distributed.h"
+
+namespace ethead::train {
+namespace fs = std::filesystem;
+
+void TrainLoopConfig::Validate() const {
+  ETHEAD_CHECK(steps >= 1, "steps: must be >= 1, got ", steps);
+  ETHEAD_CHECK(batch >= 1, "batch: must be >= 1, got ", batch);
+  ETHEAD_CHECK(head_condition == "gt" || head_condition == "pred",
+               "head_condition: \"gt\" or \"pred\", got \"", head_condition, "\"");
+  ETHEAD_CHECK(log_every >= 1, "log_every: must be >= 1, got ", log_every);
+  ETHEAD_CHECK(checkpoint_every >= 1, "checkpoint_every: must be >= 1, got ", checkpoint_every);
+  ETHEAD_CHECK(keep_checkpoints >= 1, "keep_checkpoints: must be >= 1, got ", keep_checkpoints);
+  ETHEAD_CHECK(validate_every >= 1, "validate_every: must be >= 1, got ", validate_every);
+  ETHEAD_CHECK(val_clips >= 0, "val_clips: must be >= 0, got ", val_clips);
+  ETHEAD_CHECK(val_batch >= 1, "val_batch: must be >= 1, got ", val_batch);
+  ParseDevice(device);
+}
+
+diffusion::SamplerConfig TrainLoopConfig::DefaultValSampler() {
+  diffusion::SamplerConfig s;
+  s.kind = "ddim";
+  s.steps = 50;
+  return s;
+}
+
+namespace {
+
+std::string Hex(const at::Tensor& bytes) {
+  const at::Tensor b = bytes.contiguous().to(at::kByte);
+  static const char* digits = "0123456789abcdef";
+  std::string s;
+  s.reserve(b.numel() * 2);
+  const uint8_t* p = b.data_ptr<uint8_t>();
+  for (int64_t i = 0; i < b.numel(); ++i) {
+    s.push_back(digits[p[i] >> 4]);
+    s.push_back(digits[p[i] & 15]);
+  }
+  return s;
+}
+
+at::Tensor Unhex(const std::string& s) {
+  at::Tensor t = at::empty({static_cast<int64_t>(s.size() / 2)}, at::kByte);
+  uint8_t* p = t.data_ptr<uint8_t>();
+  for (size_t i = 0; i + 1 < s.size(); i += 2) p[i / 2] = std::stoi(s.substr(i, 2), nullptr, 16);
+  return t;
+}
+
+// Autocast to bfloat16 for CUDA inside a scope.
+class Autocast {
+ public:
+  explicit Autocast(bool on) : on_(on) {
+    if (!on_) return;
+#if TORCH_VERSION_MAJOR > 2 || (TORCH_VERSION_MAJOR == 2 && TORCH_VERSION_MINOR >= 4)
+    at::autocast::set_autocast_dtype(at::kCUDA, at::kBFloat16);
+    at::autocast::set_autocast_enabled(at::kCUDA, true);
+#else
+    at::autocast::set_autocast_gpu_dtype(at::kBFloat16);
+    at::autocast::set_enabled(true);
+#endif
+    at::autocast::increment_nesting();
+  }
+  ~Autocast() {
+    if (!on_) return;
+    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
+#if TORCH_VERSION_MAJOR > 2 || (TORCH_VERSION_MAJOR == 2 && TORCH_VERSION_MINOR >= 4)
+    at::autocast::set_autocast_enabled(at::kCUDA, false);
+#else
+    at::autocast::set_enabled(false);
+#endif
+  }
+
+ private:
+  bool on_;
+};
+
+std::string StepDirName(int64_t step) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "step_%08lld", static_cast<long long>(step));
+  return buf;
+}
+
+// Checkpoint folders of a run, oldest first.
+std::vector<std::pair<int64_t, fs::path>> ListCheckpoints(const fs::path& run) {
+  std::vector<std::pair<int64_t, fs::path>> out;
+  const fs::path dir = run / "checkpoints";
+  if (!fs::is_directory(dir)) return out;
+  static const std::regex re("step_([0-9]+)");
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::smatch m;
+    const std::string name = e.path().filename().string();
+    if (e.is_directory() && std::regex_match(name, m, re) &&
+        fs::exists(e.path() / "model.safetensors"))
+      out.emplace_back(std::stoll(m[1]), e.path());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Pads per-clip (T_i, C) tensors to (B, N, C) by repeating the last frame.
+at::Tensor PadStack(const std::vector<at::Tensor>& xs, int64_t n) {
+  std::vector<at::Tensor> out;
+  for (const auto& x : xs) {
+    const int64_t t = x.size(0);
+    out.push_back(t == n ? x : at::cat({x, x.narrow(0, t - 1, 1).expand({n - t, x.size(1)})}, 0));
+  }
+  return at::stack(out);
+}
+
+metrics::Regions MetricRegions(const flame::FlameRegions& r) {
+  return {r.Get("lips"), r.Union({"eye_region", "forehead"})};
+}
+
+metrics::SequenceSample Sample(const metrics::FlameSkinner& skin, const data::MotionClip& c,
+                               const at::Tensor& exp, const at::Tensor& jaw,
+                               const at::Tensor& neck) {
+  metrics::SequenceSample s;
+  s.name = c.name;
+  s.emotion = c.emotion;
+  s.gt_vertices = skin.FaceVertices(c.exp, c.jaw, c.shape);
+  s.pred_vertices = skin.FaceVertices(exp, jaw, c.shape);
+  s.templ = skin.Template(c.shape);
+  s.gt_rotations = c.neck;
+  s.pred_rotations = neck;
+  s.gt_joints = skin.HeadJoints(c.exp, c.jaw, c.neck, c.shape);
+  s.pred_joints = skin.HeadJoints(exp, jaw, neck, c.shape);
+  return s;
+}
+
+Json MetricsRecord(const metrics::MetricsReport& r) {
+  Json j = r.ToJson();
+  return j.contains("all") ? j["all"] : j;
+}
+
+}  // namespace
+
+std::string ResolveCheckpoint(const std::string& path) {
+  ETHEAD_CHECK(fs::exists(path), "checkpoint '", path, "' does not exist");
+  if (fs::exists(fs::path(path) / "model.safetensors")) return path;
+  const auto list = ListCheckpoints(path);
+  ETHEAD_CHECK(!list.empty(), "'", path,
+               "' is neither a checkpoint folder (model.safetensors) nor a run folder with "
+               "checkpoints/step_<N>");
+  return list.back().second.string();
+}
+
+metrics::MetricsReport EvaluateModel(TalkingHeadModel& model,
+                                     const std::vector<data::MotionClip>& clips,
+                                     const diffusion::SamplerConfig& sampler, uint64_t seed,
+                                     int64_t batch, const flame::FlameModel& flame_model,
+                                     const flame::FlameRegions& regions,
+                                     const metrics::MetricsConfig& config) {
+  c10::InferenceMode guard;
+  auto& gen = model.generator();
+  const bool was_training = gen->is_training();
+  gen->eval();
+  const c10::Device device = model.stats().face_mean.device();
+  const metrics::FlameSkinner skin(flame_model);
+  metrics::Evaluator ev(config, MetricRegions(regions));
+  for (size_t i = 0; i < clips.size(); i += batch) {
+    const size_t j = std::min(clips.size(), i + static_cast<size_t>(batch));
+    std::vector<at::Tensor> content, emotion, shape;
+    std::vector<int64_t> lengths;
+    int64_t n = 0;
+    for (size_t k = i; k < j; ++k) n = std::max(n, clips[k].frames());
+    for (size_t k = i; k < j; ++k) {
+      content.push_back(clips[k].content);
+      emotion.push_back(clips[k].emotion_features);
+      shape.push_back(clips[k].shape);
+      lengths.push_back(clips[k].frames());
+    }
+    diffusion::SpeechFeatures sp;
+    sp.content = PadStack(content, n).to(device);
+    sp.emotion = PadStack(emotion, n).to(device);
+    sp.shape = at::stack(shape).to(device);
+    sp.lengths = at::tensor(lengths, at::kLong);
+    const auto out = gen->Sample(sp, sampler, seed + i);
+    const FlameMotion m = model.ToFlame(out.face, out.head);
+    const at::Tensor exp = m.exp.cpu(), jaw = m.jaw.cpu(), neck = m.neck.cpu();
+    for (size_t k = i; k < j; ++k) {
+      const int64_t t = clips[k].frames(), b = static_cast<int64_t>(k - i);
+      ev.Add(Sample(skin, clips[k], exp[b].narrow(0, 0, t), jaw[b].narrow(0, 0, t),
+                    neck[b].narrow(0, 0, t)));
+    }
+  }
+  if (was_training) gen->train();
+  return ev.Finish();
+}
+
+metrics::MetricsReport EvaluateBaseline(const std::string& kind,
+                                        const std::vector<data::MotionClip>& train,
+                                        const std::vector<data::MotionClip>& clips,
+                                        const flame::FlameModel& flame_model,
+                                        const flame::FlameRegions& regions,
+                                        const metrics::MetricsConfig& config) {
+  ETHEAD_CHECK(kind == "mean" || kind == "zero", "baseline: \"mean\" or \"zero\", got ", kind);
+  c10::InferenceMode guard;
+  at::Tensor exp = at::zeros({flame::kNumExpression}), jaw = at::zeros({3}), neck = at::zeros({3});
+  if (kind == "mean") {
+    std::vector<at::Tensor> e, jw, nk;
+    for (const auto& c : train) e.push_back(c.exp), jw.push_back(c.jaw), nk.push_back(c.neck);
+    exp = at::cat(e).mean(0);
+    jaw = at::cat(jw).mean(0);
+    // The mean rotation: the normalised mean matrix's nearest rotation is
+    // close enough for small head motion; use the mean axis-angle.
+    neck = at::cat(nk).mean(0);
+  }
+  const metrics::FlameSkinner skin(flame_model);
+  metrics::Evaluator ev(config, MetricRegions(regions));
+  for (const auto& c : clips) {
+    const int64_t t = c.frames();
+    ev.Add(Sample(skin, c, exp.expand({t, -1}).contiguous(), jaw.expand({t, -1}).contiguous(),
+                  neck.expand({t, -1}).contiguous()));
+  }
+  return ev.Finish();
+}
+
+namespace {
+
+class Run {
+ public:
+  Run(RunConfig config, TrainOptions options) : cfg_(std::move(config)), opt_(std::move(options)) {}
+
+  TrainResult Go();
+
+ private:
+  void Prepare();
+  diffusion::LossTerms Forward(const data::WindowBatch& b);
+  void SaveCheckpoint(int64_t step);
+  void Restore(const std::string& dir);
+  void Validate(int64_t step);
+  void Log(Json record);
+
+  RunConfig cfg_;
+  TrainOptions opt_;
+  bool lead_ = true;  // rank 0: logs and checkpoints
+  c10::Device device_{c10::kCPU};
+  fs::path run_;
+  std::unique_ptr<data::SpeechFeaturizer> featurizer_;
+  std::vector<data::MotionClip> train_, val_;
+  std::unique_ptr<TalkingHeadModel> model_;
+  flame::FlameModel flame_cpu_, flame_dev_;
+  flame::FlameRegions regions_;
+  std::unique_ptr<AdamW> optim_;
+  std::unique_ptr<data::WindowSampler> sampler_;
+  std::unique_ptr<Distributed> dist_;
+  std::vector<std::pair<std::string, at::Tensor>> params_;
+  int64_t step_ = 0;
+  bool baselines_logged_ = false;
+  Json last_train_ = Json::object(), last_val_ = Json::object();
+  std::string last_checkpoint_;
+};
+
+void Run::Log(Json record) {
+  if (!lead_) return;
+  const std::string line = record.dump() + "\n";
+  std::ofstream f(run_ / "log.jsonl", std::ios::app);
+  f << line;
+  f.flush();
+  ETHEAD_CHECK(f.good(), "cannot append to '", (run_ / "log.jsonl").string(), "'");
+}
+
+void Run::Prepare() {
+  device_ = ParseDevice(cfg_.train.device);
+  run_ = opt_.output;
+  lead_ = opt_.rank == 0;
+  if (opt_.world > 1) {
+    DistributedEnv env = DistributedEnv::FromEnvironment();
+    ETHEAD_CHECK(env.world == opt_.world && env.rank == opt_.rank, "distributed: options say rank ",
+                 opt_.rank, " of ", opt_.world, ", the environment rank ", env.rank, " of ",
+                 env.world);
+    dist_ = std::make_unique<Distributed>(env, device_);
+  }
+
+  std::string resume_from;
+  if (opt_.resume) {
+    const auto list = ListCheckpoints(run_);
+    ETHEAD_CHECK(!list.empty(), "--resume: run folder '", run_.string(),
+                 "' has no checkpoint (checkpoints/step_<N>)");
+    resume_from = list.back().second.string();
+    // A writer killed mid-checkpoint leaves only its temporary folder.
+    if (lead_)
+      for (const auto& e : fs::directory_iterator(run_ / "checkpoints"))
+        if (e.path().filename().string().find(".tmp-") != std::string::npos) {
+          spdlog::warn("removing the unfinished checkpoint '{}'", e.path().string());
+          fs::remove_all(e.path());
+        }
+    // The model and its losses are the run's; the loop settings (steps,
+    // cadences) may change, e.g. to extend a finished run.
+    const Json saved = LoadJsonFile((fs::path(resume_from) / "config.json").string());
+    const RunConfig old = WithContext("checkpoint '" + resume_from + "' config.json",
+                                      [&] { return FromJson<RunConfig>(saved); });
+    RunConfig mine = cfg_;
+    mine.model.SetFeatureDims(old.model.face.content_dim, old.model.face.emotion_dim);
+    ETHEAD_CHECK(
+        ToJson(mine.model) == ToJson(old.model) && ToJson(mine.losses) == ToJson(old.losses),
+        "--resume: the config's model or losses differ from the run's (",
+        (fs::path(resume_from) / "config.json").string(),
+        "); resume with the run's own config: ethead train --resume --config ",
+        (run_ / "config.json").string());
+    cfg_.model = old.model;
+  } else {
+    ETHEAD_CHECK(ListCheckpoints(run_).empty(), "run folder '", run_.string(),
+                 "' already holds checkpoints: pass --resume to continue it, or choose another "
+                 "--output");
+  }
+  if (lead_) fs::create_directories(run_);
+
+  featurizer_ = std::make_unique<data::SpeechFeaturizer>(cfg_.model.features, cfg_.train.device);
+  cfg_.model.SetFeatureDims(featurizer_->content_dim(), featurizer_->emotion_dim());
+  cfg_.model.Validate();
+
+  data::LoadOptions lo;
+  lo.cache = opt_.cache;
+  train_ = data::LoadClips(opt_.data, *featurizer_, lo);
+  if (!opt_.val.empty()) {
+    data::LoadOptions vo;
+    vo.cache = opt_.val_cache;
+    val_ = data::LoadClips(opt_.val, *featurizer_, vo);
+    if (cfg_.train.val_clips > 0 && static_cast<int64_t>(val_.size()) > cfg_.train.val_clips)
+      val_.resize(cfg_.train.val_clips);
+  }
+  int64_t frames = 0;
+  for (const auto& c : train_) frames += c.frames();
+  spdlog::info("training on {} clips ({} frames, {:.1f} min) from '{}'; {} validation clips",
+               train_.size(), frames, frames / 25.0 / 60.0, opt_.data, val_.size());
+
+  flame_cpu_ = cfg_.model.flame.LoadModel();
+  flame_dev_ = flame_cpu_.To(device_);
+  regions_ = cfg_.model.flame.LoadRegions(flame_cpu_.num_vertices());
+
+  data::MotionStats stats = data::MotionStats::Compute(train_, cfg_.model.jaw_dims);
+  SeedEverything(static_cast<uint64_t>(cfg_.train.seed));  // initial weights from the run's seed
+  model_ = std::make_unique<TalkingHeadModel>(cfg_.model, stats);
+  model_->To(device_);
+  model_->generator()->train();
+  for (const auto& p : model_->generator()->named_parameters())
+    params_.emplace_back(p.key(), p.value());
+  optim_ = std::make_unique<AdamW>(params_, cfg_.train.optimizer);
+  ETHEAD_CHECK(cfg_.train.batch % opt_.world == 0, "train.batch ", cfg_.train.batch,
+               " does not split over ", opt_.world, " processes");
+  sampler_ = std::make_unique<data::WindowSampler>(
+      train_, stats, cfg_.model.jaw_dims, cfg_.model.face.window, cfg_.model.face.prefix,
+      cfg_.model.schedule.num_steps, static_cast<uint64_t>(cfg_.train.seed), opt_.rank, opt_.world);
+
+  if (!resume_from.empty()) {
+    Restore(resume_from);
+  } else if (lead_) {
+    io::WriteFileAtomic((run_ / "config.json").string(), ToJson(cfg_).dump(2) + "\n");
+    fs::remove(run_ / "log.jsonl");
+  }
+  if (dist_) dist_->Broadcast(params_);  // every rank starts from rank 0's weights
+}
+
+diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
+  const auto& mc = cfg_.model;
+  const int64_t tp = mc.face.prefix, tw = mc.face.window;
+  auto dev = [&](const at::Tensor& t) { return t.to(device_, /*non_blocking=*/true); };
+  const at::Tensor face = dev(cpu.face), head = dev(cpu.head), content = dev(cpu.content);
+  const at::Tensor emotion = dev(cpu.emotion), shape = dev(cpu.shape), padding = dev(cpu.padding);
+  const at::Tensor steps = dev(cpu.steps), first = dev(cpu.first).view({-1, 1, 1});
+  const int64_t b = face.size(0);
+  auto& gen = model_->generator();
+  const auto& schedule = gen->schedule;
+
+  auto inputs = [&](diffusion::Denoiser& net, const at::Tensor& motion, const at::Tensor& noise,
+                    at::Tensor* x0_window, at::Tensor* prefix) {
+    *prefix = at::where(first, net->StartMotion(b), motion.narrow(1, 0, tp));
+    *x0_window = motion.narrow(1, tp, tw);
+    const at::Tensor x_t = schedule.AddNoise(*x0_window, dev(noise), steps);
+    diffusion::DenoiserInputs in;
+    in.motion = at::cat({*prefix, x_t}, 1);
+    in.steps = steps;
+    in.shape = shape;
+    in.content = at::cat({at::where(first, net->StartContent(b), content.narrow(1, 0, tp)),
+                          content.narrow(1, tp, tw)},
+                         1);
+    in.emotion = emotion;
+    in.padding = padding;
+    return in;
+  };
+
+  at::Tensor face_x0, face_prefix, head_x0, head_prefix, face_pred, head_pred;
+  {
+    Autocast ac(cfg_.train.bf16 && device_.is_cuda());
+    diffusion::DenoiserInputs fin = inputs(gen->face, face, cpu.face_noise, &face_x0, &face_prefix);
+    face_pred = gen->face(fin).narrow(1, tp, tw);
+    diffusion::DenoiserInputs hin = inputs(gen->head, head, cpu.head_noise, &head_x0, &head_prefix);
+    const at::Tensor cond = cfg_.train.head_condition == "gt" ? face_x0 : face_pred.detach();
+    hin.cond_motion = at::cat({face_prefix, cond}, 1);
+    head_pred = gen->head(hin).narrow(1, tp, tw);
+  }
+  face_pred = face_pred.to(at::kFloat);
+  head_pred = head_pred.to(at::kFloat);
+
+  // Vertices at zero head pose, metres, through the differentiable LBS.
+  const FlameMotion pm = model_->ToFlame(face_pred, head_pred);
+  flame::FlameParams pp, gp;
+  pp.shape = gp.shape = shape;
+  pp.expression = pm.exp;
+  pp.jaw_pose = pm.jaw;
+  at::Tensor gt_vertices;
+  {
+    at::NoGradGuard no_grad;
+    gp.expression = dev(cpu.exp);
+    gp.jaw_pose = dev(cpu.jaw);
+    gt_vertices = flame_dev_.Forward(gp).vertices;
+  }
+  const at::Tensor pred_vertices = flame_dev_.Forward(pp).vertices;
+  const at::Tensor r = flame::AxisAngleToMatrix(dev(cpu.neck));
+  const at::Tensor r_hat = flame::SixDToMatrix(model_->stats().DenormaliseHead(head_pred));
+  const at::Tensor mask = padding.narrow(1, tp, tw).logical_not();
+  return diffusion::TalkingHeadLosses(at::cat({face_x0, head_x0}, -1),
+                                      at::cat({face_pred, head_pred}, -1), gt_vertices,
+                                      pred_vertices, r, r_hat, mask, cfg_.losses);
+}
+
+void Run::SaveCheckpoint(int64_t step) {
+  if (!lead_) return;
+  io::Checkpoint ck;
+  ck.model = model_->Tensors();
+  ck.optimizer = optim_->StateTensors();
+  ck.config = ToJson(cfg_);
+  ck.state = {{"step", step},
+              {"optimizer_steps", optim_->steps()},
+              {"sampler", sampler_->State()},
+              {"cpu_rng", Hex(at::detail::getDefaultCPUGenerator().get_state())}};
+  if (device_.is_cuda())
+    ck.state["cuda_rng"] = Hex(at::globalContext().defaultGenerator(device_).get_state());
+  const fs::path dir = run_ / "checkpoints" / StepDirName(step);
+  io::SaveCheckpoint(dir.string(), ck);
+  last_checkpoint_ = dir.string();
+  auto list = ListCheckpoints(run_);
+  while (static_cast<int64_t>(list.size()) > cfg_.train.keep_checkpoints) {
+    // Renamed first, so a kill during the removal leaves no partial checkpoint.
+    fs::path doomed = list.front().second;
+    doomed += ".tmp-removing";
+    fs::rename(list.front().second, doomed);
+    fs::remove_all(doomed);
+    list.erase(list.begin());
+  }
+  spdlog::debug("checkpoint '{}'", dir.string());
+}
+
+void Run::Restore(const std::string& dir) {
+  const io::Checkpoint ck = io::LoadCheckpoint(dir, /*with_optimizer=*/true);
+  model_->LoadTensors(ck.model, dir + "/model.safetensors");
+  ETHEAD_CHECK(ck.state.contains("step") && ck.state.contains("sampler"), "checkpoint '", dir,
+               "': state.json lacks step or sampler");
+  step_ = ck.state["step"].get<int64_t>();
+  optim_->LoadState(ck.optimizer, ck.state["optimizer_steps"].get<int64_t>(),
+                    dir + "/optimizer.safetensors");
+  sampler_->SetState(ck.state["sampler"]);
+  // Generators are handles: a copy sets the global one's state.
+  at::Generator cpu_gen = at::detail::getDefaultCPUGenerator();
+  cpu_gen.set_state(Unhex(ck.state["cpu_rng"].get<std::string>()));
+  if (device_.is_cuda() && ck.state.contains("cuda_rng")) {
+    at::Generator cuda_gen = at::globalContext().defaultGenerator(device_);
+    cuda_gen.set_state(Unhex(ck.state["cuda_rng"].get<std::string>()));
+  }
+  last_checkpoint_ = dir;
+  // The log continues where the checkpoint was taken: later records go.
+  if (lead_ && fs::exists(run_ / "log.jsonl")) {
+    std::ifstream in(run_ / "log.jsonl");
+    std::string line, kept;
+    while (std::getline(in, line)) {
+      try {
+        if (Json::parse(line).value("step", int64_t{0}) <= step_) kept += line + "\n";
+      } catch (const std::exception&) {
+        // A line cut by the kill: dropped.
+      }
+    }
+    io::WriteFileAtomic((run_ / "log.jsonl").string(), kept);
+  }
+  spdlog::info("resumed '{}' at step {}", dir, step_);
+}
+
+void Run::Validate(int64_t step) {
+  if (val_.empty() || !lead_) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!baselines_logged_) {
+    for (const char* kind : {"mean", "zero"}) {
+      const auto r = EvaluateBaseline(kind, train_, val_, flame_cpu_, regions_, cfg_.metrics);
+      Log({{"type", "baseline"},
+           {"step", step},
+           {"baseline", kind},
+           {"metrics", MetricsRecord(r)}});
+    }
+    baselines_logged_ = true;
+  }
+  const auto report =
+      EvaluateModel(*model_, val_, cfg_.train.val_sampler, static_cast<uint64_t>(cfg_.train.seed),
+                    cfg_.train.val_batch, flame_cpu_, regions_, cfg_.metrics);
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  last_val_ = {
+      {"type", "val"}, {"step", step}, {"seconds", secs}, {"metrics", MetricsRecord(report)}};
+  Log(last_val_);
+  io::WriteFileAtomic((run_ / "val_metrics.md").string(), report.ToMarkdown());
+  const auto& m = last_val_["metrics"];
+  spdlog::info("step {}: validation LVE {} FDD {} ({:.1f} s)", step, m.value("lve", Json()).dump(),
+               m.value("fdd", Json()).dump(), secs);
+}
+
+TrainResult Run::Go() {
+  Prepare();
+  TrainResult result;
+  result.start_step = step_;
+  const auto& tc = cfg_.train;
+  const int64_t local_batch = tc.batch / opt_.world;
+  Progress progress("train", tc.steps - step_, "steps");
+  diffusion::LossTerms sums;
+  int64_t in_window = 0;
+  auto window_start = std::chrono::steady_clock::now();
+  while (step_ < tc.steps) {
+    const data::WindowBatch batch = sampler_->Next(local_batch);
+    diffusion::LossTerms terms = Forward(batch);
+    terms.at("total").backward();
+    if (dist_) dist_->AllReduceGradients(params_);
+    const at::Tensor grad_norm = optim_->ClipGradients();
+    const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
+    optim_->Step(lr);
+    optim_->ZeroGrad();
+    ++step_;
+    // Sums stay on the device until a log step reads them.
+    for (auto& [k, v] : terms) {
+      at::Tensor d = v.detach();
+      auto it = sums.find(k);
+      if (it == sums.end())
+        sums.emplace(k, d.clone());
+      else
+        it->second.add_(d);
+    }
+    sums["grad_norm"] = sums.count("grad_norm") ? sums["grad_norm"] + grad_norm : grad_norm.clone();
+    ++in_window;
+    progress.Advance();
+    if (step_ % tc.log_every == 0 || step_ == tc.steps) {
+      const double secs =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
+      Json losses = Json::object();
+      double grad = 0.0;
+      for (const auto& [k, v] : sums) {
+        const double mean = v.item<double>() / in_window;
+        if (k == "grad_norm")
+          grad = mean;
+        else
+          losses[k] = mean;
+      }
+      last_train_ = {{"type", "train"},
+                     {"step", step_},
+                     {"epoch", sampler_->epoch()},
+                     {"lr", lr},
+                     {"loss", losses},
+                     {"grad_norm", grad},
+                     {"steps_per_s", in_window / std::max(secs, 1e-9)}};
+      Log(last_train_);
+      char status[96];
+      std::snprintf(status, sizeof status, "loss %.4g lr %.2g", losses["total"].get<double>(), lr);
+      progress.SetStatus(status);
+      sums.clear();
+      in_window = 0;
+      window_start = std::chrono::steady_clock::now();
+    }
+    if (step_ % tc.checkpoint_every == 0 || step_ == tc.steps) SaveCheckpoint(step_);
+    if (step_ % tc.validate_every == 0 || step_ == tc.steps) Validate(step_);
+  }
+  progress.Finish();
+  if (last_checkpoint_.empty() && lead_) SaveCheckpoint(step_);
+  result.final_step = step_;
+  result.last_train = last_train_;
+  result.last_val = last_val_;
+  result.checkpoint = last_checkpoint_;
+  return result;
+}
+
+}  // namespace
+
+TrainResult Train(const RunConfig& config, const TrainOptions& options) {
+  ETHEAD_CHECK(!options.data.empty(), "train: no --data folder");
+  ETHEAD_CHECK(!options.output.empty(), "train: no --output run folder");
+  Run run(config, options);
+  return run.Go();
+}
+
+}  // namespace ethead::train

@@ -1,0 +1,13 @@
+ethead_add_test(train_test SOURCES optimizer_test.cc trainer_test.cc DEPS ethead::train ethead::io)
+# The CLI end to end: kill -9 and --resume; two Gloo processes vs one.
+add_test(NAME train.kill_resume
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/kill_resume_test.py
+                 $<TARGET_FILE:ethead> ${PROJECT_SOURCE_DIR})
+set_tests_properties(train.kill_resume PROPERTIES PASS_REGULAR_EXPRESSION "kill_resume_test: ok"
+                     ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+add_test(NAME train.distributed_gloo
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/distributed_test.py
+                 $<TARGET_FILE:ethead> ${PROJECT_SOURCE_DIR})
+set_tests_properties(train.distributed_gloo PROPERTIES
+                     PASS_REGULAR_EXPRESSION "distributed_test: ok"
+                     ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")

@@ -1,0 +1,79 @@
+"""Two `ethead train --distributed` processes (Gloo on the CPU) with half the
+batch each end with the same parameters as one process with the whole batch.
+
+usage: distributed_test.py <ethead> <source dir>
+"""
+import json
+import os
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+ethead, src = sys.argv[1], sys.argv[2]
+tmp = tempfile.mkdtemp(prefix="ethead-dist-")
+data = os.path.join(tmp, "data")
+# Clips longer than a window (1.28 s): no padded frames, so every shard's
+# loss is a mean over the same number of frames.
+subprocess.check_call([sys.executable, os.path.join(src, "tests/train/make_clips.py"), data, "8",
+                       "4", "1.6", "2.4"])
+common = [ethead, "train", "--config", os.path.join(src, "configs/talking_head_tiny.json"),
+          "--data", data, "--quiet",
+          "--set", "train.steps=5", "--set", "train.batch=4", "--set", "train.log_every=1",
+          "--set", "model.face.dropout=0", "--set", "model.head.dropout=0",
+          "--set", "model.face.width=32", "--set", "model.head.width=32",
+          "--set", "model.face.layers=1", "--set", "model.head.layers=1"]
+
+
+def read_safetensors(path):
+    with open(path, "rb") as f:
+        n = struct.unpack("<Q", f.read(8))[0]
+        header = json.loads(f.read(n))
+        blob = f.read()
+    out = {}
+    for k, v in header.items():
+        if k == "__metadata__":
+            continue
+        a, b = v["data_offsets"]
+        dtype = {"F32": np.float32, "F64": np.float64, "I64": np.int64, "BOOL": np.bool_}[v["dtype"]]
+        out[k] = np.frombuffer(blob[a:b], dtype=dtype).reshape(v["shape"])
+    return out
+
+
+def final(run):
+    d = os.path.join(run, "checkpoints")
+    return read_safetensors(os.path.join(d, sorted(os.listdir(d))[-1], "model.safetensors"))
+
+
+single = os.path.join(tmp, "single")
+subprocess.run(common + ["--output", single], check=True)
+
+with socket.socket() as s:
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+dist = os.path.join(tmp, "dist")
+procs = []
+for rank in range(2):
+    env = dict(os.environ, RANK=str(rank), WORLD_SIZE="2", LOCAL_RANK=str(rank),
+               MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS="1")
+    procs.append(subprocess.Popen(common + ["--output", dist, "--distributed"], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+for p in procs:
+    out, _ = p.communicate(timeout=600)
+    assert p.returncode == 0, out
+
+a, b = final(single), final(dist)
+assert a.keys() == b.keys()
+worst = 0.0
+for k in a:
+    diff = float(np.max(np.abs(a[k].astype(np.float64) - b[k].astype(np.float64)))) if a[k].size else 0.0
+    scale = float(np.max(np.abs(a[k]))) if a[k].size else 0.0
+    worst = max(worst, diff / max(scale, 1e-3))
+    assert diff <= 2e-5 * max(scale, 1.0), (k, diff, scale)
+# Both runs logged every step.
+log = [json.loads(l) for l in open(os.path.join(dist, "log.jsonl"))]
+assert [r["step"] for r in log if r["type"] == "train"] == [1, 2, 3, 4, 5]
+print(f"distributed_test: ok (2 Gloo ranks = 1 process, worst relative difference {worst:.2e})")

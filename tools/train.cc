@@ -1,0 +1,66 @@
+// ethead train: the two cascaded diffusion generators on a folder of 3D clips.
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "ethead/core/args.h"
+#include "ethead/core/logging.h"
+#include "ethead/train/distributed.h"
+#include "ethead/train/trainer.h"
+
+namespace ethead::tools {
+
+int TrainMain(int argc, char** argv) {
+  std::string config_file;
+  std::vector<std::string> sets;
+  train::TrainOptions o;
+  bool distributed = false;
+  ArgParser args(
+      "ethead train",
+      "train --config configs/talking_head.json --data <folder> [--val <folder>] "
+      "--output <run folder> [--cache <folder>] [--val-cache <folder>] [--resume] "
+      "[--distributed] [--set key=value ...]",
+      "Trains the face and head diffusion generators on FLAME sequences (<clip>.npz with "
+      "exp, jaw, neck, shape, fps beside <clip>.wav). The run folder receives config.json, "
+      "log.jsonl (one JSON record per log step, validation and baseline), val_metrics.md and "
+      "checkpoints/step_<N> (written atomically, the newest train.keep_checkpoints kept). "
+      "A killed run continues exactly where its last checkpoint left it with --resume. "
+      "With --distributed, start one process per device with RANK, WORLD_SIZE, LOCAL_RANK, "
+      "MASTER_ADDR and MASTER_PORT set (torchrun sets them); train.batch is the global batch.");
+  args.AddString("config", &config_file, "run configuration (configs/talking_head.json)");
+  args.AddRepeated("set", &sets, "override one config value, e.g. train.steps=2000");
+  args.AddString("data", &o.data, "training clips folder", /*required=*/true);
+  args.AddString("val", &o.val, "validation clips folder (metrics every train.validate_every)");
+  args.AddString("output", &o.output, "run folder", /*required=*/true);
+  args.AddString("cache", &o.cache, "speech features of --data from `ethead prep 3d`");
+  args.AddString("val-cache", &o.val_cache, "speech features of --val from `ethead prep 3d`");
+  args.AddFlag("resume", &o.resume, "continue the run in --output from its newest checkpoint");
+  args.AddFlag("distributed", &distributed, "data parallel over processes (docs/distributed.md)");
+  args.SetEpilog(
+      "examples:\n"
+      "  ethead train --config configs/talking_head_tiny.json --data corpus/train \\\n"
+      "      --val corpus/val --output runs/tiny\n"
+      "  ethead train --config configs/talking_head_tiny.json --data corpus/train \\\n"
+      "      --output runs/tiny --resume\n"
+      "  torchrun --nproc-per-node 2 --no-python ethead train --distributed ...\n");
+  if (!args.Parse(argc, argv)) return 0;
+  // A resumed run without --config continues with the run's own config.
+  if (o.resume && config_file.empty()) config_file = o.output + "/config.json";
+  const auto config = ResolveConfig<train::RunConfig>(config_file, sets);
+  if (distributed) {
+    const auto env = train::DistributedEnv::FromEnvironment();
+    o.rank = env.rank;
+    o.world = env.world;
+  }
+  const train::TrainResult r = train::Train(config, o);
+  if (o.rank == 0) {
+    std::printf("steps %lld -> %lld, checkpoint %s\n", static_cast<long long>(r.start_step),
+                static_cast<long long>(r.final_step), r.checkpoint.c_str());
+    if (!r.last_train.empty()) std::printf("last train record: %s\n", r.last_train.dump().c_str());
+    if (!r.last_val.empty()) std::printf("last validation: %s\n", r.last_val.dump().c_str());
+  }
+  return 0;
+}
+
+}  // namespace ethead::tools
