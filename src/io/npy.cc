@@ -231,6 +231,9 @@ void WriteNpz(const std::string& path, const TensorMap& arrays, bool compress) {
         ETHEAD_FAIL("'", path, "': cannot add member '", name, "': ", msg);
       }
       zip_set_file_compression(za, idx, compress ? ZIP_CM_DEFLATE : ZIP_CM_STORE, 0);
+      // A fixed member time (1980-01-01 00:00, the earliest DOS date) instead
+      // of the clock's, so that equal arrays give byte-identical files.
+      zip_file_set_dostime(za, idx, 0, (0 << 9) | (1 << 5) | 1, 0);
     }
     if (zip_close(za) != 0) {
       std::string msg = zip_strerror(za);

@@ -5,7 +5,9 @@
 #include <ATen/Functions.h>
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstring>
+#include <thread>
 
 #include "common/test_util.h"
 #include "ethead/core/config.h"
@@ -92,6 +94,16 @@ TEST_F(NpyTest, NumpyReadsWhatWeWrote) {
   WriteNpz(dir_ / "ours_deflated.npz", all, /*compress=*/true);
   std::string out;
   EXPECT_EQ(RunPython("io/io_reference.py", "check-npy " + dir_.path(), &out), 0) << out;
+}
+
+TEST(Npz, EqualArraysGiveByteIdenticalFiles) {
+  TempDir dir;
+  TensorMap m = {{"a", at::arange(10, at::kFloat)}, {"b", at::ones({2, 3}, at::kDouble)}};
+  WriteNpz(dir / "one.npz", m);
+  // Member time stamps have a 2 s resolution: wait past one tick.
+  std::this_thread::sleep_for(std::chrono::milliseconds(2100));
+  WriteNpz(dir / "two.npz", m);
+  EXPECT_EQ(ReadFile(dir / "one.npz"), ReadFile(dir / "two.npz"));
 }
 
 TEST_F(NpyTest, WritesNonContiguousTensorsInLogicalOrder) {

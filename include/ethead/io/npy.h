@@ -26,7 +26,8 @@ void WriteNpy(const std::string& path, const at::Tensor& tensor);  // atomic
 
 TensorMap ReadNpz(const std::string& path);
 // Writes atomically; `compress` chooses deflated (savez_compressed) or stored
-// (savez) members.
+// (savez) members. Members carry a fixed time stamp (1980-01-01), so equal
+// arrays give byte-identical files.
 void WriteNpz(const std::string& path, const TensorMap& arrays, bool compress = true);
 
 // Reads member `name` of an .npz, throwing naming the file and member when it
