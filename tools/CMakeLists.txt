@@ -1,4 +1,5 @@
-add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc)
+add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc
+                      synth.cc)
 target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::backbones
                                      ethead::flame ethead::metrics ethead::data)
 if(TARGET ethead_render)

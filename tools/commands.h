@@ -12,6 +12,7 @@ int EmbedMain(int argc, char** argv);
 int FlameSynthMain(int argc, char** argv);
 int ExportMain(int argc, char** argv);
 int EvalMain(int argc, char** argv);
+int SynthMain(int argc, char** argv);
 #ifdef ETHEAD_WITH_RENDER
 int RenderMain(int argc, char** argv);
 #endif

@@ -28,6 +28,8 @@ const Command kCommands[] = {
      ethead::tools::ExportMain},
     {"eval", "LVE, EVE, FDD, BA, FID_k of predicted vs ground-truth sequence folders",
      ethead::tools::EvalMain},
+    {"synth", "synthetic corpus: espeak-ng speech + FLAME motion (RAVDESS names)",
+     ethead::tools::SynthMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},
