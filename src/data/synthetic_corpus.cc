@@ -176,7 +176,7 @@ EmotionStyle GetEmotionStyle(int emotion, int intensity) {
       {14, 5, 1.15, 0.90, 200, 0.90, -0.2, 1.2, 0.6, 0.0, 0.0, 0.40, 1.0, -0.03, 0.03, 0.0,
        0.006},
       {-5, 5, 0.88, 1.00, 220, 0.90, -0.2, -0.2, 1.0, 1.0, 0.8, 0.10, 0.9, -0.04, 0.07, 0.03, 0},
-      {16, 22, 1.00, 1.20, 120, 1.20, 0.1, 1.8, 0.0, 0.0, 0.0, 0.50, 1.4, -0.06, 0.0, 0.0, 0},
+      {16, 22, 1.00, 1.20, 120, 1.20, 0.1, 1.3, 0.0, 0.0, 0.0, 0.35, 1.4, -0.06, 0.0, 0.0, 0},
   };
   EmotionStyle e = kTable[emotion - 1];
   if (intensity == 2) {
@@ -194,7 +194,6 @@ EmotionStyle GetEmotionStyle(int emotion, int intensity) {
     e.frown = scale(e.frown, n.frown);
     e.sneer = scale(e.sneer, n.sneer);
     e.squint = scale(e.squint, n.squint);
-    e.brow_saliency = scale(e.brow_saliency, n.brow_saliency);
     e.head_gain = std::pow(e.head_gain, k);  // a factor: scaled in the log domain
     e.head_pitch *= k;
     e.head_yaw *= k;
@@ -252,7 +251,7 @@ ClipSpeech SpeakClip(const ClipSpec& spec, const SpeakerStyle& speaker, uint64_t
       text += c;
     }
   }
-  SynthesizedSpeech s = SynthesizeSpeech(text, v, kCorpusSampleRate);
+  SynthesizedSpeech s = SynthesizeSpeech(text, v, kCorpusSampleRate, 0.2, 0.2);
   // Amplitude: the emotion's factor, limited so that the peak stays below 0.98.
   float peak = 0;
   for (float x : s.audio) peak = std::max(peak, std::abs(x));
@@ -360,15 +359,15 @@ flame::FlameSequence GenerateMotion(const MotionInputs& in, std::vector<double>*
   const double tremor_phase = rng.Uniform(0, 2 * kPi);
 
   const double g = e.articulation;
-  const double head_amp = 0.03 * sp.head_style * e.head_gain;
-  const double drift_amp = 0.012 * sp.head_style * std::sqrt(e.head_gain);
+  const double head_amp = 0.06 * sp.head_style * e.head_gain;
+  const double drift_amp = 0.02 * sp.head_style * std::sqrt(e.head_gain);
   auto clampf = [](double v, double lo, double hi) { return static_cast<float>(std::clamp(v, lo, hi)); };
 
   for (int64_t n = 0; n < T; ++n) {
     const double t = n / kCorpusFps;
     const ArticulationTarget& l = lips[n];
     // Smoothed saliency over 250 ms, capped: the brows follow emphasis.
-    const double sal = std::min(3.0, WindowMean(in.saliency, t, 0.125));
+    const double sal = std::min(2.0, WindowMean(in.saliency, t, 0.125));
 
     // Mouth: articulation around rest, scaled by the emotion; closures keep
     // their pressing whatever the emotion.
@@ -381,7 +380,7 @@ flame::FlameSequence GenerateMotion(const MotionInputs& in, std::vector<double>*
     c[1] = g * l.spread + e.smile;
     c[2] = e.brow_raise + e.brow_saliency * sal;
     c[3] = g * l.pucker;
-    c[4] = e.frown * (1.0 + 0.3 * sal);
+    c[4] = e.frown * (1.0 + 0.1 * sal);
     c[5] = l.press;
     c[7] = e.sneer;
     c[9] = e.squint * (1.0 + 0.1 * sal);
@@ -580,6 +579,7 @@ CorpusSummary WriteSyntheticCorpus(const std::string& output, const SyntheticCor
   m["generator"] = "ethead synthetic corpus 1";
   m["espeak_ng"] = EspeakVersion();
   m["config"] = ToJson(config);
+  m["config"].erase("threads");  // does not change the result
   m["fps"] = kCorpusFps;
   m["sample_rate"] = kCorpusSampleRate;
   m["flame_model"] = "flame/model.npz";

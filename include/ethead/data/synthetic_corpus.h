@@ -90,7 +90,7 @@ struct EmotionStyle {
   double frown = 0;          // exp[4] offset
   double sneer = 0;          // exp[7] offset (one-sided)
   double squint = 0;         // exp[9] offset
-  double brow_saliency = 0;  // exp[2] per unit of smoothed F0 saliency
+  double brow_saliency = 0;  // exp[2] per unit of smoothed F0 saliency (not scaled by intensity)
   // head
   double head_gain = 1;      // factor on accent nods and turns
   double head_pitch = 0;     // posture, rad (positive: head down)
