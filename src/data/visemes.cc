@@ -87,7 +87,7 @@ const std::vector<Entry>& Table() {
       {"h", V::kGlottal, 0.3, {kH}},
       {"?", V::kGlottal, 0.3, {kH}},
       {"a", V::kOpenVowel, 1.0, {kOpen}},
-      {"a#", V::kOpenVowel, 1.0, {kOpen}},
+      {"a#", V::kMidVowel, 0.7, {kMid}},  // the reduced vowel of "a", "about"
       {"aa", V::kOpenVowel, 1.0, {kOpen}},
       {"A:", V::kOpenVowel, 1.0, {kOpen}},
       {"A@", V::kOpenVowel, 1.0, {kOpen}},

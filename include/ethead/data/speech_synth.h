@@ -4,8 +4,10 @@
 // position), the signal is resampled to the front end's rate with libsoxr and
 // the phoneme times are converted to seconds. libespeak-ng keeps global state
 // and is not thread-safe: every call is serialised behind one mutex (the rest
-// of the corpus pipeline runs in parallel around it). Deterministic: the same
-// text and settings give the same samples.
+// of the corpus pipeline runs in parallel around it). Its voice source also
+// carries state from one utterance to the next, so each synthesis runs in a
+// child process forked for it (a few milliseconds): the same text and
+// settings give the same samples whatever was spoken before.
 #ifndef ETHEAD_DATA_SPEECH_SYNTH_H_
 #define ETHEAD_DATA_SPEECH_SYNTH_H_
 
