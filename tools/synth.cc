@@ -30,8 +30,7 @@ int SynthMain(int argc, char** argv) {
                  "03-01-EE-II-SS-RR-AA), with 25 fps FLAME motion derived from the phonemes "
                  "(lips, jaw), the emotion and F0 (brows, head). The same seed gives "
                  "byte-identical files. See docs/synthetic-corpus.md.");
-  args.AddString("output", &output, "corpus folder (replaced if it holds an earlier corpus)",
-                 true);
+  args.AddString("output", &output, "corpus folder (replaced if it holds an earlier corpus)", true);
   args.AddInt("speakers", &speakers, "speakers (RAVDESS actors 01..K), 1..24; default 4");
   args.AddInt("sentences", &sentences, "sentences in the text pool, 2..24; default 6");
   args.AddInt("seed", &seed, "seed (default 0)");

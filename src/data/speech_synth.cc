@@ -84,7 +84,8 @@ std::string SynthesizeInChild(const std::string& ssml, const VoiceSettings& voic
                                         espeakCHARS_UTF8 | espeakSSML, nullptr, nullptr);
   espeak_Synchronize();
   g_capture = nullptr;
-  if (err != EE_OK) return StrCat("libespeak-ng failed to synthesise '", ssml, "' (error ", err, ")");
+  if (err != EE_OK)
+    return StrCat("libespeak-ng failed to synthesise '", ssml, "' (error ", err, ")");
   return "";
 }
 
@@ -254,12 +255,11 @@ SynthesizedSpeech SynthesizeSpeech(const std::string& ssml, const VoiceSettings&
     const double start =
         lead_time + static_cast<double>(std::clamp<int64_t>(cap.events[k].sample, 0, raw_n)) / rate;
     if (k == 0) push("_", 0.0, start);
-    const double end =
-        k + 1 < cap.events.size()
-            ? lead_time +
-                  static_cast<double>(std::clamp<int64_t>(cap.events[k + 1].sample, 0, raw_n)) /
-                      rate
-            : total;
+    const double end = k + 1 < cap.events.size()
+                           ? lead_time + static_cast<double>(std::clamp<int64_t>(
+                                             cap.events[k + 1].sample, 0, raw_n)) /
+                                             rate
+                           : total;
     push(cap.events[k].phoneme, std::max(start, prev_end), end);
   }
   if (ph.empty() || ph.back().end < total) push("_", prev_end, total);

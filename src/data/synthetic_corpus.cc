@@ -94,30 +94,18 @@ double WindowMean(const std::vector<float>& track, double t, double half) {
 
 const std::vector<std::string>& CorpusSentences() {
   static const std::vector<std::string> s = {
-      "Kids are talking by the door.",
-      "Dogs are sitting by the door.",
-      "Bob bought a map, | my mom paid.",
-      "Papa made a big pot of pasta.",
-      "Mary might buy more apples.",
-      "The cat sat on a hot mat.",
-      "Maybe Bob will come back by May.",
-      "Father saw a large barn.",
-      "Bring the blue box home, | please.",
-      "My palm is warm, | the air is calm.",
-      "We sang a happy song at the park.",
-      "Time to move on, | my friend.",
-      "Pam wants a big bowl of rice.",
-      "A bee buzzed above the garden.",
-      "Open the window, | it is hot.",
-      "Mom called Bob about the party.",
-      "The farmer parked by the barn.",
-      "Five brave men marched home.",
-      "What a bad day, | I am so tired.",
-      "Bamboo boats float on the pond.",
-      "Paul parked the car in the yard.",
-      "Move the map to the top shelf.",
-      "Ma, | the baby wants milk.",
-      "Hot pasta tastes amazing.",
+      "Kids are talking by the door.",      "Dogs are sitting by the door.",
+      "Bob bought a map, | my mom paid.",   "Papa made a big pot of pasta.",
+      "Mary might buy more apples.",        "The cat sat on a hot mat.",
+      "Maybe Bob will come back by May.",   "Father saw a large barn.",
+      "Bring the blue box home, | please.", "My palm is warm, | the air is calm.",
+      "We sang a happy song at the park.",  "Time to move on, | my friend.",
+      "Pam wants a big bowl of rice.",      "A bee buzzed above the garden.",
+      "Open the window, | it is hot.",      "Mom called Bob about the party.",
+      "The farmer parked by the barn.",     "Five brave men marched home.",
+      "What a bad day, | I am so tired.",   "Bamboo boats float on the pond.",
+      "Paul parked the car in the yard.",   "Move the map to the top shelf.",
+      "Ma, | the baby wants milk.",         "Hot pasta tastes amazing.",
   };
   return s;
 }
@@ -173,8 +161,7 @@ EmotionStyle GetEmotionStyle(int emotion, int intensity) {
       {8, 15, 1.08, 1.15, 80, 1.10, 1.2, 0.3, 0.0, 0.0, 0.6, 0.35, 1.3, -0.02, 0.0, 0.04, 0},
       {-8, -15, 0.82, 0.65, 260, 0.75, -0.6, 0.4, 0.5, 0.0, 0.0, 0.10, 0.4, 0.10, 0.0, -0.02, 0},
       {4, 12, 1.10, 1.45, 60, 1.15, -0.3, -0.3, 1.5, 0.2, 0.5, 0.05, 1.5, 0.05, 0.0, 0.0, 0},
-      {14, 5, 1.15, 0.90, 200, 0.90, -0.2, 1.2, 0.6, 0.0, 0.0, 0.40, 1.0, -0.03, 0.03, 0.0,
-       0.006},
+      {14, 5, 1.15, 0.90, 200, 0.90, -0.2, 1.2, 0.6, 0.0, 0.0, 0.40, 1.0, -0.03, 0.03, 0.0, 0.006},
       {-5, 5, 0.88, 1.00, 220, 0.90, -0.2, -0.2, 1.0, 1.0, 0.8, 0.10, 0.9, -0.04, 0.07, 0.03, 0},
       {16, 22, 1.00, 1.20, 120, 1.20, 0.1, 1.3, 0.0, 0.0, 0.0, 0.35, 1.4, -0.06, 0.0, 0.0, 0},
   };
@@ -361,7 +348,9 @@ flame::FlameSequence GenerateMotion(const MotionInputs& in, std::vector<double>*
   const double g = e.articulation;
   const double head_amp = 0.06 * sp.head_style * e.head_gain;
   const double drift_amp = 0.02 * sp.head_style * std::sqrt(e.head_gain);
-  auto clampf = [](double v, double lo, double hi) { return static_cast<float>(std::clamp(v, lo, hi)); };
+  auto clampf = [](double v, double lo, double hi) {
+    return static_cast<float>(std::clamp(v, lo, hi));
+  };
 
   for (int64_t n = 0; n < T; ++n) {
     const double t = n / kCorpusFps;
@@ -480,8 +469,8 @@ std::vector<SyntheticClip> Generate(const std::vector<ClipSpec>& clips, uint64_t
     in.spec = &clip.spec;
     in.speaker = &speakers.at(clip.spec.actor);
     in.phonemes = clip.phonemes;
-    in.frames = std::llround(static_cast<double>(clip.audio.size()) / kCorpusSampleRate *
-                             kCorpusFps);
+    in.frames =
+        std::llround(static_cast<double>(clip.audio.size()) / kCorpusSampleRate * kCorpusFps);
     in.f0 = f0[i];
     in.saliency = audio::SaliencyProfile(f0[i], st);
     in.speaker_log_f0_std = st.std > 1e-6 ? st.std : 0.15;

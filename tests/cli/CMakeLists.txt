@@ -21,3 +21,9 @@ set_tests_properties(cli.bad_log_level PROPERTIES PASS_REGULAR_EXPRESSION "unkno
 add_test(NAME cli.eval COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/eval_test.sh ${_ethead} ${ETHEAD_PYTHON})
 set_tests_properties(cli.eval PROPERTIES PASS_REGULAR_EXPRESSION "eval_cli_test: ok"
                      ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+# ethead synth: determinism across processes and thread counts (tests/cli/synth_test.sh).
+if(ETHEAD_WITH_ESPEAK)
+  add_test(NAME cli.synth COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/synth_test.sh ${_ethead} ${ETHEAD_PYTHON})
+  set_tests_properties(cli.synth PROPERTIES PASS_REGULAR_EXPRESSION "synth_cli_test: ok"
+                       ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+endif()

@@ -32,8 +32,7 @@ namespace fs = std::filesystem;
 using ethead::testing::TempDir;
 
 // The ranges docs/synthetic-corpus.md states.
-constexpr double kJawOpenMax = 0.4, kJawSide = 0.03, kExpAbs = 3.0, kNeckAbs = 0.4,
-                 kShapeAbs = 2.5;
+constexpr double kJawOpenMax = 0.4, kJawSide = 0.03, kExpAbs = 3.0, kNeckAbs = 0.4, kShapeAbs = 2.5;
 
 struct Clip {
   std::string name;
@@ -142,8 +141,8 @@ TEST_F(Corpus, LayoutNamesAndRavdessGrid) {
   std::set<std::string> names;
   for (const Clip& c : clips_) {
     names.insert(c.name);
-    EXPECT_TRUE(fs::exists(dir_->Path("a/Actor_0" + std::to_string(c.actor) + "/" + c.name +
-                                      ".wav")));
+    EXPECT_TRUE(
+        fs::exists(dir_->Path("a/Actor_0" + std::to_string(c.actor) + "/" + c.name + ".wav")));
     // Neutral has normal intensity only, as in RAVDESS.
     if (c.emotion == 1) EXPECT_EQ(c.intensity, 1) << c.name;
   }
@@ -192,7 +191,8 @@ TEST_F(Corpus, RavdessSplitRunsAndHoldsOutUtterances) {
   EXPECT_EQ(s.test.size(), 30u);
   // Statement 02 speaks other sentences than statement 01: unseen utterances.
   std::set<int> train_sentences, test_sentences;
-  for (const Clip& c : clips_) (c.statement == 1 ? train_sentences : test_sentences).insert(c.sentence);
+  for (const Clip& c : clips_)
+    (c.statement == 1 ? train_sentences : test_sentences).insert(c.sentence);
   for (int k : test_sentences) EXPECT_EQ(train_sentences.count(k), 0u) << k;
   EXPECT_EQ(train_sentences.size() + test_sentences.size(), 4u);
 }
@@ -245,7 +245,7 @@ TEST_F(Corpus, ClosuresAndOpenVowelsOfEqualLoudnessHaveDifferentJaws) {
   ASSERT_GT(pairs, 1000) << "too few closure/vowel frames of equal loudness to compare";
   EXPECT_GT(sum / pairs, 0.07) << "mean jaw opening difference (rad) at equal loudness";
   EXPECT_GT(double(separated) / pairs, 0.9) << "share of equal-loudness pairs with the vowel's "
-                                                "jaw over 0.02 rad wider";
+                                               "jaw over 0.02 rad wider";
 }
 
 double MeanOver(const std::vector<Clip>& clips, const std::function<bool(const Clip&)>& pick,
@@ -261,7 +261,9 @@ double MeanOver(const std::vector<Clip>& clips, const std::function<bool(const C
 TEST_F(Corpus, BrowsFollowTheEmotion) {
   auto brow = [](const Clip& c) { return c.seq.exp.select(1, 2).mean().item<double>(); };
   auto frown = [](const Clip& c) { return c.seq.exp.select(1, 4).mean().item<double>(); };
-  auto is = [](int e, int i) { return [e, i](const Clip& c) { return c.emotion == e && c.intensity == i; }; };
+  auto is = [](int e, int i) {
+    return [e, i](const Clip& c) { return c.emotion == e && c.intensity == i; };
+  };
   const double neutral_brow = MeanOver(clips_, is(1, 1), brow);
   // The documented offsets: surprised raises by 1.3 (x1.6 when strong), angry frowns by 1.5.
   EXPECT_GT(MeanOver(clips_, is(8, 1), brow) - neutral_brow, 1.0);
@@ -276,13 +278,16 @@ double HeadMotion(const Clip& c) { return c.seq.neck.std(0).mean().item<double>(
 TEST_F(Corpus, HeadMotionFollowsEmotionAndSpeaker) {
   auto emotion = [](int e) { return [e](const Clip& c) { return c.emotion == e; }; };
   // Head gain: angry 1.5, sad 0.4.
-  EXPECT_GT(MeanOver(clips_, emotion(5), HeadMotion), 2.0 * MeanOver(clips_, emotion(4), HeadMotion));
+  EXPECT_GT(MeanOver(clips_, emotion(5), HeadMotion),
+            2.0 * MeanOver(clips_, emotion(4), HeadMotion));
   // Speakers: their style amplitudes (manifest) order their head motion.
   const double style1 = manifest_["speakers"][0]["head_style"];
   const double style2 = manifest_["speakers"][1]["head_style"];
   ASSERT_GT(std::max(style1, style2) / std::min(style1, style2), 1.5);
-  const double m1 = MeanOver(clips_, [](const Clip& c) { return c.actor == 1; }, HeadMotion);
-  const double m2 = MeanOver(clips_, [](const Clip& c) { return c.actor == 2; }, HeadMotion);
+  const double m1 = MeanOver(
+      clips_, [](const Clip& c) { return c.actor == 1; }, HeadMotion);
+  const double m2 = MeanOver(
+      clips_, [](const Clip& c) { return c.actor == 2; }, HeadMotion);
   EXPECT_EQ(style1 < style2, m1 < m2);
   EXPECT_GT(std::max(m1, m2) / std::min(m1, m2), 1.4);
   // And each speaker has its own shape.

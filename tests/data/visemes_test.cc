@@ -60,7 +60,7 @@ TEST(Visemes, BlendIsTheDominanceFormula) {
     EXPECT_NEAR(tracks[n].jaw, Blend(segs, n / 25.0, 0.040), 1e-6) << "frame " << n;
   // Inside the closure the lips are nearly closed, inside the vowel open.
   EXPECT_LT(tracks[11].jaw, 0.05);  // t = 0.44
-  EXPECT_GT(tracks[15].jaw, 0.2);  // t = 0.60
+  EXPECT_GT(tracks[15].jaw, 0.2);   // t = 0.60
 }
 
 TEST(Visemes, DiphthongsMoveBetweenTwoTargets) {

@@ -30,9 +30,9 @@ struct VoiceSettings {
 };
 
 struct SynthesizedSpeech {
-  std::vector<float> audio;               // (N,) mono at sample_rate, in [-1, 1]
+  std::vector<float> audio;  // (N,) mono at sample_rate, in [-1, 1]
   int sample_rate = 16000;
-  std::vector<PhonemeSegment> phonemes;   // contiguous, times in seconds, lead included
+  std::vector<PhonemeSegment> phonemes;  // contiguous, times in seconds, lead included
 };
 
 // Speaks `ssml` (plain text or SSML: <break time="200ms"/> makes a pause)

@@ -45,8 +45,8 @@ struct SyntheticCorpusConfig {
   int64_t speakers = 4;   // actors 01..K, odd male, even female; 1..24
   int64_t sentences = 6;  // size of the sentence pool used, 2..CorpusSentences().size()
   int64_t seed = 0;
-  int64_t threads = 2;    // workers for F0 and motion (synthesis itself is serial)
-  bool video = false;     // also render videos/ (needs a video writer)
+  int64_t threads = 2;       // workers for F0 and motion (synthesis itself is serial)
+  bool video = false;        // also render videos/ (needs a video writer)
   int64_t video_size = 224;  // pixels of the square video
 
   template <typename V>
@@ -65,10 +65,10 @@ struct SyntheticCorpusConfig {
 struct SpeakerStyle {
   int actor = 1;
   bool male = true;
-  VoiceSettings voice;     // variant, base pitch, range, rate
-  double head_style = 1;   // amplitude of accent-driven head motion, 0.5..1.6
-  double nod_share = 0.5;  // share of nods (vs turns) in accent motion, 0.3..0.7
-  int turn_side = 1;       // +1 or -1: the side of the first turn
+  VoiceSettings voice;       // variant, base pitch, range, rate
+  double head_style = 1;     // amplitude of accent-driven head motion, 0.5..1.6
+  double nod_share = 0.5;    // share of nods (vs turns) in accent motion, 0.3..0.7
+  int turn_side = 1;         // +1 or -1: the side of the first turn
   std::vector<float> shape;  // (100,) FLAME shape coefficients
 };
 SpeakerStyle MakeSpeaker(int actor, uint64_t seed);
@@ -92,11 +92,11 @@ struct EmotionStyle {
   double squint = 0;         // exp[9] offset
   double brow_saliency = 0;  // exp[2] per unit of smoothed F0 saliency (not scaled by intensity)
   // head
-  double head_gain = 1;      // factor on accent nods and turns
-  double head_pitch = 0;     // posture, rad (positive: head down)
-  double head_yaw = 0;       // posture, rad, towards the speaker's turn side
-  double head_roll = 0;      // posture, rad
-  double tremor = 0;         // rad, 5 Hz shake
+  double head_gain = 1;   // factor on accent nods and turns
+  double head_pitch = 0;  // posture, rad (positive: head down)
+  double head_yaw = 0;    // posture, rad, towards the speaker's turn side
+  double head_roll = 0;   // posture, rad
+  double tremor = 0;      // rad, 5 Hz shake
 };
 inline constexpr double kStrongGain = 1.6;
 // emotion 1..8 (RAVDESS codes), intensity 1..2 (neutral: 1 only).
@@ -164,9 +164,8 @@ struct MotionRanges {
 MotionRanges CorpusMotionRanges();
 
 // Renders one clip's video: (sequence, path of its wav, path of the .mp4).
-using ClipVideoWriter = std::function<void(const flame::FlameSequence& motion,
-                                           const std::string& wav_path,
-                                           const std::string& mp4_path)>;
+using ClipVideoWriter = std::function<void(
+    const flame::FlameSequence& motion, const std::string& wav_path, const std::string& mp4_path)>;
 
 struct CorpusSummary {
   int64_t clips = 0;

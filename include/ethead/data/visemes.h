@@ -23,22 +23,22 @@ struct PhonemeSegment {
 };
 
 enum class VisemeClass {
-  kSilence,        // _ _: (and anything unknown at a pause)
-  kBilabial,       // p b m: lips closed
-  kLabiodental,    // f v: lower lip to the upper teeth
-  kDental,         // T D
-  kAlveolar,       // t d n l s z (and the flap t#)
-  kPostalveolar,   // S Z tS dZ: lips protruded
-  kVelar,          // k g N x
-  kApproximantR,   // r
-  kApproximantW,   // w: rounded, nearly closed
-  kApproximantJ,   // j
-  kGlottal,        // h: takes the shape of its neighbours
-  kOpenVowel,      // a a# A: A@ aa 0 aI aU (first part)
-  kRoundOpen,      // O: O@ o@ OI (first part)
-  kMidVowel,       // E e@ eI 3 3: V @ @L ...
-  kCloseFront,     // i i: I I2 i@ (and the second part of aI eI OI)
-  kRounded,        // u: U U@ oU (and the second part of aU oU)
+  kSilence,       // _ _: (and anything unknown at a pause)
+  kBilabial,      // p b m: lips closed
+  kLabiodental,   // f v: lower lip to the upper teeth
+  kDental,        // T D
+  kAlveolar,      // t d n l s z (and the flap t#)
+  kPostalveolar,  // S Z tS dZ: lips protruded
+  kVelar,         // k g N x
+  kApproximantR,  // r
+  kApproximantW,  // w: rounded, nearly closed
+  kApproximantJ,  // j
+  kGlottal,       // h: takes the shape of its neighbours
+  kOpenVowel,     // a a# A: A@ aa 0 aI aU (first part)
+  kRoundOpen,     // O: O@ o@ OI (first part)
+  kMidVowel,      // E e@ eI 3 3: V @ @L ...
+  kCloseFront,    // i i: I I2 i@ (and the second part of aI eI OI)
+  kRounded,       // u: U U@ oU (and the second part of aU oU)
 };
 
 // "silence", "bilabial", ...
