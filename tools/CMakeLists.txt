@@ -1,5 +1,5 @@
 add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc prep.cc
-                      train.cc)
+                      synth.cc train.cc)
 target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::backbones
                                      ethead::flame ethead::metrics ethead::data
                                      ethead::train)

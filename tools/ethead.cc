@@ -30,6 +30,8 @@ const Command kCommands[] = {
      ethead::tools::EvalMain},
     {"prep", "prep 3d: cache the speech features of 3D clips", ethead::tools::PrepMain},
     {"train", "train the face and head diffusion generators", ethead::tools::TrainMain},
+    {"synth", "synthetic corpus: espeak-ng speech + FLAME motion (RAVDESS names)",
+     ethead::tools::SynthMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},
