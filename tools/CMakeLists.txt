@@ -1,8 +1,8 @@
 add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc prep.cc
-                      synth.cc train.cc)
+                      synth.cc train.cc infer.cc bench.cc)
 target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::backbones
                                      ethead::flame ethead::metrics ethead::data
-                                     ethead::train)
+                                     ethead::train ethead::pipeline)
 if(TARGET ethead_render)
   target_sources(ethead PRIVATE render.cc)
   target_link_libraries(ethead PRIVATE ethead::render)

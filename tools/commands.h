@@ -14,6 +14,8 @@ int ExportMain(int argc, char** argv);
 int EvalMain(int argc, char** argv);
 int PrepMain(int argc, char** argv);
 int TrainMain(int argc, char** argv);
+int InferMain(int argc, char** argv);
+int BenchMain(int argc, char** argv);
 int SynthMain(int argc, char** argv);
 #ifdef ETHEAD_WITH_RENDER
 int RenderMain(int argc, char** argv);

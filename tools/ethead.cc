@@ -30,6 +30,10 @@ const Command kCommands[] = {
      ethead::tools::EvalMain},
     {"prep", "prep 3d: cache the speech features of 3D clips", ethead::tools::PrepMain},
     {"train", "train the face and head diffusion generators", ethead::tools::TrainMain},
+    {"infer", "audio files or folders -> FLAME sequences (.npz), meshes, previews",
+     ethead::tools::InferMain},
+    {"bench", "frames per second of the samplers and the speech features (JSON)",
+     ethead::tools::BenchMain},
     {"synth", "synthetic corpus: espeak-ng speech + FLAME motion (RAVDESS names)",
      ethead::tools::SynthMain},
 #ifdef ETHEAD_WITH_RENDER

@@ -75,7 +75,8 @@ std::vector<FeatureJob> PlanFeatureJobs(const std::string& input, const std::str
     std::string ext = it->path().extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
     if (std::find(exts.begin(), exts.end(), ext) == exts.end()) continue;
-    fs::path rel = fs::relative(it->path(), input, ec);
+    // Lexical: a symlinked subfolder stays inside the mirrored output.
+    fs::path rel = it->path().lexically_relative(input);
     rel.replace_extension(".npz");
     jobs.push_back({it->path().string(), (fs::path(output) / rel).string()});
   }

@@ -33,6 +33,10 @@ int ConfigureThreads(int n) {
 
 void ConfigureAllocator() {
 #ifdef __GLIBC__
+  // One arena: the autograd engine's and the intra-op threads' large blocks
+  // then come from the growable main heap too (other arenas' heaps are capped
+  // at 64 MiB, so their large blocks are always fresh mappings).
+  mallopt(M_ARENA_MAX, 1);
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 256 << 20);

@@ -47,11 +47,12 @@ constexpr double kStdFloor = 1e-4;
 std::vector<ClipFiles> ListClips(const std::string& root) {
   ETHEAD_CHECK(fs::is_directory(root), "data folder '", root, "' does not exist");
   std::vector<ClipFiles> clips;
-  for (const auto& e : fs::recursive_directory_iterator(root)) {
+  for (const auto& e :
+       fs::recursive_directory_iterator(root, fs::directory_options::follow_directory_symlink)) {
     if (!e.is_regular_file() || e.path().extension() != ".npz") continue;
     const std::string audio = FindAudio(e.path());
     if (audio.empty()) continue;
-    fs::path rel = fs::relative(e.path(), root);
+    fs::path rel = e.path().lexically_relative(root);
     rel.replace_extension();
     clips.push_back({rel.generic_string(), e.path().string(), audio});
   }
@@ -162,18 +163,31 @@ int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
 
 MotionStats MotionStats::Compute(const std::vector<MotionClip>& clips, int64_t jaw_dims) {
   ETHEAD_CHECK(!clips.empty(), "motion statistics: no clips");
-  std::vector<at::Tensor> face, head;
+  std::vector<at::Tensor> face, head, content, emotion;
   for (const auto& c : clips) {
     face.push_back(FaceMotion(c, jaw_dims).to(at::kDouble));
     head.push_back(HeadMotion(c).to(at::kDouble));
+    content.push_back(c.content.to(at::kDouble));
+    emotion.push_back(c.emotion_features.to(at::kDouble));
   }
-  const at::Tensor f = at::cat(face, 0), h = at::cat(head, 0);
+  auto moments = [](const std::vector<at::Tensor>& xs, at::Tensor* mean, at::Tensor* std) {
+    const at::Tensor x = at::cat(xs, 0);
+    *mean = x.mean(0).to(at::kFloat);
+    *std = x.std(0, /*unbiased=*/false).clamp_min(kStdFloor).to(at::kFloat);
+  };
   MotionStats s;
-  s.face_mean = f.mean(0).to(at::kFloat);
-  s.face_std = f.std(0, /*unbiased=*/false).clamp_min(kStdFloor).to(at::kFloat);
-  s.head_mean = h.mean(0).to(at::kFloat);
-  s.head_std = h.std(0, /*unbiased=*/false).clamp_min(kStdFloor).to(at::kFloat);
+  moments(face, &s.face_mean, &s.face_std);
+  moments(head, &s.head_mean, &s.head_std);
+  moments(content, &s.content_mean, &s.content_std);
+  moments(emotion, &s.emotion_mean, &s.emotion_std);
   return s;
+}
+
+void MotionStats::NormaliseFeatures(std::vector<MotionClip>& clips) const {
+  for (auto& c : clips) {
+    c.content = (c.content - content_mean) / content_std;
+    c.emotion_features = (c.emotion_features - emotion_mean) / emotion_std;
+  }
 }
 
 void MotionStats::Save(io::TensorMap& out) const {
@@ -181,6 +195,10 @@ void MotionStats::Save(io::TensorMap& out) const {
   out["stats.face_std"] = face_std.cpu();
   out["stats.head_mean"] = head_mean.cpu();
   out["stats.head_std"] = head_std.cpu();
+  out["stats.content_mean"] = content_mean.cpu();
+  out["stats.content_std"] = content_std.cpu();
+  out["stats.emotion_mean"] = emotion_mean.cpu();
+  out["stats.emotion_std"] = emotion_std.cpu();
 }
 
 MotionStats MotionStats::Load(const io::TensorMap& in, const std::string& origin) {
@@ -189,6 +207,10 @@ MotionStats MotionStats::Load(const io::TensorMap& in, const std::string& origin
   s.face_std = io::NpzGet(in, "stats.face_std", origin);
   s.head_mean = io::NpzGet(in, "stats.head_mean", origin);
   s.head_std = io::NpzGet(in, "stats.head_std", origin);
+  s.content_mean = io::NpzGet(in, "stats.content_mean", origin);
+  s.content_std = io::NpzGet(in, "stats.content_std", origin);
+  s.emotion_mean = io::NpzGet(in, "stats.emotion_mean", origin);
+  s.emotion_std = io::NpzGet(in, "stats.emotion_std", origin);
   return s;
 }
 
@@ -205,7 +227,8 @@ at::Tensor MotionStats::DenormaliseHead(const at::Tensor& x) const {
   return x * head_std + head_mean;
 }
 MotionStats MotionStats::To(const c10::Device& d) const {
-  return {face_mean.to(d), face_std.to(d), head_mean.to(d), head_std.to(d)};
+  return {face_mean.to(d),    face_std.to(d),    head_mean.to(d),    head_std.to(d),
+          content_mean.to(d), content_std.to(d), emotion_mean.to(d), emotion_std.to(d)};
 }
 
 // --- windows ---------------------------------------------------------------

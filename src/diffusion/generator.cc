@@ -68,7 +68,8 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
 }
 
 GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
-                                                 const SamplerConfig& sampler, uint64_t seed) {
+                                                 const SamplerConfig& sampler, uint64_t seed,
+                                                 const std::vector<uint64_t>& row_seeds) {
   ETHEAD_CHECK(sp.content.defined() && sp.content.dim() == 3,
                "generator: content must be (B, N, C)");
   const int64_t b = sp.content.size(0), n = sp.content.size(1);
@@ -86,15 +87,36 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   auto randn = [&](at::IntArrayRef shape) {
     return at::randn(shape, gen, at::TensorOptions().dtype(at::kFloat).device(dev));
   };
-  const at::Tensor face_T = randn({b, tw, face_config.motion_dim});
-  const at::Tensor head_T = randn({b, tw, head_config.motion_dim});
+  at::Tensor face_T, head_T;
+  if (row_seeds.empty()) {
+    face_T = randn({b, tw, face_config.motion_dim});
+    head_T = randn({b, tw, head_config.motion_dim});
+  } else {
+    ETHEAD_CHECK(static_cast<int64_t>(row_seeds.size()) == b, "generator: ", row_seeds.size(),
+                 " row seeds for a batch of ", b);
+    std::vector<at::Tensor> f, h;
+    for (uint64_t s : row_seeds) {
+      at::Generator g = at::globalContext().defaultGenerator(dev).clone();
+      g.set_current_seed(s);
+      const auto opts = at::TensorOptions().dtype(at::kFloat).device(dev);
+      f.push_back(at::randn({1, tw, face_config.motion_dim}, g, opts));
+      h.push_back(at::randn({1, tw, head_config.motion_dim}, g, opts));
+    }
+    face_T = at::cat(f);
+    head_T = at::cat(h);
+  }
 
-  at::Tensor valid;  // (B, N) bool on the device, true = real frame
+  // (B, windows · T_w) bool on the device, true = a real frame: frames past an
+  // utterance's length (its own, or the batch's N) are padding in every
+  // window, so an utterance gets the same result alone or in a batch.
+  at::Tensor lengths = at::full({b}, n, at::kLong);
   if (sp.lengths.defined()) {
     ETHEAD_CHECK(sp.lengths.dim() == 1 && sp.lengths.size(0) == b, "generator: lengths must be (",
                  b, ")");
-    valid = (at::arange(n, at::kLong).unsqueeze(0) < sp.lengths.to(at::kCPU).unsqueeze(1)).to(dev);
+    lengths = sp.lengths.to(at::kCPU, at::kLong);
   }
+  const at::Tensor valid =
+      (at::arange(windows * tw, at::kLong).unsqueeze(0) < lengths.unsqueeze(1)).to(dev);
   const at::Tensor first_emotion = sp.emotion.narrow(1, 0, 1).expand({-1, tp, -1});
   at::Tensor first_enh;
   if (sp.enhancement.defined()) first_enh = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
@@ -108,12 +130,10 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     base.emotion = WindowSlice(sp.emotion, start, tp, tw, first_emotion);
     if (sp.enhancement.defined())
       base.enhancement = WindowSlice(sp.enhancement, start, tp, tw, first_enh);
-    if (valid.defined()) {
-      at::Tensor v =
-          WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
-              .squeeze(-1);
-      base.padding = v.logical_not();
-    }
+    base.padding =
+        WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
+            .squeeze(-1)
+            .logical_not();
     DenoiserInputs face_in = base;
     face_in.content = WindowSlice(sp.content, start, tp, tw, face->StartContent(b));
     at::Tensor f = SampleWindow(face, steps, face_prefix, face_in, face_T, randn);

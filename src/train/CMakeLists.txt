@@ -1,3 +1,3 @@
 ethead_add_component(train
-  SOURCES distributed.cc optimizer.cc talking_head_model.cc trainer.cc
+  SOURCES autocast.cc distributed.cc optimizer.cc talking_head_model.cc trainer.cc
   PUBLIC_DEPS ethead::data ethead::diffusion ethead::metrics ethead::flame)

@@ -1,10 +1,8 @@
 #include "ethead/train/trainer.h"
 
 #include <ATen/ATen.h>
-#include <ATen/autocast_mode.h>
 #include <c10/core/GradMode.h>
 #include <c10/core/InferenceMode.h>
-#include <torch/version.h>
 
 #include <chrono>
 #include <cstdio>
@@ -22,6 +20,7 @@
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/file_util.h"
 #include "ethead/metrics/flame_skinner.h"
+#include "ethead/train/autocast.h"
 #include "ethead/train/distributed.h"
 
 namespace ethead::train {
@@ -69,34 +68,6 @@ at::Tensor Unhex(const std::string& s) {
   for (size_t i = 0; i + 1 < s.size(); i += 2) p[i / 2] = std::stoi(s.substr(i, 2), nullptr, 16);
   return t;
 }
-
-// Autocast to bfloat16 for CUDA inside a scope.
-class Autocast {
- public:
-  explicit Autocast(bool on) : on_(on) {
-    if (!on_) return;
-#if TORCH_VERSION_MAJOR > 2 || (TORCH_VERSION_MAJOR == 2 && TORCH_VERSION_MINOR >= 4)
-    at::autocast::set_autocast_dtype(at::kCUDA, at::kBFloat16);
-    at::autocast::set_autocast_enabled(at::kCUDA, true);
-#else
-    at::autocast::set_autocast_gpu_dtype(at::kBFloat16);
-    at::autocast::set_enabled(true);
-#endif
-    at::autocast::increment_nesting();
-  }
-  ~Autocast() {
-    if (!on_) return;
-    if (at::autocast::decrement_nesting() == 0) at::autocast::clear_cache();
-#if TORCH_VERSION_MAJOR > 2 || (TORCH_VERSION_MAJOR == 2 && TORCH_VERSION_MINOR >= 4)
-    at::autocast::set_autocast_enabled(at::kCUDA, false);
-#else
-    at::autocast::set_enabled(false);
-#endif
-  }
-
- private:
-  bool on_;
-};
 
 std::string StepDirName(int64_t step) {
   char buf[32];
@@ -354,6 +325,8 @@ void Run::Prepare() {
   regions_ = cfg_.model.flame.LoadRegions(flame_cpu_.num_vertices());
 
   data::MotionStats stats = data::MotionStats::Compute(train_, cfg_.model.jaw_dims);
+  stats.NormaliseFeatures(train_);
+  stats.NormaliseFeatures(val_);
   SeedEverything(static_cast<uint64_t>(cfg_.train.seed));  // initial weights from the run's seed
   model_ = std::make_unique<TalkingHeadModel>(cfg_.model, stats);
   model_->To(device_);

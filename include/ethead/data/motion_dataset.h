@@ -72,10 +72,17 @@ int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
 
 // Per-channel mean and standard deviation of the training motion, stored with
 // the checkpoint; the network sees (x − mean) / std.
+// The speech features are standardised the same way (per channel, over the
+// training frames), so that sources of any scale (log-Mel, WavLM) enter the
+// network at unit scale.
 struct MotionStats {
-  at::Tensor face_mean, face_std;  // (50 + J,)
-  at::Tensor head_mean, head_std;  // (6,)
+  at::Tensor face_mean, face_std;        // (50 + J,)
+  at::Tensor head_mean, head_std;        // (6,)
+  at::Tensor content_mean, content_std;  // (content_dim,)
+  at::Tensor emotion_mean, emotion_std;  // (emotion_dim,)
   static MotionStats Compute(const std::vector<MotionClip>& clips, int64_t jaw_dims);
+  // Standardises the features of `clips` in place.
+  void NormaliseFeatures(std::vector<MotionClip>& clips) const;
   // Tensors under "stats.face_mean" ... for the checkpoint.
   void Save(io::TensorMap& out) const;
   static MotionStats Load(const io::TensorMap& in, const std::string& origin);

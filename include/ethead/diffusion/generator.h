@@ -45,7 +45,12 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
   // Samples both generators over every window of the batch. `seed` makes the
   // noise repeatable on a device type (it seeds a private copy of the device's
   // generator); as in DiffPoseTalk one initial noise is reused for every window.
-  GeneratedMotion Sample(const SpeechFeatures& speech, const SamplerConfig& sampler, uint64_t seed);
+  // With `row_seeds` (one per row), row b's initial noise comes from its own
+  // seed, so a deterministic sampler (DDIM, η = 0) gives every utterance the
+  // same result whatever else shares its batch; the per-step noise of DDPM
+  // still comes from `seed`.
+  GeneratedMotion Sample(const SpeechFeatures& speech, const SamplerConfig& sampler, uint64_t seed,
+                         const std::vector<uint64_t>& row_seeds = {});
 
   DenoiserConfig face_config, head_config;
   ScheduleConfig schedule_config;

@@ -1,0 +1,3 @@
+ethead_add_component(pipeline
+  SOURCES talking_head.cc
+  PUBLIC_DEPS ethead::train)

@@ -1,0 +1,12 @@
+ethead_add_test(pipeline_test SOURCES talking_head_test.cc DEPS ethead::pipeline)
+# The installed library and its CMake package: docs/examples built against it and run.
+add_test(NAME pipeline.install_example
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR}
+                 ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
+set_tests_properties(pipeline.install_example PROPERTIES
+                     PASS_REGULAR_EXPRESSION "install_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+add_test(NAME pipeline.infer_cli
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/infer_cli_test.sh $<TARGET_FILE:ethead>
+                 ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
+set_tests_properties(pipeline.infer_cli PROPERTIES
+                     PASS_REGULAR_EXPRESSION "infer_cli_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")

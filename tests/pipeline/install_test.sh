@@ -1,0 +1,29 @@
+#!/bin/sh
+# cmake --install into a temporary prefix, build docs/examples against it with
+# find_package(ethead), train a 2-step tiny model and generate one clip.
+# usage: install_test.sh <build dir> <source dir> <python>
+set -eu
+build=$1; src=$2; py=$3
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+cmake --install "$build" --prefix "$tmp/prefix" > "$tmp/install.log"
+cmake -S "$src/docs/examples" -B "$tmp/example" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+    -DCMAKE_PREFIX_PATH="$tmp/prefix" > "$tmp/configure.log"
+cmake --build "$tmp/example" > "$tmp/build.log"
+"$py" "$src/tests/train/make_clips.py" "$tmp/data" 4 9 1.4 2.0
+"$tmp/prefix/bin/ethead" train --config "$src/configs/talking_head_tiny.json" --data "$tmp/data" \
+    --output "$tmp/run" --quiet --set train.steps=2 --set train.batch=2 \
+    --set model.face.width=32 --set model.head.width=32 > "$tmp/train.log" 2>&1
+wav=$(find "$tmp/data" -name '*.wav' | sort | head -n 1)
+"$tmp/example/generate" "$tmp/run" "$wav" "$tmp/out.npz"
+"$py" - "$wav" "$tmp/out.npz" <<'PY'
+import sys
+import numpy as np
+import soundfile as sf
+x, sr = sf.read(sys.argv[1])
+t = int(np.floor(len(x) / sr * 25 + 0.5))
+out = np.load(sys.argv[2])
+assert out["exp"].shape == (t, 50) and out["neck"].shape == (t, 3), (out["exp"].shape, t)
+assert np.isfinite(out["exp"]).all()
+PY
+echo "install_test: ok"

@@ -1,0 +1,164 @@
+// ethead bench: speed of the generators and the speech features, as JSON.
+#include <ATen/ATen.h>
+#include <c10/core/InferenceMode.h>
+
+#include <chrono>
+#include <cstdio>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "ethead/core/args.h"
+#include "ethead/core/device.h"
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/core/system_info.h"
+#include "ethead/data/speech_features.h"
+#include "ethead/train/autocast.h"
+#include "ethead/train/trainer.h"
+#ifdef ETHEAD_WITH_CUDA
+#include <c10/cuda/CUDACachingAllocator.h>
+#include <c10/cuda/CUDAFunctions.h>
+#endif
+
+namespace ethead::tools {
+namespace {
+
+void Sync(const c10::Device& d) {
+#ifdef ETHEAD_WITH_CUDA
+  if (d.is_cuda()) c10::cuda::device_synchronize();
+#else
+  (void)d;
+#endif
+}
+
+// Seconds of one run of `fn` after one warm-up run.
+double Time(const c10::Device& d, const std::function<void()>& fn) {
+  fn();
+  Sync(d);
+  const auto t0 = std::chrono::steady_clock::now();
+  fn();
+  Sync(d);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+int BenchMain(int argc, char** argv) {
+  std::string config_file, checkpoint, device = "auto";
+  std::vector<std::string> sets;
+  double seconds = 10.0;
+  int64_t utterances = 256, ddpm_steps = 0;
+  bool bf16 = false;
+  ArgParser args(
+      "ethead bench",
+      "bench [--checkpoint <run> | --config <run config>] [--set key=value ...] "
+      "[--device auto|cpu|cuda[:N]] [--seconds S] [--utterances N] [--ddpm-steps N] [--bf16]",
+      "Prints, as JSON, the generators' frames per second (25 fps motion) for the DDPM "
+      "sampler at batch 1 on one S-second utterance and on a batch of N utterances, DDIM at "
+      "50 and 10 steps at batch 1, the speech features' time per second of audio, and the "
+      "peak GPU memory. Weights are random unless --checkpoint is given (speed does not "
+      "depend on them). --ddpm-steps N < 500 times N steps and scales to 500 (for slow CPUs; "
+      "the JSON says so).");
+  args.AddString("checkpoint", &checkpoint, "a trained run (its config and weights)");
+  args.AddString("config", &config_file, "run configuration (default configs: paper sizes)");
+  args.AddRepeated("set", &sets, "override one config value");
+  args.AddString("device", &device, "auto (default) | cpu | cuda[:N]");
+  args.AddDouble("seconds", &seconds, "utterance length (default 10)");
+  args.AddInt("utterances", &utterances, "utterances of the batched run (default 256)");
+  args.AddInt("ddpm-steps", &ddpm_steps, "time only this many DDPM steps and scale (default all)");
+  args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
+  if (!args.Parse(argc, argv)) return 0;
+  const c10::Device dev = ParseDevice(device);
+  train::TalkingHeadConfig cfg;
+  std::unique_ptr<train::TalkingHeadModel> model;
+  if (!checkpoint.empty()) {
+    model = std::make_unique<train::TalkingHeadModel>(
+        train::TalkingHeadModel::Load(train::ResolveCheckpoint(checkpoint), dev));
+    cfg = model->config();
+  } else {
+    cfg = ResolveConfig<train::RunConfig>(config_file, sets).model;
+  }
+  Json out = {{"device", dev.str()},
+              {"torch", CollectSystemInfo().torch_version},
+              {"threads", ConfigureThreads(0)},
+              {"seconds", seconds},
+              {"bf16", bf16}};
+  // Speech features (backbones need their weights; parameter-free sources run anywhere).
+  {
+    const data::SpeechFeaturizer feat(cfg.features, device);
+    if (!model) cfg.SetFeatureDims(feat.content_dim(), feat.emotion_dim());
+    std::vector<float> audio(static_cast<size_t>(seconds * 16000));
+    auto gen = at::detail::createCPUGenerator(1);
+    at::Tensor a = at::randn({static_cast<int64_t>(audio.size())}, gen) * 0.1;
+    std::copy(a.data_ptr<float>(), a.data_ptr<float>() + a.numel(), audio.begin());
+    const double t =
+        Time(dev, [&] { feat.Compute(audio.data(), static_cast<int64_t>(audio.size())); });
+    out["features"] = {{"content", cfg.features.content},
+                       {"emotion", cfg.features.emotion},
+                       {"seconds_per_audio_second", t / seconds}};
+  }
+  if (!model) {
+    data::MotionStats stats{at::zeros({cfg.face.motion_dim}),
+                            at::ones({cfg.face.motion_dim}),
+                            at::zeros({6}),
+                            at::ones({6}),
+                            at::zeros({cfg.face.content_dim}),
+                            at::ones({cfg.face.content_dim}),
+                            at::zeros({cfg.face.emotion_dim}),
+                            at::ones({cfg.face.emotion_dim})};
+    model = std::make_unique<train::TalkingHeadModel>(cfg, stats);
+    model->To(dev);
+  }
+  model->generator()->eval();
+  c10::InferenceMode guard;
+  const int64_t frames = static_cast<int64_t>(std::llround(seconds * 25));
+  auto speech = [&](int64_t b) {
+    diffusion::SpeechFeatures sp;
+    sp.content = at::randn({b, frames, cfg.face.content_dim}, at::TensorOptions().device(dev));
+    sp.emotion = at::randn({b, frames, cfg.face.emotion_dim}, at::TensorOptions().device(dev));
+    sp.shape = at::zeros({b, flame::kNumShape}, at::TensorOptions().device(dev));
+    return sp;
+  };
+  auto fps = [&](const diffusion::SamplerConfig& s, int64_t b, double scale) {
+    const auto sp = speech(b);
+    const double t = Time(dev, [&] {
+      train::Autocast ac(bf16 && dev.is_cuda());
+      model->generator()->Sample(sp, s, 0);
+    });
+    return static_cast<double>(frames * b) / (t * scale);
+  };
+  diffusion::SamplerConfig ddpm;
+  double scale = 1.0;
+  if (ddpm_steps > 0 && ddpm_steps < cfg.schedule.num_steps) {
+    // DDIM over N steps costs what N DDPM steps cost (one call per step and generator).
+    ddpm.kind = "ddim";
+    ddpm.steps = ddpm_steps;
+    scale = static_cast<double>(cfg.schedule.num_steps) / ddpm_steps;
+    out["ddpm_scaled_from_steps"] = ddpm_steps;
+  }
+#ifdef ETHEAD_WITH_CUDA
+  if (dev.is_cuda()) c10::cuda::CUDACachingAllocator::resetPeakStats(dev.index());
+#endif
+  out["ddpm_fps_batch1"] = fps(ddpm, 1, scale);
+  out["ddpm_fps_batched"] = fps(ddpm, utterances, scale);
+  out["utterances"] = utterances;
+  for (int64_t n : {50, 10}) {
+    diffusion::SamplerConfig d;
+    d.kind = "ddim";
+    d.steps = n;
+    out["ddim" + std::to_string(n) + "_fps_batch1"] = fps(d, 1, 1.0);
+  }
+#ifdef ETHEAD_WITH_CUDA
+  if (dev.is_cuda()) {
+    const auto stats = c10::cuda::CUDACachingAllocator::getDeviceStats(dev.index());
+    // Entry 0 of every stat array is the aggregate over pool types.
+    out["peak_gpu_mib"] = static_cast<double>(stats.allocated_bytes[0].peak) / (1024.0 * 1024.0);
+  }
+#endif
+  std::printf("%s\n", out.dump(2).c_str());
+  return 0;
+}
+
+}  // namespace ethead::tools

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# The README's main job on the embedded default: installs what is needed,
+# builds the CLI, generates a small synthetic corpus (4 speakers x 60 clips),
+# trains the tiny configuration on the CPU, generates the held-out speaker's
+# clips (and any WAV files named on the command line), scores them with the
+# paper's metrics, renders a preview video and draws two plots.
+#   tools/demo.sh [my_speech.wav ...]        outputs under demo/ (DEMO_DIR)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${DEMO_DIR:-demo}
+WAVS=()
+for w in "$@"; do WAVS+=("$(realpath "$w")"); done
+
+tools/setup.sh
+BUILD_DIR=${BUILD_DIR:-build}
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release > /dev/null
+cmake --build "$BUILD_DIR" --parallel "$(nproc)" --target ethead
+E="$BUILD_DIR/tools/ethead"
+start=$(date +%s)
+
+echo "== 1/6 synthetic corpus"
+"$E" synth --output "$OUT/corpus" --speakers 4 --sentences 6 --seed 0
+rm -rf "$OUT/split"
+mkdir -p "$OUT/split/train" "$OUT/split/test"
+for a in 01 02 03; do ln -s "$(realpath "$OUT/corpus/Actor_$a")" "$OUT/split/train/Actor_$a"; done
+ln -s "$(realpath "$OUT/corpus/Actor_04")" "$OUT/split/test/Actor_04"  # held-out speaker
+
+echo "== 2/6 training (configs/talking_head_tiny.json, CPU)"
+rm -rf "$OUT/run"
+"$E" train --config configs/talking_head_tiny.json --data "$OUT/split/train" --threads 1 \
+    --val "$OUT/split/test" --output "$OUT/run"
+
+echo "== 3/6 inference on the held-out speaker"
+rm -rf "$OUT/pred"
+"$E" infer --checkpoint "$OUT/run" --input "$OUT/split/test" --output "$OUT/pred" \
+    --sampler ddim --steps 25 --device cpu
+if [ ${#WAVS[@]} -gt 0 ]; then
+  mkdir -p "$OUT/yours"
+  for w in "${WAVS[@]}"; do
+    "$E" infer --checkpoint "$OUT/run" --input "$w" --output "$OUT/yours" --sampler ddim \
+        --steps 25 --device cpu --render
+  done
+fi
+
+echo "== 4/6 metrics"
+"$E" eval --flame "$OUT/corpus/flame/model.npz" --regions "$OUT/corpus/flame/regions.npz" \
+    --gt "$OUT/split/test/Actor_04" --pred "$OUT/pred/Actor_04" --output "$OUT/metrics.json" \
+    --markdown "$OUT/metrics.md" --per-emotion
+
+echo "== 5/6 preview video"
+clip=$(cd "$OUT/pred" && find . -name '*.npz' | sort | head -n 1)
+clip=${clip#./}
+"$E" render --flame "$OUT/corpus/flame/model.npz" --input "$OUT/pred/$clip" \
+    --audio "$OUT/split/test/${clip%.npz}.wav" --output "$OUT/preview.mp4" --view both
+
+echo "== 6/6 plots"
+/usr/bin/python3 tools/demo_plots.py "$OUT/run" "$OUT/split/test/$clip" "$OUT/pred/$clip" \
+    "$OUT/plots" > /dev/null
+
+echo
+echo "done in $(( $(date +%s) - start )) s (after the build):"
+echo "  corpus             $OUT/corpus (docs/synthetic-corpus.md)"
+echo "  trained model      $OUT/run (log.jsonl, checkpoints/)"
+echo "  generated FLAME    $OUT/pred/**/*.npz"
+[ ${#WAVS[@]} -gt 0 ] && echo "  your WAV files     $OUT/yours (.npz and .mp4)"
+echo "  metrics            $OUT/metrics.md"
+cat "$OUT/metrics.md"
+echo "  preview video      $OUT/preview.mp4"
+echo "  plots              $OUT/plots/head_pose.png, $OUT/plots/loss.png"
