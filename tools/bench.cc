@@ -1,5 +1,6 @@
 // ethead bench: speed of the generators and the speech features, as JSON.
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
 
 #include <chrono>
@@ -82,7 +83,7 @@ int BenchMain(int argc, char** argv) {
   }
   Json out = {{"device", dev.str()},
               {"torch", CollectSystemInfo().torch_version},
-              {"threads", ConfigureThreads(0)},
+              {"threads", at::get_num_threads()},
               {"seconds", seconds},
               {"bf16", bf16}};
   // Speech features (backbones need their weights; parameter-free sources run anywhere).
