@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's main job on the embedded default: installs what is needed,
-# builds the CLI, generates a small synthetic corpus (4 speakers x 60 clips),
+# builds the CLI, generates a small synthetic corpus (8 speakers x 60 clips),
 # trains the tiny configuration on the CPU, generates the held-out speaker's
 # clips (and any WAV files named on the command line), scores them with the
 # paper's metrics, renders a preview video and draws two plots.
@@ -19,11 +19,11 @@ E="$BUILD_DIR/tools/ethead"
 start=$(date +%s)
 
 echo "== 1/6 synthetic corpus"
-"$E" synth --output "$OUT/corpus" --speakers 4 --sentences 6 --seed 0
+"$E" synth --output "$OUT/corpus" --speakers 8 --sentences 6 --seed 0
 rm -rf "$OUT/split"
 mkdir -p "$OUT/split/train" "$OUT/split/test"
-for a in 01 02 03; do ln -s "$(realpath "$OUT/corpus/Actor_$a")" "$OUT/split/train/Actor_$a"; done
-ln -s "$(realpath "$OUT/corpus/Actor_04")" "$OUT/split/test/Actor_04"  # held-out speaker
+for a in 01 02 03 04 05 06 07; do ln -s "$(realpath "$OUT/corpus/Actor_$a")" "$OUT/split/train/Actor_$a"; done
+ln -s "$(realpath "$OUT/corpus/Actor_08")" "$OUT/split/test/Actor_08"  # held-out speaker
 
 echo "== 2/6 training (configs/talking_head_tiny.json, CPU)"
 rm -rf "$OUT/run"
@@ -44,7 +44,7 @@ fi
 
 echo "== 4/6 metrics"
 "$E" eval --flame "$OUT/corpus/flame/model.npz" --regions "$OUT/corpus/flame/regions.npz" \
-    --gt "$OUT/split/test/Actor_04" --pred "$OUT/pred/Actor_04" --output "$OUT/metrics.json" \
+    --gt "$OUT/split/test/Actor_08" --pred "$OUT/pred/Actor_08" --output "$OUT/metrics.json" \
     --markdown "$OUT/metrics.md" --per-emotion
 
 echo "== 5/6 preview video"
