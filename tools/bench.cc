@@ -18,29 +18,18 @@
 #include "ethead/data/speech_features.h"
 #include "ethead/train/autocast.h"
 #include "ethead/train/trainer.h"
-#ifdef ETHEAD_WITH_CUDA
-#include <c10/cuda/CUDACachingAllocator.h>
-#include <c10/cuda/CUDAFunctions.h>
-#endif
 
 namespace ethead::tools {
 namespace {
 
-void Sync(const c10::Device& d) {
-#ifdef ETHEAD_WITH_CUDA
-  if (d.is_cuda()) c10::cuda::device_synchronize();
-#else
-  (void)d;
-#endif
-}
-
-// Seconds of one run of `fn` after one warm-up run.
-double Time(const c10::Device& d, const std::function<void()>& fn) {
-  fn();
-  Sync(d);
+// Seconds of one run of `fn` after a warm-up run of `warm` (by default `fn`).
+double Time(const c10::Device& d, const std::function<void()>& fn,
+            const std::function<void()>& warm = {}) {
+  (warm ? warm : fn)();
+  Synchronize(d);
   const auto t0 = std::chrono::steady_clock::now();
   fn();
-  Sync(d);
+  Synchronize(d);
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
@@ -51,11 +40,12 @@ int BenchMain(int argc, char** argv) {
   std::vector<std::string> sets;
   double seconds = 10.0;
   int64_t utterances = 256, ddpm_steps = 0;
-  bool bf16 = false;
+  bool bf16 = false, no_graphs = false;
   ArgParser args(
       "ethead bench",
       "bench [--checkpoint <run> | --config <run config>] [--set key=value ...] "
-      "[--device auto|cpu|cuda[:N]] [--seconds S] [--utterances N] [--ddpm-steps N] [--bf16]",
+      "[--device auto|cpu|cuda[:N]] [--seconds S] [--utterances N] [--ddpm-steps N] [--bf16] "
+      "[--no-cuda-graphs]",
       "Prints, as JSON, the generators' frames per second (25 fps motion) for the DDPM "
       "sampler at batch 1 on one S-second utterance and on a batch of N utterances, DDIM at "
       "50 and 10 steps at batch 1, the speech features' time per second of audio, and the "
@@ -70,6 +60,7 @@ int BenchMain(int argc, char** argv) {
   args.AddInt("utterances", &utterances, "utterances of the batched run (default 256)");
   args.AddInt("ddpm-steps", &ddpm_steps, "time only this many DDPM steps and scale (default all)");
   args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
+  args.AddFlag("no-cuda-graphs", &no_graphs, "run the denoiser eagerly on CUDA (no graphs)");
   if (!args.Parse(argc, argv)) return 0;
   const c10::Device dev = ParseDevice(device);
   train::TalkingHeadConfig cfg;
@@ -85,7 +76,8 @@ int BenchMain(int argc, char** argv) {
               {"torch", CollectSystemInfo().torch_version},
               {"threads", at::get_num_threads()},
               {"seconds", seconds},
-              {"bf16", bf16}};
+              {"bf16", bf16},
+              {"cuda_graphs", dev.is_cuda() && !no_graphs}};
   // Speech features (backbones need their weights; parameter-free sources run anywhere).
   {
     const data::SpeechFeaturizer feat(cfg.features, device);
@@ -124,10 +116,18 @@ int BenchMain(int argc, char** argv) {
   };
   auto fps = [&](const diffusion::SamplerConfig& s, int64_t b, double scale) {
     const auto sp = speech(b);
-    const double t = Time(dev, [&] {
+    auto run = [&](const diffusion::SamplerConfig& sampler) {
       train::Autocast ac(bf16 && dev.is_cuda());
-      model->generator()->Sample(sp, s, 0);
-    });
+      diffusion::SampleOptions o;
+      o.cuda_graphs = !no_graphs;
+      model->generator()->Sample(sp, sampler, o);
+    };
+    // The warm-up (allocator, cuBLAS, graph capture at this batch size) needs
+    // the shapes, not all the steps.
+    diffusion::SamplerConfig warm;
+    warm.kind = "ddim";
+    warm.steps = 2;
+    const double t = Time(dev, [&] { run(s); }, [&] { run(warm); });
     return static_cast<double>(frames * b) / (t * scale);
   };
   diffusion::SamplerConfig ddpm;
@@ -139,9 +139,7 @@ int BenchMain(int argc, char** argv) {
     scale = static_cast<double>(cfg.schedule.num_steps) / ddpm_steps;
     out["ddpm_scaled_from_steps"] = ddpm_steps;
   }
-#ifdef ETHEAD_WITH_CUDA
-  if (dev.is_cuda()) c10::cuda::CUDACachingAllocator::resetPeakStats(dev.index());
-#endif
+  ResetPeakCudaMemory(dev);
   out["ddpm_fps_batch1"] = fps(ddpm, 1, scale);
   out["ddpm_fps_batched"] = fps(ddpm, utterances, scale);
   out["utterances"] = utterances;
@@ -151,13 +149,7 @@ int BenchMain(int argc, char** argv) {
     d.steps = n;
     out["ddim" + std::to_string(n) + "_fps_batch1"] = fps(d, 1, 1.0);
   }
-#ifdef ETHEAD_WITH_CUDA
-  if (dev.is_cuda()) {
-    const auto stats = c10::cuda::CUDACachingAllocator::getDeviceStats(dev.index());
-    // Entry 0 of every stat array is the aggregate over pool types.
-    out["peak_gpu_mib"] = static_cast<double>(stats.allocated_bytes[0].peak) / (1024.0 * 1024.0);
-  }
-#endif
+  if (dev.is_cuda()) out["peak_gpu_mib"] = PeakCudaMemoryMiB(dev);
   std::printf("%s\n", out.dump(2).c_str());
   return 0;
 }

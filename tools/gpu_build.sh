@@ -2,6 +2,7 @@
 # The CUDA build (docs/gpu.md): LibTorch 2.x from the PyTorch install on the
 # GPU host, the other libraries vendored by tools/vendor_gpu_deps.sh.
 #   tools/gpu_build.sh [--test]      builds into build-cuda/ (and runs ctest)
+#   TARGETS="ethead pipeline_test" tools/gpu_build.sh    builds only those targets
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -14,7 +15,8 @@ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DETHEAD_WITH_OPENCV=OFF \
   -DETHEAD_PYTHON="$(command -v "$PY")" \
   -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_CUDA_ARCHITECTURES=90
-cmake --build "$BUILD_DIR" --parallel "$(nproc)"
+# shellcheck disable=SC2086
+cmake --build "$BUILD_DIR" --parallel "$(nproc)" ${TARGETS:+--target $TARGETS}
 if [ "${1:-}" = "--test" ]; then
   ctest --test-dir "$BUILD_DIR" --output-on-failure --parallel 8 --timeout 600
 fi

@@ -44,13 +44,13 @@ at::Tensor ShapeBeside(const std::string& audio_path) {
 int InferMain(int argc, char** argv) {
   std::string checkpoint, input, output, sampler = "ddpm", meshes;
   int64_t steps = 0, seed = 0, batch = 16;
-  bool vertices = false, render = false, bf16 = false;
+  bool vertices = false, render = false, bf16 = false, no_graphs = false, host_noise = false;
   pipeline::InferenceOptions o;
   ArgParser args(
       "ethead infer",
       "infer --checkpoint <run folder> --input <file|folder> --output <folder> "
       "[--device auto|cpu|cuda[:N]] [--batch N] [--sampler ddpm|ddim] [--steps N] [--seed N] "
-      "[--bf16] [--vertices] [--meshes obj|ply] [--render]",
+      "[--bf16] [--no-cuda-graphs] [--host-noise] [--vertices] [--meshes obj|ply] [--render]",
       "Generates one FLAME sequence per audio file (<name>.npz with exp (T, 50), jaw (T, 3), "
       "neck (T, 3) axis-angle, shape (100), fps; T = round(duration x 25)), mirroring a "
       "folder's layout. The subject's shape comes from a <name>.npz beside the audio when "
@@ -66,6 +66,9 @@ int InferMain(int argc, char** argv) {
   args.AddInt("steps", &steps, "DDIM steps (default: all)");
   args.AddInt("seed", &seed, "noise seed (utterance i of a run uses seed + i)");
   args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
+  args.AddFlag("no-cuda-graphs", &no_graphs, "run the denoiser eagerly on CUDA (no graphs)");
+  args.AddFlag("host-noise", &host_noise,
+               "draw the noise on the CPU: a seed gives the same noise on every device");
   args.AddFlag("vertices", &vertices, "also store vertices (T, 5023, 3) in each .npz");
   args.AddString("meshes", &meshes, "also write <name>/frame_NNNNNN.obj|.ply per clip");
   args.AddFlag("render", &render, "also write a preview video <name>.mp4 (audio muxed)");
@@ -80,6 +83,8 @@ int InferMain(int argc, char** argv) {
   o.seed = static_cast<uint64_t>(seed);
   o.batch = batch;
   o.precision = bf16 ? "bf16" : "fp32";
+  o.cuda_graphs = !no_graphs;
+  o.host_noise = host_noise;
   o.vertices = vertices || !meshes.empty() || render;
 #ifndef ETHEAD_WITH_RENDER
   ETHEAD_CHECK(!render, "--render: this build has no renderer (ETHEAD_WITH_RENDER off)");

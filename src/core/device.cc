@@ -12,6 +12,10 @@
 #endif
 
 #include "ethead/core/error.h"
+#ifdef ETHEAD_WITH_CUDA
+#include <c10/cuda/CUDACachingAllocator.h>
+#include <c10/cuda/CUDAFunctions.h>
+#endif
 
 namespace ethead {
 
@@ -40,6 +44,37 @@ void ConfigureAllocator() {
   mallopt(M_MMAP_THRESHOLD, 1 << 30);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 256 << 20);
+#endif
+}
+
+void Synchronize(const c10::Device& device) {
+#ifdef ETHEAD_WITH_CUDA
+  if (device.is_cuda()) c10::cuda::device_synchronize();
+#else
+  (void)device;
+#endif
+}
+
+double PeakCudaMemoryMiB(const c10::Device& device) {
+#ifdef ETHEAD_WITH_CUDA
+  if (device.is_cuda()) {
+    const auto stats =
+        c10::cuda::CUDACachingAllocator::getDeviceStats(device.has_index() ? device.index() : 0);
+    // Entry 0 of every stat array is the aggregate over pool types.
+    return static_cast<double>(stats.allocated_bytes[0].peak) / (1024.0 * 1024.0);
+  }
+#else
+  (void)device;
+#endif
+  return 0.0;
+}
+
+void ResetPeakCudaMemory(const c10::Device& device) {
+#ifdef ETHEAD_WITH_CUDA
+  if (device.is_cuda())
+    c10::cuda::CUDACachingAllocator::resetPeakStats(device.has_index() ? device.index() : 0);
+#else
+  (void)device;
 #endif
 }
 

@@ -107,8 +107,7 @@ struct SpeechFeaturizer::Impl {
     for (int64_t t = 0; t < frames; ++t) nv += (voiced[t] = voicing[t] > 0.5 && logf0[t] != 0.0);
     const auto [f0_mean, f0_std] = mean_std(logf0, &voiced);
     const auto [e_mean, e_std] = mean_std(energy, nullptr);
-    const auto [s_mean, s_std] = mean_std(saliency, nullptr);
-    (void)s_std;
+    const double s_mean = mean_std(saliency, nullptr).first;
     at::Tensor out = at::empty({frames, kProsodyDim}, at::kFloat);
     float* o = out.data_ptr<float>();
     // Log-Mel energies are around -5..5; scale them to unit-ish ranges.

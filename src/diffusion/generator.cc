@@ -1,8 +1,13 @@
 #include "ethead/diffusion/generator.h"
 
 #include <ATen/ATen.h>
+#include <ATen/autocast_mode.h>
+
+#include <map>
+#include <tuple>
 
 #include "ethead/core/error.h"
+#include "graphed_step.h"
 
 namespace ethead::diffusion {
 
@@ -23,6 +28,21 @@ at::Tensor WindowSlice(const at::Tensor& x, int64_t start, int64_t prefix, int64
   if (missing > 0) parts.push_back(x.narrow(1, n - 1, 1).expand({-1, missing, -1}));
   return at::cat(parts, 1);
 }
+
+// Captured steps, keyed by (generator, batch, which optional inputs, autocast,
+// device), each with the parameter addresses it was captured with: a graph
+// reads its weights where they were, so moved or replaced parameters make it
+// stale and it is captured again.
+struct TalkingHeadGeneratorImpl::GraphCache {
+#if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
+  using Key = std::tuple<int, int64_t, int, bool, int>;
+  struct Entry {
+    std::vector<const void*> weights;
+    std::unique_ptr<detail::GraphedStep> step;
+  };
+  std::map<Key, Entry> entries;
+#endif
+};
 
 TalkingHeadGeneratorImpl::TalkingHeadGeneratorImpl(DenoiserConfig f, DenoiserConfig h,
                                                    ScheduleConfig s)
@@ -48,6 +68,7 @@ void TalkingHeadGeneratorImpl::reset() {
   schedule = NoiseSchedule(schedule_config);
   face = register_module("face", Denoiser(face_config));
   head = register_module("head", Denoiser(head_config));
+  graphs_ = std::make_shared<GraphCache>();  // a clone captures its own
 }
 
 at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
@@ -67,9 +88,47 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
   return x;
 }
 
+at::Tensor TalkingHeadGeneratorImpl::SampleWindowGraphed(int which, Denoiser& net,
+                                                         const std::vector<SamplerStep>& steps,
+                                                         const at::Tensor& prefix_motion,
+                                                         const DenoiserInputs& base,
+                                                         const at::Tensor& x_T,
+                                                         const NoiseFn& noise) {
+#if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
+  const bool autocast = at::autocast::is_autocast_enabled(at::kCUDA);
+  const int inputs = (base.enhancement.defined() ? 1 : 0) | (base.cond_motion.defined() ? 2 : 0) |
+                     (base.padding.defined() ? 4 : 0);
+  const GraphCache::Key key{which, x_T.size(0), inputs, autocast, x_T.device().index()};
+  std::vector<const void*> weights;
+  for (const auto& p : net->parameters()) weights.push_back(p.data_ptr());
+  for (const auto& b : net->buffers()) weights.push_back(b.data_ptr());
+  auto& e = graphs_->entries[key];
+  if (!e.step || e.weights != weights) {
+    e.step.reset();  // free the stale graph's memory before capturing anew
+    DenoiserInputs like = base;
+    e.step = std::make_unique<detail::GraphedStep>(net, like);
+    e.weights = std::move(weights);
+  }
+  e.step->SetSteps(steps);
+  return e.step->Run(prefix_motion, base, x_T, steps, noise);
+#else
+  (void)which;
+  return SampleWindow(net, steps, prefix_motion, base, x_T, noise);
+#endif
+}
+
 GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
                                                  const SamplerConfig& sampler, uint64_t seed,
                                                  const std::vector<uint64_t>& row_seeds) {
+  SampleOptions o;
+  o.seed = seed;
+  o.row_seeds = row_seeds;
+  return Sample(sp, sampler, o);
+}
+
+GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
+                                                 const SamplerConfig& sampler,
+                                                 const SampleOptions& options) {
   ETHEAD_CHECK(sp.content.defined() && sp.content.dim() == 3,
                "generator: content must be (B, N, C)");
   const int64_t b = sp.content.size(0), n = sp.content.size(1);
@@ -78,16 +137,21 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   const auto steps = MakeSamplerSteps(schedule, sampler);
   const int64_t windows = (n + tw - 1) / tw;
 
-  // Noise from a private copy of the device's generator, seeded here: drawn
-  // on the device (no copies in the loop), repeatable for a seed on one
-  // device type, and leaving the global generator alone. One x_T per
-  // generator, reused by every window (DiffPoseTalk).
-  at::Generator gen = at::globalContext().defaultGenerator(dev).clone();
-  gen.set_current_seed(seed);
-  auto randn = [&](at::IntArrayRef shape) {
-    return at::randn(shape, gen, at::TensorOptions().dtype(at::kFloat).device(dev));
+  // Noise from a private copy of the device's generator (or of the CPU's,
+  // with host_noise), seeded here: drawn on the device (no copies in the
+  // loop), repeatable for a seed on one device type, and leaving the global
+  // generator alone. One x_T per generator, reused by every window (DiffPoseTalk).
+  const auto noise_dev = options.host_noise ? c10::Device(c10::kCPU) : dev;
+  auto make_gen = [&](uint64_t s) {
+    at::Generator g = at::globalContext().defaultGenerator(noise_dev).clone();
+    g.set_current_seed(s);
+    return g;
   };
+  at::Generator gen = make_gen(options.seed);
+  const auto noise_opts = at::TensorOptions().dtype(at::kFloat).device(noise_dev);
+  auto randn = [&](at::IntArrayRef shape) { return at::randn(shape, gen, noise_opts).to(dev); };
   at::Tensor face_T, head_T;
+  const auto& row_seeds = options.row_seeds;
   if (row_seeds.empty()) {
     face_T = randn({b, tw, face_config.motion_dim});
     head_T = randn({b, tw, head_config.motion_dim});
@@ -96,15 +160,20 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
                  " row seeds for a batch of ", b);
     std::vector<at::Tensor> f, h;
     for (uint64_t s : row_seeds) {
-      at::Generator g = at::globalContext().defaultGenerator(dev).clone();
-      g.set_current_seed(s);
-      const auto opts = at::TensorOptions().dtype(at::kFloat).device(dev);
-      f.push_back(at::randn({1, tw, face_config.motion_dim}, g, opts));
-      h.push_back(at::randn({1, tw, head_config.motion_dim}, g, opts));
+      at::Generator g = make_gen(s);
+      f.push_back(at::randn({1, tw, face_config.motion_dim}, g, noise_opts));
+      h.push_back(at::randn({1, tw, head_config.motion_dim}, g, noise_opts));
     }
-    face_T = at::cat(f);
-    head_T = at::cat(h);
+    face_T = at::cat(f).to(dev);
+    head_T = at::cat(h).to(dev);
   }
+  const bool graphed = options.cuda_graphs && detail::CudaGraphsAvailable(sp.content) &&
+                       !at::GradMode::is_enabled();
+  auto sample_window = [&](int which, Denoiser& net, const at::Tensor& prefix_motion,
+                           const DenoiserInputs& in, const at::Tensor& x_T) {
+    return graphed ? SampleWindowGraphed(which, net, steps, prefix_motion, in, x_T, randn)
+                   : SampleWindow(net, steps, prefix_motion, in, x_T, randn);
+  };
 
   // (B, windows · T_w) bool on the device, true = a real frame: frames past an
   // utterance's length (its own, or the batch's N) are padding in every
@@ -136,12 +205,12 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
             .logical_not();
     DenoiserInputs face_in = base;
     face_in.content = WindowSlice(sp.content, start, tp, tw, face->StartContent(b));
-    at::Tensor f = SampleWindow(face, steps, face_prefix, face_in, face_T, randn);
+    at::Tensor f = sample_window(0, face, face_prefix, face_in, face_T);
 
     DenoiserInputs head_in = base;
     head_in.content = WindowSlice(sp.content, start, tp, tw, head->StartContent(b));
     head_in.cond_motion = at::cat({face_prefix, f}, 1);
-    at::Tensor h = SampleWindow(head, steps, head_prefix, head_in, head_T, randn);
+    at::Tensor h = sample_window(1, head, head_prefix, head_in, head_T);
 
     face_out.push_back(f);
     head_out.push_back(h);

@@ -135,7 +135,12 @@ std::vector<InferenceResult> TalkingHead::GenerateBatch(const std::vector<Uttera
     diffusion::GeneratedMotion out;
     {
       train::Autocast ac(bf16);
-      out = model.generator()->Sample(sp, opt.sampler, opt.seed + order[i0], seeds);
+      diffusion::SampleOptions so;
+      so.seed = opt.seed + order[i0];
+      so.row_seeds = seeds;
+      so.cuda_graphs = opt.cuda_graphs;
+      so.host_noise = opt.host_noise;
+      out = model.generator()->Sample(sp, opt.sampler, so);
     }
     const train::FlameMotion m = model.ToFlame(out.face.to(at::kFloat), out.head.to(at::kFloat));
     const at::Tensor exp = m.exp.cpu(), jaw = m.jaw.cpu(), neck = m.neck.cpu();

@@ -508,6 +508,8 @@ TrainResult Run::Go() {
   diffusion::LossTerms sums;
   int64_t in_window = 0;
   auto window_start = std::chrono::steady_clock::now();
+  // Logging, checkpoints and validation: every N steps, and at the last one.
+  auto due = [&](int64_t every) { return step_ % every == 0 || step_ == tc.steps; };
   while (step_ < tc.steps) {
     const data::WindowBatch batch = sampler_->Next(local_batch);
     diffusion::LossTerms terms = Forward(batch);
@@ -530,7 +532,7 @@ TrainResult Run::Go() {
     sums["grad_norm"] = sums.count("grad_norm") ? sums["grad_norm"] + grad_norm : grad_norm.clone();
     ++in_window;
     progress.Advance();
-    if (step_ % tc.log_every == 0 || step_ == tc.steps) {
+    if (due(tc.log_every)) {
       const double secs =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
       Json losses = Json::object();
@@ -549,6 +551,7 @@ TrainResult Run::Go() {
                      {"loss", losses},
                      {"grad_norm", grad},
                      {"steps_per_s", in_window / std::max(secs, 1e-9)}};
+      if (device_.is_cuda()) last_train_["peak_gpu_mib"] = PeakCudaMemoryMiB(device_);
       Log(last_train_);
       char status[96];
       std::snprintf(status, sizeof status, "loss %.4g lr %.2g", losses["total"].get<double>(), lr);
@@ -557,8 +560,8 @@ TrainResult Run::Go() {
       in_window = 0;
       window_start = std::chrono::steady_clock::now();
     }
-    if (step_ % tc.checkpoint_every == 0 || step_ == tc.steps) SaveCheckpoint(step_);
-    if (step_ % tc.validate_every == 0 || step_ == tc.steps) Validate(step_);
+    if (due(tc.checkpoint_every)) SaveCheckpoint(step_);
+    if (due(tc.validate_every)) Validate(step_);
   }
   progress.Finish();
   if (last_checkpoint_.empty() && lead_) SaveCheckpoint(step_);

@@ -3,6 +3,7 @@
 #include "ethead/pipeline/talking_head.h"
 
 #include <ATen/ATen.h>
+#include <c10/core/InferenceMode.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,7 +11,10 @@
 
 #include "common/test_util.h"
 #include "ethead/audio/decode.h"
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
+#include "ethead/io/npy.h"
+#include "ethead/train/autocast.h"
 #include "ethead/train/trainer.h"
 
 namespace ethead::pipeline {
@@ -82,7 +86,6 @@ TEST_F(PipelineTest, LengthsAreRoundDurationTimesFps) {
 }
 
 TEST_F(PipelineTest, BatchedEqualsOneByOneWithDdim) {
-  TalkingHead one(dir_->Path("run"), Ddim());
   InferenceOptions o = Ddim();
   o.batch = 3;
   TalkingHead batched(dir_->Path("run"), o);
@@ -99,7 +102,148 @@ TEST_F(PipelineTest, BatchedEqualsOneByOneWithDdim) {
     EXPECT_TRUE(at::allclose(r.sequence.exp, many[i].sequence.exp, 1e-4, 1e-5)) << i;
     EXPECT_TRUE(at::allclose(r.sequence.neck, many[i].sequence.neck, 1e-4, 1e-5)) << i;
   }
-  (void)one;
+}
+
+// Features of two utterances (40 and 29 frames, padded to 40) for the sampler tests.
+diffusion::SpeechFeatures RandomSpeech(const train::TalkingHeadConfig& cfg, const c10::Device& d) {
+  auto gen = at::detail::createCPUGenerator(5);
+  diffusion::SpeechFeatures sp;
+  sp.content = at::randn({2, 40, cfg.face.content_dim}, gen).to(d);
+  sp.emotion = at::randn({2, 40, cfg.face.emotion_dim}, gen).to(d);
+  sp.shape = (at::randn({2, flame::kNumShape}, gen) * 0.5).to(d);
+  sp.lengths = at::tensor(std::vector<int64_t>{40, 29}, at::kLong);
+  return sp;
+}
+
+double MaxDiffOnRealFrames(const diffusion::GeneratedMotion& a, const diffusion::GeneratedMotion& b,
+                           const at::Tensor& lengths) {
+  double worst = 0;
+  for (int64_t i = 0; i < lengths.size(0); ++i) {
+    const int64_t t = lengths[i].item<int64_t>();
+    for (auto [x, y] : {std::pair{a.face, b.face}, std::pair{a.head, b.head}}) {
+      const at::Tensor d = (x[i].narrow(0, 0, t).cpu().to(at::kFloat) -
+                            y[i].narrow(0, 0, t).cpu().to(at::kFloat))
+                               .abs()
+                               .max();
+      worst = std::max(worst, d.item<double>());
+    }
+  }
+  return worst;
+}
+
+// The C++ sampler against tools/bench/eager_reference.py: the same network
+// written with PyTorch's own modules, the sampler coefficients computed from
+// their formulas, the same noise draws. DDPM over all 500 steps (per-step
+// noise) and DDIM with per-row seeds, on two utterances of different lengths.
+void CheckAgainstEagerReference(const std::string& run, const std::string& device) {
+  const c10::Device d(device);
+  const std::string ck = train::ResolveCheckpoint(run);
+  auto model = train::TalkingHeadModel::Load(ck, d);
+  const auto sp = RandomSpeech(model.config(), d);
+  struct Case {
+    std::string sampler;
+    int64_t steps;
+    std::vector<uint64_t> row_seeds;
+    std::string flags;
+  };
+  for (const Case& c : {Case{"ddpm", 0, {}, "--sampler ddpm --seed 3"},
+                        Case{"ddim", 10, {11, 12}, "--sampler ddim --steps 10 --seed 3 "
+                                                   "--row-seeds 11,12"}}) {
+    diffusion::SamplerConfig s;
+    s.kind = c.sampler;
+    s.steps = c.steps;
+    diffusion::SampleOptions so;
+    so.seed = 3;
+    so.row_seeds = c.row_seeds;
+    diffusion::GeneratedMotion out;
+    {
+      c10::InferenceMode guard;
+      out = model.generator()->Sample(sp, s, so);
+    }
+    TempDir dir;
+    io::WriteNpz(dir.Path("case.npz"), {{"content", sp.content.cpu()},
+                                        {"emotion", sp.emotion.cpu()},
+                                        {"shape", sp.shape.cpu()},
+                                        {"lengths", sp.lengths},
+                                        {"face", out.face.cpu()},
+                                        {"head", out.head.cpu()}});
+    std::string log;
+    const int rc = ethead::testing::RunCommand(
+        std::string(ETHEAD_PYTHON) + " " +
+            ethead::testing::SourcePath("tools/bench/eager_reference.py") + " check " + ck + " " +
+            dir.Path("case.npz") + " --device " + device + " " + c.flags,
+        &log);
+    EXPECT_EQ(rc, 0) << c.sampler << " on " << device << ":\n" << log;
+    std::printf("%s", log.c_str());
+  }
+}
+
+TEST_F(PipelineTest, GeneratorMatchesEagerPyTorchReference) {
+  CheckAgainstEagerReference(dir_->Path("run"), "cpu");
+}
+
+TEST_F(PipelineTest, CudaGeneratorMatchesEagerPyTorchReference) {
+  if (!CudaAvailable()) GTEST_SKIP() << "no CUDA device";
+  CheckAgainstEagerReference(dir_->Path("run"), "cuda");
+}
+
+// A captured CUDA graph replays the same kernels as the eager loop: the same
+// result in fp32 and under bf16 autocast, for DDPM (noise drawn between
+// replays) and DDIM; and a second call reuses the captured graphs.
+TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
+  if (!CudaAvailable()) GTEST_SKIP() << "no CUDA device";
+  const c10::Device d("cuda");
+  auto model = train::TalkingHeadModel::Load(train::ResolveCheckpoint(dir_->Path("run")), d);
+  const auto sp = RandomSpeech(model.config(), d);
+  c10::InferenceMode guard;
+  for (bool bf16 : {false, true}) {
+    for (const char* kind : {"ddpm", "ddim"}) {
+      diffusion::SamplerConfig s;
+      s.kind = kind;
+      s.steps = s.kind == "ddim" ? 10 : 0;
+      diffusion::SampleOptions graphs, eager;
+      graphs.seed = eager.seed = 9;
+      eager.cuda_graphs = false;
+      train::Autocast ac(bf16);
+      const auto a = model.generator()->Sample(sp, s, graphs);
+      const auto b = model.generator()->Sample(sp, s, eager);
+      const auto again = model.generator()->Sample(sp, s, graphs);
+      const double tol = bf16 ? 2e-2 : 1e-5;
+      EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), tol) << kind << (bf16 ? " bf16" : "");
+      EXPECT_EQ(MaxDiffOnRealFrames(a, again, sp.lengths), 0.0) << kind;
+      std::printf("graphs vs eager, %s%s: max diff %.3g\n", kind, bf16 ? " bf16" : "",
+                  MaxDiffOnRealFrames(a, b, sp.lengths));
+    }
+  }
+}
+
+// The same seed and noise (drawn on the host) on the CPU and on CUDA: the
+// FLAME parameters agree within the tolerance docs/performance.md states.
+TEST_F(PipelineTest, CpuAndCudaAgree) {
+  if (!CudaAvailable()) GTEST_SKIP() << "no CUDA device";
+  std::vector<Utterance> utts;
+  for (double s : {1.1, 2.9}) utts.push_back({Tone(s, 16000), {}});
+  for (const char* kind : {"ddpm", "ddim"}) {
+    InferenceOptions o = Ddim();
+    o.sampler.kind = kind;
+    o.sampler.steps = o.sampler.kind == "ddim" ? 25 : 0;
+    o.host_noise = true;
+    o.batch = 2;
+    TalkingHead cpu(dir_->Path("run"), o);
+    o.device = "cuda";
+    TalkingHead cuda(dir_->Path("run"), o);
+    const auto a = cpu.GenerateBatch(utts), b = cuda.GenerateBatch(utts);
+    for (size_t i = 0; i < utts.size(); ++i) {
+      const double de = (a[i].sequence.exp - b[i].sequence.exp).abs().max().item<double>();
+      const double dj = (a[i].sequence.jaw - b[i].sequence.jaw).abs().max().item<double>();
+      const double dn = (a[i].sequence.neck - b[i].sequence.neck).abs().max().item<double>();
+      std::printf("cpu vs cuda, %s, utterance %zu: exp %.3g, jaw %.3g rad, neck %.3g rad\n", kind,
+                  i, de, dj, dn);
+      EXPECT_LE(de, 1e-3) << kind;
+      EXPECT_LE(dj, 1e-4) << kind;
+      EXPECT_LE(dn, 1e-4) << kind;
+    }
+  }
 }
 
 TEST_F(PipelineTest, VerticesAndShapeFollowTheOptions) {

@@ -10,7 +10,7 @@ import os
 import sys
 
 import numpy as np
-import soundfile as sf
+import wave
 
 out, n = sys.argv[1], int(sys.argv[2])
 seed = int(sys.argv[3]) if len(sys.argv) > 3 else 0
@@ -29,7 +29,13 @@ for i in range(n):
     env = 0.5 + 0.5 * np.sin(2 * np.pi * 3 * t + phase)
     f0 = 110 + 20 * actor + 30 * np.sin(2 * np.pi * 0.7 * t)
     x = 0.3 * env * np.sin(2 * np.pi * np.cumsum(f0) / 16000) + 0.005 * rng.standard_normal(samples)
-    sf.write(os.path.join(folder, name + ".wav"), x.astype(np.float32), 16000, subtype="PCM_16")
+    # 16-bit PCM through the standard library (GPU hosts may lack python-soundfile).
+    pcm = np.clip(np.round(x * 32767), -32768, 32767).astype("<i2")
+    with wave.open(os.path.join(folder, name + ".wav"), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(pcm.tobytes())
     frames = int(np.floor(samples / 16000 * 25 + 0.5))
     tt = np.arange(frames) / 25
     e = 0.5 + 0.5 * np.sin(2 * np.pi * 3 * tt + phase)

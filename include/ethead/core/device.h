@@ -29,6 +29,15 @@ int ConfigureThreads(int n = 0);
 void ConfigureAllocator();
 int CudaDeviceCount();
 
+// Waits for the device's queued work (CUDA; no-op on the CPU). For timing,
+// outside hot loops.
+void Synchronize(const c10::Device& device);
+
+// CUDA memory held by tensors at its peak since the last reset, in MiB (the
+// caching allocator's figure; 0 on the CPU), and the reset.
+double PeakCudaMemoryMiB(const c10::Device& device);
+void ResetPeakCudaMemory(const c10::Device& device);
+
 }  // namespace ethead
 
 #endif  // ETHEAD_CORE_DEVICE_H_

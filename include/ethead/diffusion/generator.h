@@ -10,6 +10,7 @@
 #define ETHEAD_DIFFUSION_GENERATOR_H_
 
 #include <functional>
+#include <memory>
 
 #include "ethead/diffusion/denoiser.h"
 #include "ethead/diffusion/schedule.h"
@@ -37,18 +38,35 @@ struct GeneratedMotion {
 at::Tensor WindowSlice(const at::Tensor& x, int64_t start, int64_t prefix, int64_t window,
                        const at::Tensor& start_prefix);
 
+// How Sample draws its noise and runs the denoiser.
+struct SampleOptions {
+  // Seeds a private copy of the device's generator (the global one is left
+  // alone); as in DiffPoseTalk, one initial noise is reused for every window.
+  uint64_t seed = 0;
+  // With one seed per row, row b's initial noise comes from its own seed, so a
+  // deterministic sampler (DDIM, η = 0) gives every utterance the same result
+  // whatever else shares its batch; DDPM's per-step noise still comes from `seed`.
+  std::vector<uint64_t> row_seeds;
+  // Draw every noise tensor with the CPU generator and copy it to the device:
+  // a seed then gives the same noise on the CPU and on CUDA (for comparing
+  // devices; each draw costs a host-to-device copy).
+  bool host_noise = false;
+  // On CUDA (LibTorch 2.x builds), replay each denoiser step as a captured
+  // CUDA graph: one launch per step instead of a few hundred kernels. The
+  // graphs are kept per batch size and re-captured when the parameters move.
+  bool cuda_graphs = true;
+};
+
 class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGeneratorImpl> {
  public:
   TalkingHeadGeneratorImpl(DenoiserConfig face, DenoiserConfig head, ScheduleConfig schedule);
   void reset() override;
 
-  // Samples both generators over every window of the batch. `seed` makes the
-  // noise repeatable on a device type (it seeds a private copy of the device's
-  // generator); as in DiffPoseTalk one initial noise is reused for every window.
-  // With `row_seeds` (one per row), row b's initial noise comes from its own
-  // seed, so a deterministic sampler (DDIM, η = 0) gives every utterance the
-  // same result whatever else shares its batch; the per-step noise of DDPM
-  // still comes from `seed`.
+  // Samples both generators over every window of the batch (no autograd:
+  // call it under InferenceMode or NoGradGuard). The sampling loop reads
+  // nothing back from the device.
+  GeneratedMotion Sample(const SpeechFeatures& speech, const SamplerConfig& sampler,
+                         const SampleOptions& options);
   GeneratedMotion Sample(const SpeechFeatures& speech, const SamplerConfig& sampler, uint64_t seed,
                          const std::vector<uint64_t>& row_seeds = {});
 
@@ -65,6 +83,13 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
   at::Tensor SampleWindow(Denoiser& net, const std::vector<SamplerStep>& steps,
                           const at::Tensor& prefix_motion, const DenoiserInputs& base,
                           const at::Tensor& x_T, const NoiseFn& noise);
+  // The same through a captured CUDA graph of `net`'s step (`which`: 0 face, 1 head).
+  at::Tensor SampleWindowGraphed(int which, Denoiser& net, const std::vector<SamplerStep>& steps,
+                                 const at::Tensor& prefix_motion, const DenoiserInputs& base,
+                                 const at::Tensor& x_T, const NoiseFn& noise);
+
+  struct GraphCache;  // CUDA graphs of the denoiser steps (generator.cc)
+  std::shared_ptr<GraphCache> graphs_;
 };
 TORCH_MODULE(TalkingHeadGenerator);
 

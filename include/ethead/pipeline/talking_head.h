@@ -35,6 +35,8 @@ struct InferenceOptions {
   std::string precision = "fp32";    // "fp32" | "bf16" (autocast on CUDA; CPU stays fp32)
   bool vertices = false;             // also skin the meshes (T, 5023, 3)
   int64_t batch = 16;                // utterances sampled together
+  bool cuda_graphs = true;           // replay the denoiser steps as CUDA graphs (CUDA only)
+  bool host_noise = false;           // draw the noise on the CPU (same noise on every device)
   template <typename V>
   void Fields(V& v) {
     v("device", device);
@@ -43,6 +45,8 @@ struct InferenceOptions {
     v("precision", precision);
     v("vertices", vertices);
     v("batch", batch);
+    v("cuda_graphs", cuda_graphs);
+    v("host_noise", host_noise);
   }
   void Validate() const;
 };

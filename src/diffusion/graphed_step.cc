@@ -1,0 +1,142 @@
+#include "graphed_step.h"
+
+#include <ATen/ATen.h>
+#include <ATen/autocast_mode.h>
+#include <c10/core/InferenceMode.h>
+
+#include "ethead/core/error.h"
+#if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
+#include <ATen/cuda/CUDAGraph.h>
+#include <c10/cuda/CUDAFunctions.h>
+#include <c10/cuda/CUDAGuard.h>
+#include <c10/cuda/CUDAStream.h>
+#endif
+
+namespace ethead::diffusion::detail {
+
+#if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
+
+bool CudaGraphsAvailable(const at::Tensor& t) { return t.defined() && t.is_cuda(); }
+
+struct GraphedStep::Impl {
+  Denoiser net;
+  int64_t b = 0, tp = 0, tw = 0;
+  DenoiserInputs in;  // conditioning buffers of one window
+  at::Tensor prefix, x, noise;
+  at::Tensor index;           // (1,) int64: the step being run
+  at::Tensor t_table;         // (T,) int64 timesteps
+  at::Tensor coef_table;      // (T, 3) float: c_xt, c_x0, c_noise
+  at::cuda::CUDAGraph graph;  // instantiated at capture_end
+
+  // The captured work: one step and the counter's advance.
+  void Step() {
+    DenoiserInputs s = in;
+    s.motion = at::cat({prefix, x}, 1);
+    s.steps = t_table.index_select(0, index).expand({b});
+    const at::Tensor c = coef_table.index_select(0, index).reshape({3});
+    const at::Tensor x0 = net->forward(s).narrow(1, tp, tw);
+    x.copy_(x * c[0] + x0 * c[1] + noise * c[2]);
+    index.add_(1);
+  }
+};
+
+namespace {
+at::Tensor Like(const at::Tensor& t) { return t.defined() ? at::zeros_like(t) : at::Tensor(); }
+void CopyInto(at::Tensor& dst, const at::Tensor& src, const char* name) {
+  ETHEAD_CHECK(dst.defined() == src.defined(), "graphed step: '", name,
+               "' present at capture and absent now, or the reverse");
+  if (dst.defined()) dst.copy_(src);
+}
+}  // namespace
+
+GraphedStep::GraphedStep(Denoiser net, const DenoiserInputs& like) : impl_(new Impl) {
+  c10::InferenceMode inference;
+  Impl& g = *impl_;
+  g.net = std::move(net);
+  const auto& cfg = g.net->config;
+  g.b = like.content.size(0);
+  g.tp = cfg.prefix;
+  g.tw = cfg.window;
+  const auto opts = like.content.options().dtype(at::kFloat);
+  g.in.shape = Like(like.shape);
+  g.in.content = Like(like.content);
+  g.in.emotion = Like(like.emotion);
+  g.in.enhancement = Like(like.enhancement);
+  g.in.cond_motion = Like(like.cond_motion);
+  g.in.padding = Like(like.padding);
+  g.prefix = at::zeros({g.b, g.tp, cfg.motion_dim}, opts);
+  g.x = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
+  g.noise = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
+  g.index = at::zeros({1}, opts.dtype(at::kLong));
+  g.t_table = at::ones({cfg.num_steps}, opts.dtype(at::kLong));
+  g.coef_table = at::zeros({cfg.num_steps, 3}, opts);
+
+  // Warm up on a side stream (cuBLAS handles and workspaces, kernel choice),
+  // then capture there: the legacy default stream cannot be captured. Weight
+  // casts of autocast are captured too rather than taken from its cache,
+  // whose tensors do not outlive the autocast scope.
+  c10::cuda::device_synchronize();  // set-up, once per capture
+  const c10::cuda::CUDAStream stream = c10::cuda::getStreamFromPool();
+  {
+    c10::cuda::CUDAStreamGuard guard(stream);
+    for (int i = 0; i < 3; ++i) g.Step();
+    g.index.zero_();
+    const bool cache = at::autocast::is_autocast_cache_enabled();
+    at::autocast::set_autocast_cache_enabled(false);
+    g.graph.capture_begin();
+    g.Step();
+    g.graph.capture_end();
+    at::autocast::set_autocast_cache_enabled(cache);
+  }
+  c10::cuda::device_synchronize();
+}
+
+GraphedStep::~GraphedStep() = default;
+
+void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
+  c10::InferenceMode inference;
+  Impl& g = *impl_;
+  ETHEAD_CHECK(static_cast<int64_t>(steps.size()) <= g.t_table.size(0), "graphed step: ",
+               steps.size(), " sampler steps for a schedule of ", g.t_table.size(0));
+  std::vector<int64_t> t;
+  std::vector<float> c;
+  for (const auto& s : steps) {
+    t.push_back(s.t);
+    c.insert(c.end(), {static_cast<float>(s.c_xt), static_cast<float>(s.c_x0),
+                       static_cast<float>(s.c_noise)});
+  }
+  const auto n = static_cast<int64_t>(steps.size());
+  g.t_table.narrow(0, 0, n).copy_(at::tensor(t, at::kLong));
+  g.coef_table.narrow(0, 0, n).copy_(at::tensor(c, at::kFloat).view({n, 3}));
+}
+
+at::Tensor GraphedStep::Run(const at::Tensor& prefix_motion, const DenoiserInputs& base,
+                            const at::Tensor& x_T, const std::vector<SamplerStep>& steps,
+                            const NoiseFn& noise) {
+  Impl& g = *impl_;
+  {
+    c10::InferenceMode inference;
+    CopyInto(g.in.shape, base.shape, "shape");
+    CopyInto(g.in.content, base.content, "content");
+    CopyInto(g.in.emotion, base.emotion, "emotion");
+    CopyInto(g.in.enhancement, base.enhancement, "enhancement");
+    CopyInto(g.in.cond_motion, base.cond_motion, "cond_motion");
+    CopyInto(g.in.padding, base.padding, "padding");
+    g.prefix.copy_(prefix_motion);
+    g.x.copy_(x_T);
+    g.index.zero_();
+    for (const auto& s : steps) {
+      if (s.c_noise != 0) g.noise.copy_(noise(g.x.sizes()));
+      g.graph.replay();
+    }
+  }
+  return g.x.clone();
+}
+
+#else
+
+bool CudaGraphsAvailable(const at::Tensor&) { return false; }
+
+#endif
+
+}  // namespace ethead::diffusion::detail

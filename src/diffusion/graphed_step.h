@@ -1,0 +1,55 @@
+// One reverse-diffusion step of a denoiser, captured once as a CUDA graph and
+// replayed for every step of every window (private to the diffusion component).
+//
+// The graph reads static buffers: the window's conditioning (copied in once per
+// window), the prefix motion, x_t, the noise z, and the sampler's tables of
+// timesteps and coefficients with a step counter on the device. One replay
+// computes x̂₀ = net(prefix ‖ x_t, t), writes x_{t-1} = c_xt·x_t + c_x0·x̂₀ +
+// c_noise·z back into x_t and advances the counter, so the host only launches
+// the graph (and fills z where the step draws noise): a step costs one launch
+// instead of a few hundred kernel launches.
+#ifndef ETHEAD_SRC_DIFFUSION_GRAPHED_STEP_H_
+#define ETHEAD_SRC_DIFFUSION_GRAPHED_STEP_H_
+
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include <torch/version.h>
+
+#include "ethead/diffusion/denoiser.h"
+#include "ethead/diffusion/schedule.h"
+
+namespace ethead::diffusion::detail {
+
+// True when this build captures CUDA graphs (CUDA and LibTorch 2.x) and `t`
+// is on a CUDA device.
+bool CudaGraphsAvailable(const at::Tensor& t);
+
+#if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
+class GraphedStep {
+ public:
+  using NoiseFn = std::function<at::Tensor(at::IntArrayRef)>;
+  // Captures `net`'s step for windows shaped like `like` (a DenoiserInputs of
+  // one window, motion and steps aside), under the autocast state in effect.
+  GraphedStep(Denoiser net, const DenoiserInputs& like);
+  ~GraphedStep();
+  GraphedStep(const GraphedStep&) = delete;
+  GraphedStep& operator=(const GraphedStep&) = delete;
+
+  // Uploads the sampler's timesteps and coefficients (once per Sample call).
+  void SetSteps(const std::vector<SamplerStep>& steps);
+  // Runs the uploaded steps over one window; same contract as the eager loop.
+  at::Tensor Run(const at::Tensor& prefix_motion, const DenoiserInputs& base,
+                 const at::Tensor& x_T, const std::vector<SamplerStep>& steps,
+                 const NoiseFn& noise);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+#endif
+
+}  // namespace ethead::diffusion::detail
+
+#endif  // ETHEAD_SRC_DIFFUSION_GRAPHED_STEP_H_

@@ -1,0 +1,107 @@
+#!/usr/bin/env bash
+# The GPU figures of docs/performance.md and docs/talking-head.md, on one CUDA
+# host (docs/gpu.md has the build recipe):
+#   tools/gpu_figures.sh <corpus folder | corpus .tar.xz> <output folder> [stage ...]
+# Stages (default: all, in this order):
+#   build   tools/gpu_build.sh (LibTorch from the host's PyTorch)
+#   tests   the CUDA tests: graphs = eager loop, CPU = CUDA, C++ = eager PyTorch on the GPU
+#   train   configs/talking_head.json (the paper's generators; mel + prosody features in
+#           place of WavLM / emotion2vec, whose weights are not on the host) at batch 64 on
+#           actors 1-7 of an `ethead synth` corpus, validated on actor 8
+#   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16)
+#   bench   `ethead bench` (CUDA graphs, eager, bf16) and tools/bench/eager_reference.py
+# Environment: TRAIN_STEPS (3000), VAL_EVERY (500), WARMUP (500), PYTHON (python3).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+CORPUS=$1
+OUTD=$2
+shift 2
+STAGES=" ${*:-build tests train eval bench} "
+PY=${PYTHON:-python3}
+B=${BUILD_DIR:-build-cuda}
+E=$B/tools/ethead
+WORK=${WORK_DIR:-/tmp/ethead-gpu}
+mkdir -p "$OUTD" "$WORK"
+OUTD=$(realpath "$OUTD")
+has() { [[ "$STAGES" == *" $1 "* ]]; }
+say() { echo "[$(date +%T)] $*"; }
+
+if has build; then
+  say "build"
+  TARGETS=${TARGETS-ethead pipeline_test} tools/gpu_build.sh > "$OUTD/build.log" 2>&1 || { tail -40 "$OUTD/build.log"; exit 1; }
+  "$E" info > "$OUTD/info.txt"
+fi
+
+if [ -f "$CORPUS" ]; then
+  rm -rf "$WORK/corpus"
+  tar xJf "$CORPUS" -C "$WORK"
+  CORPUS=$WORK/corpus
+fi
+SPLIT=$WORK/split
+rm -rf "$SPLIT"
+mkdir -p "$SPLIT/train" "$SPLIT/test"
+for a in 01 02 03 04 05 06 07; do ln -s "$(realpath "$CORPUS/Actor_$a")" "$SPLIT/train/Actor_$a"; done
+ln -s "$(realpath "$CORPUS/Actor_08")" "$SPLIT/test/Actor_08"
+FEATURES=(--set model.features.content=mel --set model.features.emotion=prosody
+          --set model.flame.model=synthetic --set model.flame.regions=synthetic)
+
+if has tests; then
+  say "tests"
+  "$B/tests/pipeline/pipeline_test" --gtest_filter='*Cuda*:*Eager*:*Agree*' \
+      > "$OUTD/cuda_tests.log" 2>&1 || { tail -60 "$OUTD/cuda_tests.log"; exit 1; }
+  grep -E "OK|FAILED|max diff|worst|cpu vs cuda" "$OUTD/cuda_tests.log" || true
+fi
+
+RUN=$OUTD/run
+if has train; then
+  say "train"
+  rm -rf "$RUN"
+  STEPS=${TRAIN_STEPS:-3000}
+  VAL=${VAL_EVERY:-500}
+  "$E" train --config configs/talking_head.json "${FEATURES[@]}" \
+      --set train.steps="$STEPS" --set train.validate_every="$VAL" \
+      --set train.checkpoint_every="$VAL" --set train.optimizer.warmup_steps="${WARMUP:-500}" \
+      --set train.val_clips=60 --set train.val_batch=60 --set train.device=cuda \
+      --data "$SPLIT/train" --val "$SPLIT/test" --output "$RUN" > "$OUTD/train.log" 2>&1 ||
+    { tail -40 "$OUTD/train.log"; exit 1; }
+  grep '"type":"train"' "$RUN/log.jsonl" | tail -n 2
+  grep '"type":"val"' "$RUN/log.jsonl" | tail -n 1
+fi
+
+if has eval; then
+  say "eval"
+  FLAME=$WORK/flame
+  "$E" flame-synth --output "$FLAME" --seed 0 > /dev/null
+  for v in "ddpm 0 fp32" "ddim 50 fp32" "ddim 50 bf16"; do
+    read -r sampler steps prec <<< "$v"
+    name=${sampler}${steps}_$prec
+    flag=()
+    [ "$prec" = bf16 ] && flag=(--bf16)
+    t0=$(date +%s%N)
+    "$E" infer --checkpoint "$RUN" --input "$SPLIT/test" --output "$WORK/pred_$name" \
+        --sampler "$sampler" --steps "$steps" --batch 64 --device cuda "${flag[@]}" --quiet \
+        > "$OUTD/infer_$name.log" 2>&1
+    echo "$(( ($(date +%s%N) - t0) / 1000000 ))" > "$OUTD/infer_$name.ms"
+    "$E" eval --flame "$FLAME/model.npz" --regions "$FLAME/regions.npz" \
+        --gt "$SPLIT/test/Actor_08" --pred "$WORK/pred_$name/Actor_08" \
+        --output "$OUTD/metrics_$name.json" --markdown "$OUTD/metrics_$name.md" > /dev/null
+    echo "$name: $(cat "$OUTD/infer_$name.ms") ms"
+    cat "$OUTD/metrics_$name.md"
+  done
+fi
+
+if has bench; then
+  say "bench"
+  for v in "graphs" "eager --no-cuda-graphs" "graphs_bf16 --bf16"; do
+    read -r name flags <<< "$v"
+    # shellcheck disable=SC2086
+    "$E" bench --checkpoint "$RUN" --device cuda --seconds 10 --utterances 256 $flags \
+        > "$OUTD/bench_$name.json" 2> "$OUTD/bench_$name.log" || { tail "$OUTD/bench_$name.log"; exit 1; }
+    echo "$name: $(tr -d '\n ' < "$OUTD/bench_$name.json")"
+  done
+  CK=$(ls -d "$RUN"/checkpoints/step_* | tail -n 1)
+  "$PY" tools/bench/eager_reference.py bench "$CK" --device cuda --seconds 10 \
+      > "$OUTD/bench_pytorch_eager.json"
+  echo "pytorch eager: $(tr -d '\n ' < "$OUTD/bench_pytorch_eager.json")"
+fi
+say "done"
