@@ -52,7 +52,7 @@ if has tests; then
   grep -E "OK|FAILED|max diff|worst|cpu vs cuda" "$OUTD/cuda_tests.log" || true
 fi
 
-RUN=$OUTD/run
+RUN=${RUN_DIR:-$WORK/run}  # paper-size checkpoints are ~1 GB each: kept out of OUTD
 if has train; then
   say "train"
   rm -rf "$RUN"
@@ -64,6 +64,7 @@ if has train; then
       --set train.val_clips=60 --set train.val_batch=60 --set train.device=cuda \
       --data "$SPLIT/train" --val "$SPLIT/test" --output "$RUN" > "$OUTD/train.log" 2>&1 ||
     { tail -40 "$OUTD/train.log"; exit 1; }
+  cp "$RUN/log.jsonl" "$RUN/val_metrics.md" "$OUTD/"
   grep '"type":"train"' "$RUN/log.jsonl" | tail -n 2
   grep '"type":"val"' "$RUN/log.jsonl" | tail -n 1
 fi
