@@ -311,12 +311,9 @@ WindowBatch WindowSampler::Next(int64_t batch) {
     shape.push_back(c.shape);
     first.push_back(at::scalar_tensor(is_first, at::kBool));
     padding.push_back(at::tensor(std::vector<uint8_t>(pad), at::kByte).to(at::kBool));
-    const at::Tensor widx = index.narrow(0, tp, tw);
-    at::Tensor we = c.exp.index_select(0, widx), wj = c.jaw.index_select(0, widx),
-               wn = c.neck.index_select(0, widx);
-    exp.push_back(we);
-    jaw.push_back(wj);
-    neck.push_back(wn);
+    exp.push_back(c.exp.index_select(0, index));
+    jaw.push_back(c.jaw.index_select(0, index));
+    neck.push_back(c.neck.index_select(0, index));
     if (c.audio.defined()) {
       // Audio of the L slots: 640 samples per frame at 25 fps, zeros outside.
       const int64_t spf = 16000 / 25, total = c.audio.size(0);

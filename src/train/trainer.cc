@@ -377,15 +377,21 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
     return in;
   };
 
+  // The predictions span all L = T_p + T_w slots: the paper's losses run over
+  // frames -T_p .. T_w - 1, so velocity and acceleration also tie the first
+  // predicted frames to the prefix they continue (the window borders at
+  // inference). A first window's prefix (the learned start) has no ground
+  // truth and is masked out, as are padded frames.
   at::Tensor face_x0, face_prefix, head_x0, head_prefix, face_pred, head_pred;
   {
     Autocast ac(cfg_.train.bf16 && device_.is_cuda());
     diffusion::DenoiserInputs fin = inputs(gen->face, face, cpu.face_noise, &face_x0, &face_prefix);
-    face_pred = gen->face(fin).narrow(1, tp, tw);
+    face_pred = gen->face(fin);
     diffusion::DenoiserInputs hin = inputs(gen->head, head, cpu.head_noise, &head_x0, &head_prefix);
-    const at::Tensor cond = cfg_.train.head_condition == "gt" ? face_x0 : face_pred.detach();
+    const at::Tensor cond =
+        cfg_.train.head_condition == "gt" ? face_x0 : face_pred.narrow(1, tp, tw).detach();
     hin.cond_motion = at::cat({face_prefix, cond}, 1);
-    head_pred = gen->head(hin).narrow(1, tp, tw);
+    head_pred = gen->head(hin);
   }
   face_pred = face_pred.to(at::kFloat);
   head_pred = head_pred.to(at::kFloat);
@@ -406,8 +412,10 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   const at::Tensor pred_vertices = flame_dev_.Forward(pp).vertices;
   const at::Tensor r = flame::AxisAngleToMatrix(dev(cpu.neck));
   const at::Tensor r_hat = flame::SixDToMatrix(model_->stats().DenormaliseHead(head_pred));
-  const at::Tensor mask = padding.narrow(1, tp, tw).logical_not();
-  return diffusion::TalkingHeadLosses(at::cat({face_x0, head_x0}, -1),
+  const at::Tensor slot = at::arange(tp + tw, padding.options().dtype(at::kLong)).unsqueeze(0);
+  const at::Tensor mask =
+      padding.logical_not().logical_and((slot >= tp).logical_or(first.view({-1, 1}).logical_not()));
+  return diffusion::TalkingHeadLosses(at::cat({face, head}, -1),
                                       at::cat({face_pred, head_pred}, -1), gt_vertices,
                                       pred_vertices, r, r_hat, mask, cfg_.losses);
 }

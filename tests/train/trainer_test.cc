@@ -111,13 +111,16 @@ TEST_F(TrainTest, WindowsCarryPrefixPaddingAndShardWithoutOverlap) {
       EXPECT_TRUE(at::equal(all.face_noise[2 * k + 1], b.face_noise[k]));
       EXPECT_EQ(all.steps[2 * k].item<int64_t>(), a.steps[k].item<int64_t>());
     }
-    // Window frames are the normalised ground truth of the same frames.
+    // The L slots' motion is the normalised ground truth of the same frames
+    // (a first window's prefix aside).
     for (int64_t k = 0; k < all.face.size(0); ++k) {
-      const at::Tensor real = all.padding[k].narrow(0, 4, 32).logical_not();
-      const at::Tensor exp_norm =
-          (all.exp[k] - stats.face_mean.narrow(0, 0, 50)) / stats.face_std.narrow(0, 0, 50);
+      const int64_t from = all.first[k].item<bool>() ? 4 : 0;
+      const at::Tensor real = all.padding[k].narrow(0, from, 36 - from).logical_not();
+      const at::Tensor exp_norm = (all.exp[k].narrow(0, from, 36 - from) -
+                                   stats.face_mean.narrow(0, 0, 50)) /
+                                  stats.face_std.narrow(0, 0, 50);
       const at::Tensor diff =
-          (all.face[k].narrow(0, 4, 32).narrow(1, 0, 50) - exp_norm).abs().amax(1);
+          (all.face[k].narrow(0, from, 36 - from).narrow(1, 0, 50) - exp_norm).abs().amax(1);
       EXPECT_LT(diff.masked_select(real).max().item<double>(), 1e-4);
       if (all.first[k].item<bool>())  // a first window's prefix is left to the learned start
         EXPECT_EQ(all.face[k].narrow(0, 0, 4).abs().sum().item<double>(), 0.0);

@@ -102,7 +102,8 @@ struct WindowBatch {
   at::Tensor shape;           // (B, 100)
   at::Tensor first;           // (B,) bool: the window opens its clip (learned start prefix)
   at::Tensor padding;         // (B, L) bool: true = padded frame (past the clip's end)
-  at::Tensor exp, jaw, neck;  // (B, T_w, 50 | 3 | 3) ground truth of the window frames
+  at::Tensor exp, jaw, neck;  // (B, L, 50 | 3 | 3) ground truth of the L slots (clamped
+                              // to frame 0 in a first window's prefix)
   at::Tensor audio;           // (B, samples of L frames) when the clips keep audio, else undefined
   // The diffusion draws of each window: q(x_t | x_0) noise and the step.
   at::Tensor face_noise;  // (B, T_w, face_dim)
