@@ -88,6 +88,7 @@ if has eval; then
         --output "$OUTD/metrics_$name.json" --markdown "$OUTD/metrics_$name.md" > /dev/null
     echo "$name: $(cat "$OUTD/infer_$name.ms") ms"
     cat "$OUTD/metrics_$name.md"
+    "$PY" tools/window_borders.py "$WORK/pred_$name" "$SPLIT/test" | tee "$OUTD/borders_$name.json"
   done
 fi
 
