@@ -167,8 +167,9 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     face_T = at::cat(f).to(dev);
     head_T = at::cat(h).to(dev);
   }
+  // Graphs capture inference only: no autograd, no dropout.
   const bool graphed = options.cuda_graphs && detail::CudaGraphsAvailable(sp.content) &&
-                       !at::GradMode::is_enabled();
+                       !at::GradMode::is_enabled() && !is_training();
   auto sample_window = [&](int which, Denoiser& net, const at::Tensor& prefix_motion,
                            const DenoiserInputs& in, const at::Tensor& x_T) {
     return graphed ? SampleWindowGraphed(which, net, steps, prefix_motion, in, x_T, randn)
