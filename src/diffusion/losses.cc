@@ -55,6 +55,11 @@ at::Tensor MaskedMse(const at::Tensor& pred, const at::Tensor& target, const at:
   return (sq * m).sum() / (m.sum() * per_frame).clamp_min(1e-12);
 }
 
+at::Tensor AccelerationEnergy(const at::Tensor& x, const at::Tensor& mask) {
+  const at::Tensor acc = Diff(x, 2);
+  return MaskedMse(acc, at::zeros_like(acc), DifferenceMask(FrameMask(mask, x), 2));
+}
+
 LossTerms TalkingHeadLosses(const at::Tensor& params, const at::Tensor& params_hat,
                             const at::Tensor& vertices, const at::Tensor& vertices_hat,
                             const at::Tensor& R, const at::Tensor& R_hat, const at::Tensor& mask,
@@ -65,13 +70,11 @@ LossTerms TalkingHeadLosses(const at::Tensor& params, const at::Tensor& params_h
   t["base"] = MaskedMse(params_hat, params, m);
   t["fm_vtx"] = MaskedMse(vertices_hat, vertices, m);
   t["fm_vel"] = MaskedMse(Diff(vertices_hat, 1), Diff(vertices, 1), DifferenceMask(m, 1));
-  at::Tensor acc = Diff(vertices_hat, 2);
-  t["fm_acc"] = MaskedMse(acc, at::zeros_like(acc), DifferenceMask(m, 2));
+  t["fm_acc"] = AccelerationEnergy(vertices_hat, m);
   at::Tensor angle = flame::GeodesicDistance(R_hat, R);  // (B, L)
   t["hm_pos"] = (angle * m).sum() / m.sum().clamp_min(1e-12);
   t["hm_vel"] = MaskedMse(Diff(R_hat, 1), Diff(R, 1), DifferenceMask(m, 1));
-  at::Tensor racc = Diff(R_hat, 2);
-  t["hm_acc"] = MaskedMse(racc, at::zeros_like(racc), DifferenceMask(m, 2));
+  t["hm_acc"] = AccelerationEnergy(R_hat, m);
   at::Tensor total = w.base * t["base"] + w.fm_vtx * t["fm_vtx"] + w.fm_vel * t["fm_vel"] +
                      w.fm_acc * t["fm_acc"] + w.hm_pos * t["hm_pos"] + w.hm_vel * t["hm_vel"] +
                      w.hm_acc * t["hm_acc"];

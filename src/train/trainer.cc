@@ -415,9 +415,17 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   const at::Tensor slot = at::arange(tp + tw, padding.options().dtype(at::kLong)).unsqueeze(0);
   const at::Tensor mask =
       padding.logical_not().logical_and((slot >= tp).logical_or(first.view({-1, 1}).logical_not()));
-  return diffusion::TalkingHeadLosses(at::cat({face, head}, -1),
-                                      at::cat({face_pred, head_pred}, -1), gt_vertices,
-                                      pred_vertices, r, r_hat, mask, cfg_.losses);
+  diffusion::LossTerms terms = diffusion::TalkingHeadLosses(
+      at::cat({face, head}, -1), at::cat({face_pred, head_pred}, -1), gt_vertices, pred_vertices,
+      r, r_hat, mask, cfg_.losses);
+  // Reference levels, not losses: the acceleration terms of the ground truth
+  // of the same windows. The smoothness terms of the prediction start near 0
+  // (an untrained network barely moves) and rise towards these as it learns
+  // to move like the data.
+  at::NoGradGuard no_grad;
+  terms["ref_fm_acc"] = diffusion::AccelerationEnergy(gt_vertices, mask);
+  terms["ref_hm_acc"] = diffusion::AccelerationEnergy(r, mask);
+  return terms;
 }
 
 void Run::SaveCheckpoint(int64_t step) {

@@ -44,6 +44,11 @@ at::Tensor MaskedMse(const at::Tensor& pred, const at::Tensor& target, const at:
 // k + 1 frames it spans are real.
 at::Tensor DifferenceMask(const at::Tensor& mask, int64_t k);
 
+// The acceleration term of the paper, ‖x_{t+2} − 2x_{t+1} + x_t‖² averaged
+// over the frame triples whose three frames are all real: L_FM^acc of the
+// vertices and L_HM^acc of the rotation matrices. x (B, L, ...), mask (B, L).
+at::Tensor AccelerationEnergy(const at::Tensor& x, const at::Tensor& mask);
+
 // The named terms, unweighted, and their weighted sum under "total".
 using LossTerms = std::map<std::string, at::Tensor>;
 
