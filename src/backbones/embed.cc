@@ -29,6 +29,27 @@ struct Embedder::Impl {
   WavLM wavlm{nullptr};
   Emotion2vec e2v{nullptr};
   int64_t layers = 0;
+
+  torch::nn::Module& module() const {
+    return wavlm ? static_cast<torch::nn::Module&>(*wavlm.ptr())
+                 : static_cast<torch::nn::Module&>(*e2v.ptr());
+  }
+  // Hidden states of x (B, S) and the "last" one.
+  std::pair<std::vector<at::Tensor>, at::Tensor> Run(const at::Tensor& x) const {
+    if (wavlm) {
+      auto out = wavlm.ptr()->forward(x);
+      return {std::move(out.hidden_states), out.last_hidden_state};
+    }
+    auto out = e2v.ptr()->forward(x);
+    at::Tensor last = out.hidden_states.back();
+    return {std::move(out.hidden_states), last};
+  }
+  at::Tensor Chosen(const std::vector<at::Tensor>& states, const at::Tensor& last) const {
+    const std::string& layer = options.layer;
+    if (layer == "all") return at::cat(states, 0);
+    if (layer == "last") return last;
+    return states.at(std::stoll(layer));
+  }
 };
 
 Embedder::Embedder(const EmbedOptions& options) : impl_(std::make_unique<Impl>()) {
@@ -61,25 +82,8 @@ io::TensorMap Embedder::Embed(const float* signal, int64_t n) const {
   const auto& o = impl_->options;
   at::Tensor x = at::from_blob(const_cast<float*>(signal), {1, n}, at::kFloat)
                      .to(impl_->device, /*non_blocking=*/false, /*copy=*/true);
-  std::vector<at::Tensor> states;
-  at::Tensor last;
-  if (impl_->wavlm) {
-    auto out = impl_->wavlm->forward(x);
-    states = std::move(out.hidden_states);
-    last = out.last_hidden_state;
-  } else {
-    auto out = impl_->e2v->forward(x);
-    states = std::move(out.hidden_states);
-    last = states.back();
-  }
-  at::Tensor chosen;  // (1, T, C) or (L + 1, T, C)
-  if (o.layer == "all") {
-    chosen = at::cat(states, 0);
-  } else if (o.layer == "last") {
-    chosen = last;
-  } else {
-    chosen = states.at(std::stoll(o.layer));
-  }
+  const auto [states, last] = impl_->Run(x);
+  at::Tensor chosen = impl_->Chosen(states, last);  // (1, T, C) or (L + 1, T, C)
   io::TensorMap result;
   if (impl_->e2v) result["utterance"] = (o.layer == "all" ? last : chosen)[0].mean(0).cpu();
   if (o.fps > 0) chosen = AlignToMotion(chosen, n, 16000.0, o.fps);
@@ -87,6 +91,52 @@ io::TensorMap Embedder::Embed(const float* signal, int64_t n) const {
   result["frame_rate"] = at::scalar_tensor(o.fps > 0 ? o.fps : 16000.0 / 320.0, at::kDouble);
   result["num_samples"] = at::scalar_tensor(n, at::kLong);
   return result;
+}
+
+at::Tensor Embedder::Forward(const at::Tensor& waveform, int64_t frames) const {
+  ETHEAD_CHECK(impl_->options.layer != "all", "fine-tuning needs one layer, not \"all\"");
+  ETHEAD_CHECK(waveform.dim() == 2, "backbone: waveform must be (B, S), got ", waveform.sizes());
+  const auto [states, last] = impl_->Run(waveform.to(impl_->device));
+  return ResampleFrames(impl_->Chosen(states, last), frames);
+}
+
+void Embedder::SetFineTuning(int64_t emotion2vec_blocks) {
+  if (impl_->wavlm) {
+    for (auto& p : impl_->wavlm->parameters()) p.set_requires_grad(true);
+    impl_->wavlm->FreezeFeatureExtractor(true);
+  } else {
+    impl_->e2v->TrainOnlyLastBlocks(emotion2vec_blocks);
+  }
+}
+
+std::vector<std::pair<std::string, at::Tensor>> Embedder::TrainableParameters(
+    const std::string& prefix) const {
+  std::vector<std::pair<std::string, at::Tensor>> out;
+  for (const auto& p : impl_->module().named_parameters())
+    if (p.value().requires_grad()) out.emplace_back(prefix + p.key(), p.value());
+  return out;
+}
+
+io::TensorMap Embedder::State(const std::string& prefix) const {
+  io::TensorMap m;
+  for (const auto& p : impl_->module().named_parameters())
+    m[prefix + p.key()] = p.value().detach().cpu();
+  for (const auto& b : impl_->module().named_buffers()) m[prefix + b.key()] = b.value().detach().cpu();
+  return m;
+}
+
+void Embedder::LoadState(const io::TensorMap& tensors, const std::string& prefix,
+                         const std::string& origin) {
+  at::NoGradGuard no_grad;
+  auto copy = [&](const std::string& name, at::Tensor& dst) {
+    auto it = tensors.find(prefix + name);
+    ETHEAD_CHECK(it != tensors.end(), origin, ": no tensor '", prefix + name, "'");
+    ETHEAD_CHECK(it->second.sizes() == dst.sizes(), origin, ": '", prefix + name, "' has shape ",
+                 it->second.sizes(), ", the backbone expects ", dst.sizes());
+    dst.copy_(it->second);
+  };
+  for (auto& p : impl_->module().named_parameters()) copy(p.key(), p.value());
+  for (auto& b : impl_->module().named_buffers()) copy(b.key(), b.value());
 }
 
 }  // namespace ethead::backbones

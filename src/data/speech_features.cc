@@ -172,6 +172,8 @@ SpeechFeaturizer::~SpeechFeaturizer() = default;
 int64_t SpeechFeaturizer::content_dim() const { return impl_->content_dim; }
 int64_t SpeechFeaturizer::emotion_dim() const { return impl_->emotion_dim; }
 const SpeechFeatureConfig& SpeechFeaturizer::config() const { return impl_->config; }
+backbones::Embedder* SpeechFeaturizer::content_backbone() const { return impl_->wavlm.get(); }
+backbones::Embedder* SpeechFeaturizer::emotion_backbone() const { return impl_->e2v.get(); }
 
 SpeechFeatureFrames SpeechFeaturizer::Compute(const float* signal, int64_t n) const {
   ETHEAD_CHECK(n >= 400, "speech features: need at least 400 samples (25 ms), got ", n);

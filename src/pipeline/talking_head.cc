@@ -8,6 +8,7 @@
 #include <numeric>
 
 #include "ethead/audio/decode.h"
+#include "ethead/backbones/embed.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/data/speech_features.h"
@@ -44,6 +45,17 @@ TalkingHead::TalkingHead(const std::string& checkpoint, InferenceOptions options
       train::TalkingHeadModel::Load(impl_->checkpoint, impl_->device));
   const auto& cfg = impl_->model->config();
   impl_->featurizer = std::make_unique<data::SpeechFeaturizer>(cfg.features, options.device);
+  // A fine-tuned run's backbones replace the published weights.
+  const auto& tuned = impl_->model->backbone_tensors();
+  const std::string origin = impl_->checkpoint + "/model.safetensors";
+  auto has = [&](const char* prefix) {
+    auto it = tuned.lower_bound(prefix);
+    return it != tuned.end() && it->first.rfind(prefix, 0) == 0;
+  };
+  if (auto* e = impl_->featurizer->content_backbone(); e && has(train::kContentBackbonePrefix))
+    e->LoadState(tuned, train::kContentBackbonePrefix, origin);
+  if (auto* e = impl_->featurizer->emotion_backbone(); e && has(train::kEmotionBackbonePrefix))
+    e->LoadState(tuned, train::kEmotionBackbonePrefix, origin);
   ETHEAD_CHECK(impl_->featurizer->content_dim() == cfg.face.content_dim &&
                    impl_->featurizer->emotion_dim() == cfg.face.emotion_dim,
                "checkpoint '", impl_->checkpoint, "': its features are ", cfg.face.content_dim,

@@ -119,6 +119,8 @@ TalkingHeadModel TalkingHeadModel::Load(const std::string& dir, const c10::Devic
   });
   TalkingHeadModel model(config, data::MotionStats::Load(ckpt.model, dir + "/model.safetensors"));
   model.LoadTensors(ckpt.model, dir + "/model.safetensors");
+  for (const auto& [name, t] : ckpt.model)
+    if (name.rfind("backbones.", 0) == 0) model.backbone_tensors_[name] = t;
   model.To(device);
   model.generator()->eval();
   return model;

@@ -11,6 +11,7 @@
 #include <regex>
 #include <sstream>
 
+#include "ethead/backbones/embed.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
@@ -31,6 +32,10 @@ void TrainLoopConfig::Validate() const {
   ETHEAD_CHECK(batch >= 1, "batch: must be >= 1, got ", batch);
   ETHEAD_CHECK(head_condition == "gt" || head_condition == "pred",
                "head_condition: \"gt\" or \"pred\", got \"", head_condition, "\"");
+  ETHEAD_CHECK(backbones == "frozen" || backbones == "finetune",
+               "backbones: \"frozen\" or \"finetune\", got \"", backbones, "\"");
+  ETHEAD_CHECK(emotion2vec_blocks >= 0, "emotion2vec_blocks: must be >= 0, got ",
+               emotion2vec_blocks);
   ETHEAD_CHECK(log_every >= 1, "log_every: must be >= 1, got ", log_every);
   ETHEAD_CHECK(checkpoint_every >= 1, "checkpoint_every: must be >= 1, got ", checkpoint_every);
   ETHEAD_CHECK(keep_checkpoints >= 1, "keep_checkpoints: must be >= 1, got ", keep_checkpoints);
@@ -232,6 +237,8 @@ class Run {
   c10::Device device_{c10::kCPU};
   fs::path run_;
   std::unique_ptr<data::SpeechFeaturizer> featurizer_;
+  // Fine-tuning: the featurizer's backbones with their checkpoint prefixes.
+  std::vector<std::pair<backbones::Embedder*, std::string>> tuned_;
   std::vector<data::MotionClip> train_, val_;
   std::unique_ptr<TalkingHeadModel> model_;
   flame::FlameModel flame_cpu_, flame_dev_;
@@ -305,12 +312,26 @@ void Run::Prepare() {
   cfg_.model.SetFeatureDims(featurizer_->content_dim(), featurizer_->emotion_dim());
   cfg_.model.Validate();
 
+  const bool finetune = cfg_.train.backbones == "finetune";
+  if (finetune) {
+    ETHEAD_CHECK(cfg_.model.features.uses_backbones(),
+                 "train.backbones \"finetune\" needs a backbone source (model.features.content "
+                 "\"wavlm\" or emotion \"emotion2vec\"), got ",
+                 cfg_.model.features.content, " + ", cfg_.model.features.emotion);
+    ETHEAD_CHECK(opt_.cache.empty() && opt_.val_cache.empty(),
+                 "train.backbones \"finetune\" computes the features in the loop: drop --cache");
+    if (auto* e = featurizer_->content_backbone()) tuned_.emplace_back(e, kContentBackbonePrefix);
+    if (auto* e = featurizer_->emotion_backbone()) tuned_.emplace_back(e, kEmotionBackbonePrefix);
+    for (auto& [e, prefix] : tuned_) e->SetFineTuning(cfg_.train.emotion2vec_blocks);
+  }
   data::LoadOptions lo;
   lo.cache = opt_.cache;
+  lo.keep_audio = finetune;
   train_ = data::LoadClips(opt_.data, *featurizer_, lo);
   if (!opt_.val.empty()) {
     data::LoadOptions vo;
     vo.cache = opt_.val_cache;
+    vo.keep_audio = finetune;
     val_ = data::LoadClips(opt_.val, *featurizer_, vo);
     if (cfg_.train.val_clips > 0 && static_cast<int64_t>(val_.size()) > cfg_.train.val_clips)
       val_.resize(cfg_.train.val_clips);
@@ -333,6 +354,8 @@ void Run::Prepare() {
   model_->generator()->train();
   for (const auto& p : model_->generator()->named_parameters())
     params_.emplace_back(p.key(), p.value());
+  for (const auto& [e, prefix] : tuned_)
+    for (auto& p : e->TrainableParameters(prefix)) params_.push_back(std::move(p));
   optim_ = std::make_unique<AdamW>(params_, cfg_.train.optimizer);
   ETHEAD_CHECK(cfg_.train.batch % opt_.world == 0, "train.batch ", cfg_.train.batch,
                " does not split over ", opt_.world, " processes");
@@ -353,10 +376,29 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   const auto& mc = cfg_.model;
   const int64_t tp = mc.face.prefix, tw = mc.face.window;
   auto dev = [&](const at::Tensor& t) { return t.to(device_, /*non_blocking=*/true); };
-  const at::Tensor face = dev(cpu.face), head = dev(cpu.head), content = dev(cpu.content);
-  const at::Tensor emotion = dev(cpu.emotion), shape = dev(cpu.shape), padding = dev(cpu.padding);
+  const at::Tensor face = dev(cpu.face), head = dev(cpu.head);
+  const at::Tensor shape = dev(cpu.shape), padding = dev(cpu.padding);
   const at::Tensor steps = dev(cpu.steps), first = dev(cpu.first).view({-1, 1, 1});
   const int64_t b = face.size(0);
+  at::Tensor content = dev(cpu.content), emotion = dev(cpu.emotion);
+  if (!tuned_.empty()) {
+    // Fine-tuning: the backbones see the audio of the window's L slots;
+    // standardised like the cached features. A first window's prefix slots
+    // repeat its first frame's emotion (the sampler's convention).
+    ETHEAD_CHECK(cpu.audio.defined(), "fine-tuning: the window batch carries no audio");
+    Autocast ac(cfg_.train.bf16 && device_.is_cuda());
+    const at::Tensor audio = dev(cpu.audio);
+    const data::MotionStats& st = model_->stats();
+    if (auto* e = featurizer_->content_backbone())
+      content = (e->Forward(audio, tp + tw).to(at::kFloat) - st.content_mean) / st.content_std;
+    if (auto* e = featurizer_->emotion_backbone()) {
+      emotion = (e->Forward(audio, tp + tw).to(at::kFloat) - st.emotion_mean) / st.emotion_std;
+      const at::Tensor in_prefix =
+          at::arange(tp + tw, first.options().dtype(at::kLong)).view({1, -1, 1}) < tp;
+      emotion = at::where(first.logical_and(in_prefix),
+                          emotion.narrow(1, tp, 1).expand({-1, tp + tw, -1}), emotion);
+    }
+  }
   auto& gen = model_->generator();
   const auto& schedule = gen->schedule;
 
@@ -432,6 +474,7 @@ void Run::SaveCheckpoint(int64_t step) {
   if (!lead_) return;
   io::Checkpoint ck;
   ck.model = model_->Tensors();
+  for (const auto& [e, prefix] : tuned_) ck.model.merge(e->State(prefix));
   ck.optimizer = optim_->StateTensors();
   ck.config = ToJson(cfg_);
   ck.state = {{"step", step},
@@ -458,6 +501,7 @@ void Run::SaveCheckpoint(int64_t step) {
 void Run::Restore(const std::string& dir) {
   const io::Checkpoint ck = io::LoadCheckpoint(dir, /*with_optimizer=*/true);
   model_->LoadTensors(ck.model, dir + "/model.safetensors");
+  for (auto& [e, prefix] : tuned_) e->LoadState(ck.model, prefix, dir + "/model.safetensors");
   ETHEAD_CHECK(ck.state.contains("step") && ck.state.contains("sampler"), "checkpoint '", dir,
                "': state.json lacks step or sampler");
   step_ = ck.state["step"].get<int64_t>();
@@ -500,6 +544,17 @@ void Run::Validate(int64_t step) {
            {"metrics", MetricsRecord(r)}});
     }
     baselines_logged_ = true;
+  }
+  if (!tuned_.empty()) {
+    // The validation clips' features come from the backbones as tuned so far.
+    at::NoGradGuard no_grad;
+    for (auto& c : val_) {
+      data::SpeechFeatureFrames f =
+          featurizer_->Compute(c.audio.data_ptr<float>(), c.audio.numel());
+      const data::MotionStats st = model_->stats().To(c10::Device(c10::kCPU));
+      c.content = (f.content - st.content_mean) / st.content_std;
+      c.emotion_features = (f.emotion - st.emotion_mean) / st.emotion_std;
+    }
   }
   const auto report =
       EvaluateModel(*model_, val_, cfg_.train.val_sampler, static_cast<uint64_t>(cfg_.train.seed),

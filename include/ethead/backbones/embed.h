@@ -6,6 +6,7 @@
 #ifndef ETHEAD_BACKBONES_EMBED_H_
 #define ETHEAD_BACKBONES_EMBED_H_
 
+#include <ATen/core/Tensor.h>
 #include <c10/core/Device.h>
 
 #include <memory>
@@ -44,6 +45,24 @@ class Embedder {
 
   int64_t num_layers() const;  // hidden states per clip (layers + 1)
   const c10::Device& device() const;
+
+  // Fine-tuning (the paper's second training mode): the chosen layer of a
+  // batch of waveforms (B, S) at 16 kHz on the device, aligned to `frames`
+  // motion frames: (B, frames, C). Differentiable; layer "all" is not allowed.
+  at::Tensor Forward(const at::Tensor& waveform, int64_t frames) const;
+  // What trains: WavLM's projection and Transformer (its convolutional
+  // feature extractor stays fixed); emotion2vec's last `emotion2vec_blocks`
+  // main blocks. Everything else stops requiring gradients.
+  void SetFineTuning(int64_t emotion2vec_blocks);
+  // The parameters that require gradients, and all parameters and buffers
+  // (for checkpoints), named as in the weights file after `prefix`.
+  std::vector<std::pair<std::string, at::Tensor>> TrainableParameters(
+      const std::string& prefix) const;
+  io::TensorMap State(const std::string& prefix) const;
+  // Copies every parameter and buffer from `tensors` (names after `prefix`);
+  // errors name `origin` and the missing or mis-shaped tensor.
+  void LoadState(const io::TensorMap& tensors, const std::string& prefix,
+                 const std::string& origin);
 
  private:
   struct Impl;

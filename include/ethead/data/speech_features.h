@@ -26,6 +26,10 @@
 
 #include "ethead/core/config.h"
 
+namespace ethead::backbones {
+class Embedder;
+}
+
 namespace ethead::data {
 
 struct SpeechFeatureConfig {
@@ -70,6 +74,11 @@ class SpeechFeaturizer {
   int64_t content_dim() const;
   int64_t emotion_dim() const;
   const SpeechFeatureConfig& config() const;
+  // The backbones behind the "wavlm" / "emotion2vec" sources (null for a
+  // parameter-free source): fine-tuning trains them in the loop, and a
+  // fine-tuned checkpoint loads its weights into them.
+  backbones::Embedder* content_backbone() const;
+  backbones::Embedder* emotion_backbone() const;
 
  private:
   struct Impl;

@@ -72,6 +72,12 @@ struct FlameMotion {
   at::Tensor neck;  // (B, N, 3) axis-angle
 };
 
+// Where a fine-tuned run (train.backbones "finetune") stores its backbones'
+// weights in model.safetensors: these prefixes, then the names of the
+// backbone's weights file.
+inline constexpr const char* kContentBackbonePrefix = "backbones.content.";
+inline constexpr const char* kEmotionBackbonePrefix = "backbones.emotion.";
+
 class TalkingHeadModel {
  public:
   TalkingHeadModel(TalkingHeadConfig config, data::MotionStats stats);
@@ -91,6 +97,9 @@ class TalkingHeadModel {
 
   const TalkingHeadConfig& config() const { return config_; }
   const data::MotionStats& stats() const { return stats_; }
+  // The fine-tuned backbones' tensors of a loaded checkpoint (kContentBackbonePrefix,
+  // kEmotionBackbonePrefix names; CPU); empty for a frozen-backbone run.
+  const io::TensorMap& backbone_tensors() const { return backbone_tensors_; }
   diffusion::TalkingHeadGenerator& generator() { return generator_; }
   const diffusion::TalkingHeadGenerator& generator() const { return generator_; }
 
@@ -98,6 +107,7 @@ class TalkingHeadModel {
   TalkingHeadConfig config_;
   data::MotionStats stats_;
   diffusion::TalkingHeadGenerator generator_{nullptr};
+  io::TensorMap backbone_tensors_;
 };
 
 }  // namespace ethead::train

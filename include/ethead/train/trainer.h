@@ -38,6 +38,13 @@ struct TrainLoopConfig {
   // truth face motion of the window, teacher forcing) or "pred" (the face
   // generator's x̂₀ of this step, detached).
   std::string head_condition = "gt";
+  // The speech backbones: "frozen" (features computed once per clip, or read
+  // from an `ethead prep 3d` cache) or "finetune", the paper's second mode:
+  // WavLM's projection and Transformer and emotion2vec's last
+  // `emotion2vec_blocks` blocks train in the loop on each window's audio, and
+  // the checkpoints carry their weights (inference uses them).
+  std::string backbones = "frozen";
+  int64_t emotion2vec_blocks = 6;
   int64_t log_every = 50;
   int64_t checkpoint_every = 1000;
   int64_t keep_checkpoints = 3;  // newest checkpoint folders kept
@@ -54,6 +61,8 @@ struct TrainLoopConfig {
     v("optimizer", optimizer);
     v("bf16", bf16);
     v("head_condition", head_condition);
+    v("backbones", backbones);
+    v("emotion2vec_blocks", emotion2vec_blocks);
     v("log_every", log_every);
     v("checkpoint_every", checkpoint_every);
     v("keep_checkpoints", keep_checkpoints);
