@@ -43,7 +43,8 @@ mkdir -p "$SPLIT/train" "$SPLIT/test"
 for a in 01 02 03 04 05 06 07; do ln -s "$(realpath "$CORPUS/Actor_$a")" "$SPLIT/train/Actor_$a"; done
 ln -s "$(realpath "$CORPUS/Actor_08")" "$SPLIT/test/Actor_08"
 FEATURES=(--set model.features.content=mel --set model.features.emotion=prosody
-          --set model.flame.model=synthetic --set model.flame.regions=synthetic)
+          --set model.flame.model=synthetic --set model.flame.regions=synthetic
+          --set train.backbones=frozen)
 
 if has tests; then
   say "tests"
