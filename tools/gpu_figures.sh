@@ -8,15 +8,17 @@
 #   train   configs/talking_head.json (the paper's generators; mel + prosody features in
 #           place of WavLM / emotion2vec, whose weights are not on the host) at batch 64 on
 #           actors 1-7 of an `ethead synth` corpus, validated on actor 8
+#   bench   `ethead bench` (CUDA graphs, bf16, eager) and tools/bench/eager_reference.py
 #   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16)
-#   bench   `ethead bench` (CUDA graphs, eager, bf16) and tools/bench/eager_reference.py
-# Environment: TRAIN_STEPS (3000), VAL_EVERY (500), WARMUP (500), PYTHON (python3).
+# Environment: TRAIN_STEPS (3000), TRAIN_SECONDS (stop training then and go on from the
+# last checkpoint; default no limit), VAL_EVERY (500, also the checkpoint cadence),
+# WARMUP (500), PYTHON (python3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CORPUS=$1
 OUTD=$2
 shift 2
-STAGES=" ${*:-build tests train eval bench} "
+STAGES=" ${*:-build tests train bench eval} "
 PY=${PYTHON:-python3}
 B=${BUILD_DIR:-build-cuda}
 E=$B/tools/ethead
@@ -59,17 +61,33 @@ if has train; then
   rm -rf "$RUN"
   STEPS=${TRAIN_STEPS:-3000}
   VAL=${VAL_EVERY:-500}
-  "$E" train --config configs/talking_head.json "${FEATURES[@]}" \
+  rc=0
+  timeout "${TRAIN_SECONDS:-0}" "$E" train --config configs/talking_head.json "${FEATURES[@]}" \
       --set train.steps="$STEPS" --set train.validate_every="$VAL" \
       --set train.checkpoint_every="$VAL" --set train.optimizer.warmup_steps="${WARMUP:-500}" \
       --set train.val_clips=60 --set train.val_batch=60 --set train.device=cuda \
-      --data "$SPLIT/train" --val "$SPLIT/test" --output "$RUN" > "$OUTD/train.log" 2>&1 ||
-    { tail -40 "$OUTD/train.log"; exit 1; }
+      --data "$SPLIT/train" --val "$SPLIT/test" --output "$RUN" > "$OUTD/train.log" 2>&1 || rc=$?
+  [ "$rc" = 0 ] || [ "$rc" = 124 ] || { tail -40 "$OUTD/train.log"; exit 1; }
+  [ "$rc" = 124 ] && say "training stopped after ${TRAIN_SECONDS} s; going on from its last checkpoint"
   cp "$RUN/log.jsonl" "$RUN/val_metrics.md" "$OUTD/"
   grep '"type":"train"' "$RUN/log.jsonl" | tail -n 2
   grep '"type":"val"' "$RUN/log.jsonl" | tail -n 1
 fi
 
+if has bench; then
+  say "bench"
+  for v in "graphs 256" "graphs_bf16 256 --bf16" "eager 64 --no-cuda-graphs"; do
+    read -r name utts flags <<< "$v"
+    # shellcheck disable=SC2086
+    "$E" bench --checkpoint "$RUN" --device cuda --seconds 10 --utterances "$utts" $flags \
+        > "$OUTD/bench_$name.json" 2> "$OUTD/bench_$name.log" || { tail "$OUTD/bench_$name.log"; exit 1; }
+    echo "$name: $(tr -d '\n ' < "$OUTD/bench_$name.json")"
+  done
+  CK=$(ls -d "$RUN"/checkpoints/step_* | tail -n 1)
+  "$PY" tools/bench/eager_reference.py bench "$CK" --device cuda --seconds 10 --ddpm-steps 100 \
+      > "$OUTD/bench_pytorch_eager.json"
+  echo "pytorch eager: $(tr -d '\n ' < "$OUTD/bench_pytorch_eager.json")"
+fi
 if has eval; then
   say "eval"
   FLAME=$WORK/flame
@@ -93,18 +111,4 @@ if has eval; then
   done
 fi
 
-if has bench; then
-  say "bench"
-  for v in "graphs" "eager --no-cuda-graphs" "graphs_bf16 --bf16"; do
-    read -r name flags <<< "$v"
-    # shellcheck disable=SC2086
-    "$E" bench --checkpoint "$RUN" --device cuda --seconds 10 --utterances 256 $flags \
-        > "$OUTD/bench_$name.json" 2> "$OUTD/bench_$name.log" || { tail "$OUTD/bench_$name.log"; exit 1; }
-    echo "$name: $(tr -d '\n ' < "$OUTD/bench_$name.json")"
-  done
-  CK=$(ls -d "$RUN"/checkpoints/step_* | tail -n 1)
-  "$PY" tools/bench/eager_reference.py bench "$CK" --device cuda --seconds 10 \
-      > "$OUTD/bench_pytorch_eager.json"
-  echo "pytorch eager: $(tr -d '\n ' < "$OUTD/bench_pytorch_eager.json")"
-fi
 say "done"
