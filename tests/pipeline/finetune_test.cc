@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "common/test_util.h"
+#include "common/tiny_run_config.h"
 #include "ethead/backbones/embed.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/safetensors.h"
@@ -24,22 +25,14 @@ const std::string kWavLM = "tests/backbones/fixtures/wavlm_group_postln.safetens
 const std::string kEmotion2vec = "tests/backbones/fixtures/emotion2vec_tiny.safetensors";
 
 RunConfig FineTuneConfig() {
-  RunConfig c;
+  RunConfig c = ethead::testing::TinyRunConfig();
   c.model.features.content = "wavlm";
   c.model.features.emotion = "emotion2vec";
   c.model.features.wavlm_weights = SourcePath(kWavLM);
   c.model.features.emotion2vec_weights = SourcePath(kEmotion2vec);
-  for (auto* d : {&c.model.face, &c.model.head}) {
-    d->width = 32;
-    d->layers = 1;
-    d->heads = 2;
-    d->ff_mult = 2;
-  }
   c.train.steps = 4;
-  c.train.batch = 4;
   c.train.log_every = 1;
   c.train.checkpoint_every = 2;
-  c.train.device = "cpu";
   c.train.backbones = "finetune";
   c.train.emotion2vec_blocks = 1;  // of the fixture's 3
   c.train.optimizer.lr = 1e-3;

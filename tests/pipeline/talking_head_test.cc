@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "common/test_util.h"
+#include "common/tiny_run_config.h"
 #include "ethead/audio/decode.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
@@ -30,18 +31,8 @@ class PipelineTest : public ::testing::Test {
     std::string log;
     ASSERT_EQ(RunPython("train/make_clips.py", dir_->Path("data") + " 6 5 1.0 3.2", &log), 0)
         << log;
-    train::RunConfig c;
-    c.model.features.content = "mel";
-    c.model.features.emotion = "prosody";
-    for (auto* d : {&c.model.face, &c.model.head}) {
-      d->width = 32;
-      d->layers = 1;
-      d->heads = 2;
-      d->ff_mult = 2;
-    }
+    train::RunConfig c = ethead::testing::TinyRunConfig();
     c.train.steps = 3;
-    c.train.batch = 4;
-    c.train.device = "cpu";
     train::TrainOptions o;
     o.data = dir_->Path("data");
     o.output = dir_->Path("run");

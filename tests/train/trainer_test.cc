@@ -10,6 +10,7 @@
 #include <fstream>
 
 #include "common/test_util.h"
+#include "common/tiny_run_config.h"
 #include "ethead/core/error.h"
 #include "ethead/data/motion_dataset.h"
 #include "ethead/io/checkpoint.h"
@@ -36,24 +37,13 @@ class TrainTest : public ::testing::Test {
     dir_ = nullptr;
   }
   static RunConfig TinyConfig() {
-    RunConfig c;
-    c.model.features.content = "mel";
-    c.model.features.emotion = "prosody";
-    for (auto* d : {&c.model.face, &c.model.head}) {
-      d->width = 32;
-      d->layers = 1;
-      d->heads = 2;
-      d->ff_mult = 2;
-      d->dropout = 0.1;
-    }
+    RunConfig c = ethead::testing::TinyRunConfig();
     c.train.steps = 6;
-    c.train.batch = 4;
     c.train.optimizer.warmup_steps = 2;
     c.train.optimizer.lr = 1e-3;
     c.train.log_every = 1;
     c.train.checkpoint_every = 3;
     c.train.validate_every = 1000;
-    c.train.device = "cpu";
     return c;
   }
   static TempDir* dir_;
