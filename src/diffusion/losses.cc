@@ -45,36 +45,43 @@ at::Tensor DifferenceMask(const at::Tensor& mask, int64_t k) {
   return m;
 }
 
-at::Tensor MaskedMse(const at::Tensor& pred, const at::Tensor& target, const at::Tensor& mask) {
+at::Tensor MaskedMse(const at::Tensor& pred, const at::Tensor& target, const at::Tensor& mask,
+                     const at::Tensor& count) {
   ETHEAD_CHECK(pred.sizes() == target.sizes() && pred.dim() >= 2, "loss: prediction ", pred.sizes(),
                " and target ", target.sizes(), " must agree and be (B, L, ...)");
   at::Tensor m = FrameMask(mask, pred);
   const int64_t per_frame = pred.numel() / std::max<int64_t>(1, pred.size(0) * pred.size(1));
   at::Tensor sq = (pred - target).pow(2).reshape({pred.size(0), pred.size(1), -1}).sum(-1);
   // No host sync: an all-padding batch gives 0 / 1e-12-clamped count = 0.
-  return (sq * m).sum() / (m.sum() * per_frame).clamp_min(1e-12);
+  return (sq * m).sum() / ((count.defined() ? count : m.sum()) * per_frame).clamp_min(1e-12);
 }
 
-at::Tensor AccelerationEnergy(const at::Tensor& x, const at::Tensor& mask) {
+at::Tensor AccelerationEnergy(const at::Tensor& x, const at::Tensor& mask,
+                              const at::Tensor& count) {
   const at::Tensor acc = Diff(x, 2);
-  return MaskedMse(acc, at::zeros_like(acc), DifferenceMask(FrameMask(mask, x), 2));
+  return MaskedMse(acc, at::zeros_like(acc), DifferenceMask(FrameMask(mask, x), 2), count);
 }
 
 LossTerms TalkingHeadLosses(const at::Tensor& params, const at::Tensor& params_hat,
                             const at::Tensor& vertices, const at::Tensor& vertices_hat,
                             const at::Tensor& R, const at::Tensor& R_hat, const at::Tensor& mask,
                             const LossWeights& w,
-                            const std::map<std::string, std::pair<double, at::Tensor>>& extra) {
+                            const std::map<std::string, std::pair<double, at::Tensor>>& extra,
+                            const CountReducer& reduce_counts) {
   at::Tensor m = FrameMask(mask, params);
+  const at::Tensor m1 = DifferenceMask(m, 1), m2 = DifferenceMask(m, 2);
+  at::Tensor counts = at::stack({m.sum(), m1.sum(), m2.sum()});
+  if (reduce_counts) counts = reduce_counts(counts.detach());
+  const at::Tensor n0 = counts[0], n1 = counts[1], n2 = counts[2];
   LossTerms t;
-  t["base"] = MaskedMse(params_hat, params, m);
-  t["fm_vtx"] = MaskedMse(vertices_hat, vertices, m);
-  t["fm_vel"] = MaskedMse(Diff(vertices_hat, 1), Diff(vertices, 1), DifferenceMask(m, 1));
-  t["fm_acc"] = AccelerationEnergy(vertices_hat, m);
+  t["base"] = MaskedMse(params_hat, params, m, n0);
+  t["fm_vtx"] = MaskedMse(vertices_hat, vertices, m, n0);
+  t["fm_vel"] = MaskedMse(Diff(vertices_hat, 1), Diff(vertices, 1), m1, n1);
+  t["fm_acc"] = AccelerationEnergy(vertices_hat, m, n2);
   at::Tensor angle = flame::GeodesicDistance(R_hat, R);  // (B, L)
-  t["hm_pos"] = (angle * m).sum() / m.sum().clamp_min(1e-12);
-  t["hm_vel"] = MaskedMse(Diff(R_hat, 1), Diff(R, 1), DifferenceMask(m, 1));
-  t["hm_acc"] = AccelerationEnergy(R_hat, m);
+  t["hm_pos"] = (angle * m).sum() / n0.clamp_min(1e-12);
+  t["hm_vel"] = MaskedMse(Diff(R_hat, 1), Diff(R, 1), m1, n1);
+  t["hm_acc"] = AccelerationEnergy(R_hat, m, n2);
   at::Tensor total = w.base * t["base"] + w.fm_vtx * t["fm_vtx"] + w.fm_vel * t["fm_vel"] +
                      w.fm_acc * t["fm_acc"] + w.hm_pos * t["hm_pos"] + w.hm_vel * t["hm_vel"] +
                      w.hm_acc * t["hm_acc"];

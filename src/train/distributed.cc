@@ -127,6 +127,12 @@ void Distributed::AllReduceGradients(
   }
 }
 
+at::Tensor Distributed::AllReduceSum(const at::Tensor& t) {
+  std::vector<at::Tensor> flats{t.detach().clone()};
+  impl_->AllReduce(flats);
+  return flats[0];
+}
+
 void Distributed::Broadcast(const std::vector<std::pair<std::string, at::Tensor>>& params) {
   at::NoGradGuard no_grad;
   for (const auto& [name, p] : params) {

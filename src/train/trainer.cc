@@ -457,9 +457,14 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   const at::Tensor slot = at::arange(tp + tw, padding.options().dtype(at::kLong)).unsqueeze(0);
   const at::Tensor mask =
       padding.logical_not().logical_and((slot >= tp).logical_or(first.view({-1, 1}).logical_not()));
+  diffusion::CountReducer reduce;
+  if (dist_) {
+    const double world = static_cast<double>(opt_.world);
+    reduce = [this, world](const at::Tensor& c) { return dist_->AllReduceSum(c) / world; };
+  }
   diffusion::LossTerms terms = diffusion::TalkingHeadLosses(
       at::cat({face, head}, -1), at::cat({face_pred, head_pred}, -1), gt_vertices, pred_vertices,
-      r, r_hat, mask, cfg_.losses);
+      r, r_hat, mask, cfg_.losses, {}, reduce);
   // Reference levels, not losses: the acceleration terms of the ground truth
   // of the same windows. The smoothness terms of the prediction start near 0
   // (an untrained network barely moves) and rise towards these as it learns

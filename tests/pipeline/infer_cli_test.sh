@@ -7,9 +7,9 @@ ethead=$1; src=$2; py=$3; long=${4:-3600}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$py" "$src/tests/train/make_clips.py" "$tmp/data" 4 11 1.2 2.0
-"$ethead" train --config "$src/configs/talking_head_tiny.json" --data "$tmp/data" \
+"$ethead" train --config "$src/tests/common/tiny_run.json" --data "$tmp/data" \
     --output "$tmp/run" --quiet --set train.steps=2 --set train.batch=2 \
-    --set model.face.width=32 --set model.head.width=32 > "$tmp/train.log" 2>&1
+    > "$tmp/train.log" 2>&1
 
 mkdir -p "$tmp/in/sub"
 cp "$(find "$tmp/data" -name '*.wav' | sort | head -n 1)" "$tmp/in/a.wav"

@@ -11,9 +11,9 @@ cmake -S "$src/docs/examples" -B "$tmp/example" -G Ninja -DCMAKE_BUILD_TYPE=Rele
     -DCMAKE_PREFIX_PATH="$tmp/prefix" > "$tmp/configure.log"
 cmake --build "$tmp/example" > "$tmp/build.log"
 "$py" "$src/tests/train/make_clips.py" "$tmp/data" 4 9 1.4 2.0
-"$tmp/prefix/bin/ethead" train --config "$src/configs/talking_head_tiny.json" --data "$tmp/data" \
+"$tmp/prefix/bin/ethead" train --config "$src/tests/common/tiny_run.json" --data "$tmp/data" \
     --output "$tmp/run" --quiet --set train.steps=2 --set train.batch=2 \
-    --set model.face.width=32 --set model.head.width=32 > "$tmp/train.log" 2>&1
+    > "$tmp/train.log" 2>&1
 wav=$(find "$tmp/data" -name '*.wav' | sort | head -n 1)
 "$tmp/example/generate" "$tmp/run" "$wav" "$tmp/out.npz"
 "$py" - "$wav" "$tmp/out.npz" <<'PY'

@@ -20,12 +20,13 @@ data = os.path.join(tmp, "data")
 # loss is a mean over the same number of frames.
 subprocess.check_call([sys.executable, os.path.join(src, "tests/train/make_clips.py"), data, "8",
                        "4", "1.6", "2.4"])
-common = [ethead, "train", "--config", os.path.join(src, "configs/talking_head_tiny.json"),
+common = [ethead, "train", "--config", os.path.join(src, "tests/common/tiny_run.json"),
           "--data", data, "--quiet",
-          "--set", "train.steps=5", "--set", "train.batch=4", "--set", "train.log_every=1",
-          "--set", "model.face.dropout=0", "--set", "model.head.dropout=0",
-          "--set", "model.face.width=32", "--set", "model.head.width=32",
-          "--set", "model.face.layers=1", "--set", "model.head.layers=1"]
+          "--set", "train.steps=5", "--set", "train.log_every=1",
+          # A small learning rate: Adam turns the last-bit differences of two
+          # summation orders in near-zero gradients into steps of size lr.
+          "--set", "train.optimizer.warmup_steps=50",
+          "--set", "model.face.dropout=0", "--set", "model.head.dropout=0"]
 
 
 def read_safetensors(path):
@@ -71,9 +72,10 @@ worst = 0.0
 for k in a:
     diff = float(np.max(np.abs(a[k].astype(np.float64) - b[k].astype(np.float64)))) if a[k].size else 0.0
     scale = float(np.max(np.abs(a[k]))) if a[k].size else 0.0
-    worst = max(worst, diff / max(scale, 1e-3))
+    # Relative to the tensor's scale, absolute below 1: what the assertion bounds.
+    worst = max(worst, diff / max(scale, 1.0))
     assert diff <= 2e-5 * max(scale, 1.0), (k, diff, scale)
 # Both runs logged every step.
 log = [json.loads(l) for l in open(os.path.join(dist, "log.jsonl"))]
 assert [r["step"] for r in log if r["type"] == "train"] == [1, 2, 3, 4, 5]
-print(f"distributed_test: ok (2 Gloo ranks = 1 process, worst relative difference {worst:.2e})")
+print(f"distributed_test: ok (2 Gloo ranks = 1 process, worst difference {worst:.2e} of max(|w|, 1), bound 2e-5)")

@@ -18,10 +18,8 @@ subprocess.check_call([sys.executable, os.path.join(src, "tests/train/make_clips
 run = os.path.join(tmp, "run")
 steps = 60
 common = ["--set", "train.log_every=1", "--set", "train.checkpoint_every=7",
-          "--set", "train.keep_checkpoints=2", "--set", f"train.steps={steps}",
-          "--set", "train.batch=4", "--set", "model.face.width=32", "--set", "model.head.width=32",
-          "--set", "model.face.layers=1", "--set", "model.head.layers=1"]
-cmd = [ethead, "train", "--config", os.path.join(src, "configs/talking_head_tiny.json"),
+          "--set", "train.keep_checkpoints=2", "--set", f"train.steps={steps}"]
+cmd = [ethead, "train", "--config", os.path.join(src, "tests/common/tiny_run.json"),
        "--data", os.path.join(tmp, "data"), "--output", run, "--quiet"] + common
 
 

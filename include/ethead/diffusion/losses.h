@@ -14,6 +14,7 @@
 
 #include <ATen/core/Tensor.h>
 
+#include <functional>
 #include <map>
 #include <string>
 
@@ -38,7 +39,9 @@ struct LossWeights {
 
 // Mean of (pred − target)² over the elements of real frames: pred, target
 // (B, L, ...), mask (B, L) (1 / true = real frame). Undefined mask = all real.
-at::Tensor MaskedMse(const at::Tensor& pred, const at::Tensor& target, const at::Tensor& mask);
+// `count`, when given, replaces Σ mask as the number of real frames.
+at::Tensor MaskedMse(const at::Tensor& pred, const at::Tensor& target, const at::Tensor& mask,
+                     const at::Tensor& count = {});
 
 // Frame masks of the k-th temporal difference: (B, L − k), real where all
 // k + 1 frames it spans are real.
@@ -47,7 +50,8 @@ at::Tensor DifferenceMask(const at::Tensor& mask, int64_t k);
 // The acceleration term of the paper, ‖x_{t+2} − 2x_{t+1} + x_t‖² averaged
 // over the frame triples whose three frames are all real: L_FM^acc of the
 // vertices and L_HM^acc of the rotation matrices. x (B, L, ...), mask (B, L).
-at::Tensor AccelerationEnergy(const at::Tensor& x, const at::Tensor& mask);
+at::Tensor AccelerationEnergy(const at::Tensor& x, const at::Tensor& mask,
+                              const at::Tensor& count = {});
 
 // The named terms, unweighted, and their weighted sum under "total".
 using LossTerms = std::map<std::string, at::Tensor>;
@@ -55,11 +59,19 @@ using LossTerms = std::map<std::string, at::Tensor>;
 // vertices (B, L, V, 3) of ground truth and prediction at zero head pose;
 // R, R_hat (B, L, 3, 3) head rotations; params, params_hat (B, L, D) the
 // motion parameters L_base compares; mask (B, L) or undefined.
+//
+// Data-parallel training: every masked mean divides by a count of real frames
+// (frames, consecutive pairs, triples), which differs between the shards of a
+// batch. `reduce_counts` maps this process's counts (3,) to the mean count
+// over the processes (all-reduced sum / world), so that averaging the shards'
+// gradients gives exactly the gradient of the whole batch's loss.
+using CountReducer = std::function<at::Tensor(const at::Tensor&)>;
 LossTerms TalkingHeadLosses(const at::Tensor& params, const at::Tensor& params_hat,
                             const at::Tensor& vertices, const at::Tensor& vertices_hat,
                             const at::Tensor& R, const at::Tensor& R_hat, const at::Tensor& mask,
                             const LossWeights& weights,
-                            const std::map<std::string, std::pair<double, at::Tensor>>& extra = {});
+                            const std::map<std::string, std::pair<double, at::Tensor>>& extra = {},
+                            const CountReducer& reduce_counts = {});
 
 }  // namespace ethead::diffusion
 

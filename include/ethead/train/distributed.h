@@ -43,6 +43,8 @@ class Distributed {
   // Averages the gradients of `params` over all processes (undefined
   // gradients are treated as zero and become defined).
   void AllReduceGradients(const std::vector<std::pair<std::string, at::Tensor>>& params);
+  // The sum of `t` over all processes (a new tensor on t's device).
+  at::Tensor AllReduceSum(const at::Tensor& t);
   // Copies rank 0's values of `params` to every process.
   void Broadcast(const std::vector<std::pair<std::string, at::Tensor>>& params);
   void Barrier();
