@@ -49,7 +49,7 @@ int EmbedMain(int argc, char** argv) {
   if (!args.Parse(argc, argv)) return 0;
 
   const backbones::Embedder embedder(o);
-  const auto jobs = audio::PlanFeatureJobs(input, output);
+  const auto jobs = audio::PlanAudioJobs(input, output);
   std::vector<std::string> failures;
   Progress progress("embed", static_cast<int64_t>(jobs.size()), "files");
   for (const auto& job : jobs) {

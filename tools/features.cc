@@ -37,7 +37,7 @@ int FeaturesMain(int argc, char** argv) {
   if (!args.Parse(argc, argv)) return 0;
 
   const auto config = ResolveConfig<audio::FeatureConfig>(config_file, sets);
-  const auto jobs = audio::PlanFeatureJobs(input, output);
+  const auto jobs = audio::PlanAudioJobs(input, output);
   const audio::FeatureExtractor extractor(config);
   const auto failures = audio::RunFeatureJobs(extractor, jobs);
 

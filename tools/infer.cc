@@ -97,7 +97,7 @@ int InferMain(int argc, char** argv) {
   pipeline::TalkingHead head(checkpoint, o);
   const bool folder_input = fs::is_directory(input);
   if (!folder_input) ETHEAD_CHECK(fs::exists(input), "input '", input, "' does not exist");
-  const auto jobs = audio::PlanFeatureJobs(input, folder_input ? output : output + "/");
+  const auto jobs = audio::PlanAudioJobs(input, folder_input ? output : output + "/");
   ETHEAD_CHECK(!jobs.empty(), "no audio file in '", input, "'");
   std::vector<std::string> failures;
   Progress progress("infer", static_cast<int64_t>(jobs.size()), "files");

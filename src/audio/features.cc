@@ -52,10 +52,10 @@ Features FeatureExtractor::ComputeFile(const std::string& path) const {
   return WithContext("computing features of '" + path + "'", [&] { return Compute(signal); });
 }
 
-std::vector<FeatureJob> PlanFeatureJobs(const std::string& input, const std::string& output) {
+std::vector<AudioJob> PlanAudioJobs(const std::string& input, const std::string& output) {
   std::error_code ec;
   ETHEAD_CHECK(fs::exists(input, ec), "input '", input, "' does not exist");
-  std::vector<FeatureJob> jobs;
+  std::vector<AudioJob> jobs;
   if (!fs::is_directory(input, ec)) {
     std::string out = output;
     if (fs::is_directory(output, ec) || (!output.empty() && output.back() == '/'))
@@ -82,16 +82,16 @@ std::vector<FeatureJob> PlanFeatureJobs(const std::string& input, const std::str
   }
   ETHEAD_CHECK(!ec, "listing folder '", input, "': ", ec.message());
   std::sort(jobs.begin(), jobs.end(),
-            [](const FeatureJob& a, const FeatureJob& b) { return a.input < b.input; });
+            [](const AudioJob& a, const AudioJob& b) { return a.input < b.input; });
   ETHEAD_CHECK(!jobs.empty(), "folder '", input, "' holds no audio files");
   return jobs;
 }
 
 std::vector<FeatureFailure> RunFeatureJobs(const FeatureExtractor& extractor,
-                                           const std::vector<FeatureJob>& jobs) {
+                                           const std::vector<AudioJob>& jobs) {
   std::vector<FeatureFailure> failures;
   Progress progress("features", static_cast<int64_t>(jobs.size()), "files");
-  for (const FeatureJob& job : jobs) {
+  for (const AudioJob& job : jobs) {
     try {
       WriteFeaturesNpz(job.output, extractor.ComputeFile(job.input));
     } catch (const std::exception& e) {

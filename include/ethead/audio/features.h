@@ -73,15 +73,16 @@ class FeatureExtractor {
 // float32 and frame_rate () float64 to `path`, atomically.
 void WriteFeaturesNpz(const std::string& path, const Features& features);
 
-// One input file and the .npz it becomes.
-struct FeatureJob {
+// One input audio file and the .npz it becomes (features, embeddings, FLAME
+// sequences: `ethead features`, `embed` and `infer` plan their outputs alike).
+struct AudioJob {
   std::string input, output;
 };
 
 // `input` a file: one job to `output` (a .npz path, or a folder that gets
 // <stem>.npz). `input` a folder: every audio file below it (by extension,
 // recursively, sorted) to the same relative path under `output` with .npz.
-std::vector<FeatureJob> PlanFeatureJobs(const std::string& input, const std::string& output);
+std::vector<AudioJob> PlanAudioJobs(const std::string& input, const std::string& output);
 
 struct FeatureFailure {
   std::string input, message;
@@ -90,7 +91,7 @@ struct FeatureFailure {
 // Runs the jobs with progress; a failing file is logged, recorded and
 // skipped. Returns the failures (empty when everything succeeded).
 std::vector<FeatureFailure> RunFeatureJobs(const FeatureExtractor& extractor,
-                                           const std::vector<FeatureJob>& jobs);
+                                           const std::vector<AudioJob>& jobs);
 
 }  // namespace ethead::audio
 
