@@ -21,10 +21,17 @@ namespace {
 std::map<std::string, std::string> NpzFiles(const std::string& dir, const char* side) {
   std::error_code ec;
   ETHEAD_CHECK(fs::is_directory(dir, ec), side, " folder '", dir, "' does not exist");
+  // Clips anywhere below the folder (symlinked folders followed), named by
+  // their path relative to it without the extension, so nested layouts (e.g.
+  // Actor_NN/ subfolders) match between ground truth and prediction.
   std::map<std::string, std::string> out;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (!e.is_regular_file() || e.path().extension() != ".npz") continue;
-    out[e.path().stem().string()] = e.path().string();
+  const fs::path root(dir);
+  for (auto it = fs::recursive_directory_iterator(
+           root, fs::directory_options::follow_directory_symlink, ec);
+       !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    if (!it->is_regular_file() || it->path().extension() != ".npz") continue;
+    out[it->path().lexically_relative(root).replace_extension().generic_string()] =
+        it->path().string();
   }
   ETHEAD_CHECK(!ec, side, " folder '", dir, "': ", ec.message());
   ETHEAD_CHECK(!out.empty(), side, " folder '", dir, "' holds no .npz sequence file");

@@ -22,11 +22,12 @@
 namespace ethead::metrics {
 
 struct SequencePair {
-  std::string name;  // the clip name, file name without ".npz"
+  std::string name;  // the clip's path below its folder without ".npz" (e.g. "Actor_08/03-01-...")
   std::string gt_path, pred_path;
 };
 
-// Pairs <gt_dir>/<clip>.npz with <pred_dir>/<clip>.npz, sorted by name. Throws
+// Pairs <gt_dir>/<clip>.npz with <pred_dir>/<clip>.npz, <clip> being a path
+// below the folder (subfolders and symlinked folders included), sorted. Throws
 // when a folder is missing or holds no .npz, and when a clip is on one side
 // only (listing the unmatched names of both sides).
 std::vector<SequencePair> MatchSequenceFolders(const std::string& gt_dir,
