@@ -127,7 +127,8 @@ int BenchMain(int argc, char** argv) {
     diffusion::SamplerConfig warm;
     warm.kind = "ddim";
     warm.steps = 2;
-    const double t = Time(dev, [&] { run(s); }, [&] { run(warm); });
+    const double t = Time(
+        dev, [&] { run(s); }, [&] { run(warm); });
     return static_cast<double>(frames * b) / (t * scale);
   };
   diffusion::SamplerConfig ddpm;

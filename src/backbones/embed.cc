@@ -121,7 +121,8 @@ io::TensorMap Embedder::State(const std::string& prefix) const {
   io::TensorMap m;
   for (const auto& p : impl_->module().named_parameters())
     m[prefix + p.key()] = p.value().detach().cpu();
-  for (const auto& b : impl_->module().named_buffers()) m[prefix + b.key()] = b.value().detach().cpu();
+  for (const auto& b : impl_->module().named_buffers())
+    m[prefix + b.key()] = b.value().detach().cpu();
   return m;
 }
 

@@ -96,8 +96,9 @@ GraphedStep::~GraphedStep() = default;
 void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
   c10::InferenceMode inference;
   Impl& g = *impl_;
-  ETHEAD_CHECK(static_cast<int64_t>(steps.size()) <= g.t_table.size(0), "graphed step: ",
-               steps.size(), " sampler steps for a schedule of ", g.t_table.size(0));
+  ETHEAD_CHECK(static_cast<int64_t>(steps.size()) <= g.t_table.size(0),
+               "graphed step: ", steps.size(), " sampler steps for a schedule of ",
+               g.t_table.size(0));
   std::vector<int64_t> t;
   std::vector<float> c;
   for (const auto& s : steps) {

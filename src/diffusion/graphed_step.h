@@ -11,11 +11,11 @@
 #ifndef ETHEAD_SRC_DIFFUSION_GRAPHED_STEP_H_
 #define ETHEAD_SRC_DIFFUSION_GRAPHED_STEP_H_
 
+#include <torch/version.h>
+
 #include <functional>
 #include <memory>
 #include <vector>
-
-#include <torch/version.h>
 
 #include "ethead/diffusion/denoiser.h"
 #include "ethead/diffusion/schedule.h"
@@ -40,9 +40,8 @@ class GraphedStep {
   // Uploads the sampler's timesteps and coefficients (once per Sample call).
   void SetSteps(const std::vector<SamplerStep>& steps);
   // Runs the uploaded steps over one window; same contract as the eager loop.
-  at::Tensor Run(const at::Tensor& prefix_motion, const DenoiserInputs& base,
-                 const at::Tensor& x_T, const std::vector<SamplerStep>& steps,
-                 const NoiseFn& noise);
+  at::Tensor Run(const at::Tensor& prefix_motion, const DenoiserInputs& base, const at::Tensor& x_T,
+                 const std::vector<SamplerStep>& steps, const NoiseFn& noise);
 
  private:
   struct Impl;

@@ -463,12 +463,11 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
     reduce = [this, world](const at::Tensor& c) { return dist_->AllReduceSum(c) / world; };
   }
   diffusion::LossTerms terms = diffusion::TalkingHeadLosses(
-      at::cat({face, head}, -1), at::cat({face_pred, head_pred}, -1), gt_vertices, pred_vertices,
-      r, r_hat, mask, cfg_.losses, {}, reduce);
+      at::cat({face, head}, -1), at::cat({face_pred, head_pred}, -1), gt_vertices, pred_vertices, r,
+      r_hat, mask, cfg_.losses, {}, reduce);
   // Reference levels, not losses: the acceleration terms of the ground truth
-  // of the same windows. The smoothness terms of the prediction start near 0
-  // (an untrained network barely moves) and rise towards these as it learns
-  // to move like the data.
+  // of the same windows: the level the prediction's smoothness terms should
+  // reach once it moves like the data.
   at::NoGradGuard no_grad;
   terms["ref_fm_acc"] = diffusion::AccelerationEnergy(gt_vertices, mask);
   terms["ref_hm_acc"] = diffusion::AccelerationEnergy(r, mask);

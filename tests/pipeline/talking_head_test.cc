@@ -112,10 +112,10 @@ double MaxDiffOnRealFrames(const diffusion::GeneratedMotion& a, const diffusion:
   for (int64_t i = 0; i < lengths.size(0); ++i) {
     const int64_t t = lengths[i].item<int64_t>();
     for (auto [x, y] : {std::pair{a.face, b.face}, std::pair{a.head, b.head}}) {
-      const at::Tensor d = (x[i].narrow(0, 0, t).cpu().to(at::kFloat) -
-                            y[i].narrow(0, 0, t).cpu().to(at::kFloat))
-                               .abs()
-                               .max();
+      const at::Tensor d =
+          (x[i].narrow(0, 0, t).cpu().to(at::kFloat) - y[i].narrow(0, 0, t).cpu().to(at::kFloat))
+              .abs()
+              .max();
       worst = std::max(worst, d.item<double>());
     }
   }
@@ -137,9 +137,12 @@ void CheckAgainstEagerReference(const std::string& run, const std::string& devic
     std::vector<uint64_t> row_seeds;
     std::string flags;
   };
-  for (const Case& c : {Case{"ddpm", 0, {}, "--sampler ddpm --seed 3"},
-                        Case{"ddim", 10, {11, 12}, "--sampler ddim --steps 10 --seed 3 "
-                                                   "--row-seeds 11,12"}}) {
+  for (const Case& c :
+       {Case{"ddpm", 0, {}, "--sampler ddpm --seed 3"}, Case{"ddim",
+                                                             10,
+                                                             {11, 12},
+                                                             "--sampler ddim --steps 10 --seed 3 "
+                                                             "--row-seeds 11,12"}}) {
     diffusion::SamplerConfig s;
     s.kind = c.sampler;
     s.steps = c.steps;

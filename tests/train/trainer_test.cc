@@ -106,9 +106,9 @@ TEST_F(TrainTest, WindowsCarryPrefixPaddingAndShardWithoutOverlap) {
     for (int64_t k = 0; k < all.face.size(0); ++k) {
       const int64_t from = all.first[k].item<bool>() ? 4 : 0;
       const at::Tensor real = all.padding[k].narrow(0, from, 36 - from).logical_not();
-      const at::Tensor exp_norm = (all.exp[k].narrow(0, from, 36 - from) -
-                                   stats.face_mean.narrow(0, 0, 50)) /
-                                  stats.face_std.narrow(0, 0, 50);
+      const at::Tensor exp_norm =
+          (all.exp[k].narrow(0, from, 36 - from) - stats.face_mean.narrow(0, 0, 50)) /
+          stats.face_std.narrow(0, 0, 50);
       const at::Tensor diff =
           (all.face[k].narrow(0, from, 36 - from).narrow(1, 0, 50) - exp_norm).abs().amax(1);
       EXPECT_LT(diff.masked_select(real).max().item<double>(), 1e-4);
