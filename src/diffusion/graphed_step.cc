@@ -4,6 +4,8 @@
 #include <ATen/autocast_mode.h>
 #include <c10/core/InferenceMode.h>
 
+#include <algorithm>
+
 #include "ethead/core/error.h"
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
 #include <ATen/cuda/CUDAGraph.h>
@@ -23,10 +25,11 @@ struct GraphedStep::Impl {
   int64_t b = 0, tp = 0, tw = 0;
   DenoiserInputs in;  // conditioning buffers of one window
   at::Tensor prefix, x, noise;
-  at::Tensor index;           // (1,) int64: the step being run
-  at::Tensor t_table;         // (T,) int64 timesteps
-  at::Tensor coef_table;      // (T, 3) float: c_xt, c_x0, c_noise
-  at::cuda::CUDAGraph graph;  // instantiated at capture_end
+  at::Tensor index;                   // (1,) int64: the step being run
+  at::Tensor t_table;                 // (T,) int64 timesteps
+  at::Tensor coef_table;              // (T, 3) float: c_xt, c_x0, c_noise
+  at::cuda::CUDAGraph graph;          // instantiated at capture_end
+  std::vector<SamplerStep> uploaded;  // what the tables hold
 
   // The captured work: one step and the counter's advance.
   void Step() {
@@ -96,6 +99,14 @@ GraphedStep::~GraphedStep() = default;
 void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
   c10::InferenceMode inference;
   Impl& g = *impl_;
+  // A copy from pageable host memory waits for the stream: upload only when
+  // the sampler changed, not once per window.
+  auto same = [](const SamplerStep& a, const SamplerStep& b) {
+    return a.t == b.t && a.c_xt == b.c_xt && a.c_x0 == b.c_x0 && a.c_noise == b.c_noise;
+  };
+  if (steps.size() == g.uploaded.size() &&
+      std::equal(steps.begin(), steps.end(), g.uploaded.begin(), same))
+    return;
   ETHEAD_CHECK(static_cast<int64_t>(steps.size()) <= g.t_table.size(0),
                "graphed step: ", steps.size(), " sampler steps for a schedule of ",
                g.t_table.size(0));
@@ -109,6 +120,7 @@ void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
   const auto n = static_cast<int64_t>(steps.size());
   g.t_table.narrow(0, 0, n).copy_(at::tensor(t, at::kLong));
   g.coef_table.narrow(0, 0, n).copy_(at::tensor(c, at::kFloat).view({n, 3}));
+  g.uploaded = steps;
 }
 
 at::Tensor GraphedStep::Run(const at::Tensor& prefix_motion, const DenoiserInputs& base,

@@ -37,7 +37,7 @@ class GraphedStep {
   GraphedStep(const GraphedStep&) = delete;
   GraphedStep& operator=(const GraphedStep&) = delete;
 
-  // Uploads the sampler's timesteps and coefficients (once per Sample call).
+  // Uploads the sampler's timesteps and coefficients (only when they changed).
   void SetSteps(const std::vector<SamplerStep>& steps);
   // Runs the uploaded steps over one window; same contract as the eager loop.
   at::Tensor Run(const at::Tensor& prefix_motion, const DenoiserInputs& base, const at::Tensor& x_T,
