@@ -67,6 +67,36 @@ TEST(Generator, AnyLengthDeterministicPerSeed) {
   }
 }
 
+// Window w is conditioned on the last T_p frames generated before it, and on
+// nothing later: changing the speech of window 1's frames that window 2 does
+// not see (all but its T_p prefix frames) leaves window 0 alone and changes
+// window 2 only through the generated prefix it inherits.
+TEST(Generator, WindowsAreCausalAndCarryTheirPrefix) {
+  ScheduleConfig sc;
+  sc.num_steps = 20;
+  TalkingHeadGenerator g(Tiny(7, 0), Tiny(6, 7), sc);
+  g->eval();
+  torch::NoGradGuard ng;
+  const int64_t tw = 5, tp = 2, n = 3 * tw;
+  SpeechFeatures sp;
+  sp.content = at::randn({1, n, 8});
+  sp.emotion = at::randn({1, n, 6});
+  sp.shape = at::randn({1, 4});
+  SamplerConfig ddim;
+  ddim.kind = "ddim";
+  ddim.steps = 4;
+  SpeechFeatures other = sp;
+  other.content = sp.content.clone();
+  other.content.narrow(1, tw, tw - tp).add_(3.0);  // window 1's frames 5..7
+  const auto a = g->Sample(sp, ddim, 1), b = g->Sample(other, ddim, 1);
+  auto window = [&](const at::Tensor& x, int64_t w) { return x.narrow(1, w * tw, tw); };
+  for (const auto& [x, y] : {std::pair{a.face, b.face}, std::pair{a.head, b.head}}) {
+    EXPECT_TRUE(at::equal(window(x, 0), window(y, 0)));      // before: untouched
+    EXPECT_FALSE(at::allclose(window(x, 1), window(y, 1)));  // its own speech
+    EXPECT_FALSE(at::allclose(window(x, 2), window(y, 2)));  // through the prefix only
+  }
+}
+
 TEST(Generator, RejectsInconsistentConfigs) {
   ScheduleConfig sc;
   sc.num_steps = 20;
