@@ -9,10 +9,8 @@
 //     wavlm_base_plus, wavlm_large, emotion2vec_base; prints the max abs error
 //     of every model over all hidden states and fails above 1e-4.
 #include <ATen/ATen.h>
-#include <torch/cuda.h>
 #include <torch/types.h>
 
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
@@ -32,17 +30,7 @@ using namespace ethead::backbones;
 namespace {
 
 double TimeMs(const std::function<void()>& fn, const c10::Device& dev, int iters) {
-  auto sync = [&] {
-    if (dev.is_cuda()) torch::cuda::synchronize();
-  };
-  fn();
-  fn();
-  sync();
-  auto t0 = std::chrono::steady_clock::now();
-  for (int i = 0; i < iters; ++i) fn();
-  sync();
-  auto t1 = std::chrono::steady_clock::now();
-  return std::chrono::duration<double, std::milli>(t1 - t0).count() / iters;
+  return TimeSeconds(dev, fn, iters, /*warmups=*/2) * 1e3;
 }
 
 int Speed(int argc, char** argv) {

@@ -3,7 +3,6 @@
 #include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
 
-#include <chrono>
 #include <cstdio>
 #include <functional>
 #include <string>
@@ -20,20 +19,6 @@
 #include "ethead/train/trainer.h"
 
 namespace ethead::tools {
-namespace {
-
-// Seconds of one run of `fn` after a warm-up run of `warm` (by default `fn`).
-double Time(const c10::Device& d, const std::function<void()>& fn,
-            const std::function<void()>& warm = {}) {
-  (warm ? warm : fn)();
-  Synchronize(d);
-  const auto t0 = std::chrono::steady_clock::now();
-  fn();
-  Synchronize(d);
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-}  // namespace
 
 int BenchMain(int argc, char** argv) {
   std::string config_file, checkpoint, device = "auto";
@@ -87,7 +72,7 @@ int BenchMain(int argc, char** argv) {
     at::Tensor a = at::randn({static_cast<int64_t>(audio.size())}, gen) * 0.1;
     std::copy(a.data_ptr<float>(), a.data_ptr<float>() + a.numel(), audio.begin());
     const double t =
-        Time(dev, [&] { feat.Compute(audio.data(), static_cast<int64_t>(audio.size())); });
+        TimeSeconds(dev, [&] { feat.Compute(audio.data(), static_cast<int64_t>(audio.size())); });
     out["features"] = {{"content", cfg.features.content},
                        {"emotion", cfg.features.emotion},
                        {"seconds_per_audio_second", t / seconds}};
@@ -127,8 +112,8 @@ int BenchMain(int argc, char** argv) {
     diffusion::SamplerConfig warm;
     warm.kind = "ddim";
     warm.steps = 2;
-    const double t = Time(
-        dev, [&] { run(s); }, [&] { run(warm); });
+    const double t = TimeSeconds(
+        dev, [&] { run(s); }, /*iters=*/1, /*warmups=*/1, [&] { run(warm); });
     return static_cast<double>(frames * b) / (t * scale);
   };
   diffusion::SamplerConfig ddpm;

@@ -3,7 +3,9 @@
 #include <ATen/Parallel.h>
 #include <torch/cuda.h>
 
+#include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cstdlib>
 #include <thread>
 
@@ -53,6 +55,17 @@ void Synchronize(const c10::Device& device) {
 #else
   (void)device;
 #endif
+}
+
+double TimeSeconds(const c10::Device& device, const std::function<void()>& fn, int iters,
+                   int warmups, const std::function<void()>& warm) {
+  for (int i = 0; i < warmups; ++i) (warm ? warm : fn)();
+  Synchronize(device);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < iters; ++i) fn();
+  Synchronize(device);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
+         std::max(iters, 1);
 }
 
 double PeakCudaMemoryMiB(const c10::Device& device) {

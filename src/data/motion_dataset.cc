@@ -185,8 +185,8 @@ MotionStats MotionStats::Compute(const std::vector<MotionClip>& clips, int64_t j
 
 void MotionStats::NormaliseFeatures(std::vector<MotionClip>& clips) const {
   for (auto& c : clips) {
-    c.content = (c.content - content_mean) / content_std;
-    c.emotion_features = (c.emotion_features - emotion_mean) / emotion_std;
+    c.content = NormaliseContent(c.content);
+    c.emotion_features = NormaliseEmotion(c.emotion_features);
   }
 }
 
@@ -214,6 +214,12 @@ MotionStats MotionStats::Load(const io::TensorMap& in, const std::string& origin
   return s;
 }
 
+at::Tensor MotionStats::NormaliseContent(const at::Tensor& x) const {
+  return (x - content_mean) / content_std;
+}
+at::Tensor MotionStats::NormaliseEmotion(const at::Tensor& x) const {
+  return (x - emotion_mean) / emotion_std;
+}
 at::Tensor MotionStats::NormaliseFace(const at::Tensor& x) const {
   return (x - face_mean) / face_std;
 }

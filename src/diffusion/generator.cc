@@ -105,8 +105,7 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindowGraphed(int which, Denoiser& ne
   auto& e = graphs_->entries[key];
   if (!e.step || e.weights != weights) {
     e.step.reset();  // free the stale graph's memory before capturing anew
-    DenoiserInputs like = base;
-    e.step = std::make_unique<detail::GraphedStep>(net, like);
+    e.step = std::make_unique<detail::GraphedStep>(net, base);
     e.weights = std::move(weights);
   }
   e.step->SetSteps(steps);

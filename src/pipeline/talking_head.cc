@@ -110,8 +110,8 @@ std::vector<InferenceResult> TalkingHead::GenerateBatch(const std::vector<Uttera
                    u.shape.numel(), " values, expected ", flame::kNumShape);
       feats[i] =
           impl_->featurizer->Compute(u.samples.data(), static_cast<int64_t>(u.samples.size()));
-      feats[i].content = (feats[i].content - stats.content_mean) / stats.content_std;
-      feats[i].emotion = (feats[i].emotion - stats.emotion_mean) / stats.emotion_std;
+      feats[i].content = stats.NormaliseContent(feats[i].content);
+      feats[i].emotion = stats.NormaliseEmotion(feats[i].emotion);
     });
   }
   std::vector<size_t> order(utts.size());

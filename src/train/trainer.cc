@@ -390,9 +390,9 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
     const at::Tensor audio = dev(cpu.audio);
     const data::MotionStats& st = model_->stats();
     if (auto* e = featurizer_->content_backbone())
-      content = (e->Forward(audio, tp + tw).to(at::kFloat) - st.content_mean) / st.content_std;
+      content = st.NormaliseContent(e->Forward(audio, tp + tw).to(at::kFloat));
     if (auto* e = featurizer_->emotion_backbone()) {
-      emotion = (e->Forward(audio, tp + tw).to(at::kFloat) - st.emotion_mean) / st.emotion_std;
+      emotion = st.NormaliseEmotion(e->Forward(audio, tp + tw).to(at::kFloat));
       const at::Tensor in_prefix =
           at::arange(tp + tw, first.options().dtype(at::kLong)).view({1, -1, 1}) < tp;
       emotion = at::where(first.logical_and(in_prefix),
@@ -555,10 +555,10 @@ void Run::Validate(int64_t step) {
     for (auto& c : val_) {
       data::SpeechFeatureFrames f =
           featurizer_->Compute(c.audio.data_ptr<float>(), c.audio.numel());
-      const data::MotionStats st = model_->stats().To(c10::Device(c10::kCPU));
-      c.content = (f.content - st.content_mean) / st.content_std;
-      c.emotion_features = (f.emotion - st.emotion_mean) / st.emotion_std;
+      c.content = f.content;
+      c.emotion_features = f.emotion;
     }
+    model_->stats().To(c10::Device(c10::kCPU)).NormaliseFeatures(val_);
   }
   const auto report =
       EvaluateModel(*model_, val_, cfg_.train.val_sampler, static_cast<uint64_t>(cfg_.train.seed),

@@ -14,10 +14,6 @@
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/synthetic.h"
 
-#ifdef ETHEAD_WITH_CUDA
-#include <ATen/cuda/CUDAContext.h>
-#endif
-
 int main(int argc, char** argv) {
   using namespace ethead::flame;
   const std::string src = argc > 1 ? argv[1] : "synthetic";
@@ -35,11 +31,7 @@ int main(int argc, char** argv) {
   p.shape = at::randn({1, 100}, opts);
   at::Tensor exp = at::randn({1, frames, 50}, opts), jaw = at::randn({1, frames, 3}, opts) * 0.1,
              neck = at::randn({1, frames, 3}, opts) * 0.2;
-  auto sync = [&] {
-#ifdef ETHEAD_WITH_CUDA
-    if (device.is_cuda()) at::cuda::getCurrentCUDAStream().synchronize();
-#endif
-  };
+  auto sync = [&] { ethead::Synchronize(device); };
   auto run = [&](int64_t n) {
     double checksum = 0;
     for (int64_t t0 = 0; t0 < n; t0 += chunk) {

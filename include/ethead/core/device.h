@@ -4,6 +4,7 @@
 
 #include <c10/core/Device.h>
 
+#include <functional>
 #include <string>
 
 namespace ethead {
@@ -32,6 +33,12 @@ int CudaDeviceCount();
 // Waits for the device's queued work (CUDA; no-op on the CPU). For timing,
 // outside hot loops.
 void Synchronize(const c10::Device& device);
+
+// Benchmarks: mean seconds per run of `fn` over `iters` runs, after `warmups`
+// runs of `warm` (default: `fn` itself), the device synchronised around the
+// timed runs.
+double TimeSeconds(const c10::Device& device, const std::function<void()>& fn, int iters = 1,
+                   int warmups = 1, const std::function<void()>& warm = {});
 
 // CUDA memory held by tensors at its peak since the last reset, in MiB (the
 // caching allocator's figure; 0 on the CPU), and the reset.

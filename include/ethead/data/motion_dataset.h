@@ -90,6 +90,8 @@ struct MotionStats {
   at::Tensor DenormaliseFace(const at::Tensor& x) const;
   at::Tensor NormaliseHead(const at::Tensor& x) const;
   at::Tensor DenormaliseHead(const at::Tensor& x) const;
+  at::Tensor NormaliseContent(const at::Tensor& x) const;
+  at::Tensor NormaliseEmotion(const at::Tensor& x) const;
   MotionStats To(const c10::Device& device) const;
 };
 
