@@ -16,7 +16,7 @@ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DETHEAD_PYTHON="$(command -v "$PY")" \
   -DTORCH_CUDA_ARCH_LIST=9.0 -DCMAKE_CUDA_ARCHITECTURES=90
 # shellcheck disable=SC2086
-cmake --build "$BUILD_DIR" --parallel "$(nproc)" ${TARGETS:+--target $TARGETS}
+cmake --build "$BUILD_DIR" --parallel "$(nproc)" ${TARGETS:+--target $TARGETS} -- -k 0  # every error at once
 if [ "${1:-}" = "--test" ]; then
   ctest --test-dir "$BUILD_DIR" --output-on-failure --parallel 8 --timeout 600
 fi

@@ -19,15 +19,21 @@ import os
 import numpy as np
 
 
-def ratio(files, window):
-    border, inner = [], []
+def jumps(files, window):
+    """Per-frame jumps grouped by the position (t mod window) of the frame jumped into."""
+    by_pos = [[] for _ in range(window)]
     for f in files:
         d = np.load(f)
         p = np.concatenate([d["exp"], 10.0 * d["jaw"][:, :1]], 1)
         jump = np.linalg.norm(np.diff(p, axis=0), axis=1)  # jump[t - 1]: into frame t
         for t in range(1, len(p)):
-            (border if t % window == 0 else inner).append(jump[t - 1])
-    return float(np.mean(border) / np.mean(inner)), len(border)
+            by_pos[t % window].append(jump[t - 1])
+    return by_pos
+
+
+def ratio(by_pos):
+    inner = np.concatenate([np.asarray(j) for j in by_pos[1:]])
+    return float(np.mean(by_pos[0]) / np.mean(inner)), len(by_pos[0])
 
 
 def main():
@@ -40,10 +46,13 @@ def main():
     if not pred:
         raise SystemExit(f"window_borders: no .npz under {a.pred}")
     gt = [os.path.join(a.gt, os.path.relpath(p, a.pred)) for p in pred]
-    r_pred, n = ratio(pred, a.window)
-    r_gt, _ = ratio(gt, a.window)
+    j_pred, j_gt = jumps(pred, a.window), jumps(gt, a.window)
+    r_pred, n = ratio(j_pred)
+    r_gt, _ = ratio(j_gt)
+    # Mean jump into each window position, prediction over ground truth (position 0: the border).
+    per_position = [round(float(np.mean(p) / np.mean(g)), 3) for p, g in zip(j_pred, j_gt)]
     print(json.dumps({"borders": n, "pred_border_to_inner_jump": r_pred,
-                      "gt_border_to_inner_jump": r_gt}))
+                      "gt_border_to_inner_jump": r_gt, "pred_to_gt_jump_by_position": per_position}))
 
 
 if __name__ == "__main__":
