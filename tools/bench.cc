@@ -59,7 +59,7 @@ int BenchMain(int argc, char** argv) {
   }
   Json out = {{"device", dev.str()},
               {"torch", CollectSystemInfo().torch_version},
-              {"threads", at::get_num_threads()},
+              {"threads", CpuThreads()},
               {"seconds", seconds},
               {"bf16", bf16},
               {"cuda_graphs", dev.is_cuda() && !no_graphs}};

@@ -27,7 +27,7 @@ ln -s "$(realpath "$OUT/corpus/Actor_08")" "$OUT/split/test/Actor_08"  # held-ou
 
 echo "== 2/6 training (configs/talking_head_tiny.json, CPU)"
 rm -rf "$OUT/run"
-"$E" train --config configs/talking_head_tiny.json --data "$OUT/split/train" --threads 1 \
+"$E" train --config configs/talking_head_tiny.json --data "$OUT/split/train" \
     --val "$OUT/split/test" --output "$OUT/run"
 
 echo "== 3/6 inference on the held-out speaker"

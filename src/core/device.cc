@@ -1,9 +1,11 @@
 #include "ethead/core/device.h"
 
 #include <ATen/Parallel.h>
+#include <dlfcn.h>
 #include <torch/cuda.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <chrono>
 #include <cstdlib>
@@ -27,14 +29,45 @@ int CudaDeviceCount() {
   return CudaAvailable() ? static_cast<int>(torch::cuda::device_count()) : 0;
 }
 
+namespace {
+// OpenBLAS built with pthreads (Debian's default libblas.so.3) keeps a thread
+// pool of its own beside LibTorch's OpenMP team. With both at n threads on n
+// cores each spins while the other works: the paper-size denoiser ran 5x
+// slower at 2 threads than at 1 on the 2-core CI machine (perf: a third of
+// the time in libgomp's spin, a fifth in OpenBLAS's sched_yield).
+using OpenBlasParallelFn = int (*)();
+using OpenBlasSetThreadsFn = void (*)(int);
+OpenBlasSetThreadsFn OpenBlasOwnThreadPool() {
+  auto parallel =
+      reinterpret_cast<OpenBlasParallelFn>(dlsym(RTLD_DEFAULT, "openblas_get_parallel"));
+  if (!parallel || parallel() != 1) return nullptr;  // 0: sequential, 1: pthreads, 2: OpenMP
+  return reinterpret_cast<OpenBlasSetThreadsFn>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+}
+std::atomic<int> configured_threads{0};
+}  // namespace
+
+int CpuThreads() {
+  const int n = configured_threads.load();
+  return n > 0 ? n : at::get_num_threads();
+}
+
 int ConfigureThreads(int n) {
   if (n <= 0) {
     const char* env = std::getenv("OMP_NUM_THREADS");
     n = env && std::atoi(env) > 0 ? std::atoi(env)
                                   : static_cast<int>(std::thread::hardware_concurrency());
   }
-  if (n > 0 && at::get_num_threads() != n) at::set_num_threads(n);
-  return at::get_num_threads();
+  if (n <= 0) return at::get_num_threads();
+  if (const auto set_blas_threads = OpenBlasOwnThreadPool()) {
+    // The matrix products (most of the time) get the n threads; the other
+    // operators run on one.
+    set_blas_threads(n);
+    if (at::get_num_threads() != 1) at::set_num_threads(1);
+  } else if (at::get_num_threads() != n) {
+    at::set_num_threads(n);
+  }
+  configured_threads = n;
+  return n;
 }
 
 void ConfigureAllocator() {

@@ -1,5 +1,7 @@
 // Errors, device strings, seeding, progress formatting and argument parsing.
 #include <ATen/Functions.h>
+#include <ATen/Parallel.h>
+#include <dlfcn.h>
 #include <gtest/gtest.h>
 
 #include "ethead/core/args.h"
@@ -49,6 +51,25 @@ TEST(Device, CudaTensorRoundTrip) {
   at::Tensor a = at::randn({64, 64});
   at::Tensor b = a.to(ParseDevice("cuda")).matmul(a.to(ParseDevice("cuda"))).cpu();
   EXPECT_TRUE(at::allclose(b, a.matmul(a), 1e-3, 1e-3));
+}
+
+TEST(Device, ThreadsGoToOnePoolWhenOpenBlasHasItsOwn) {
+  // Read back through OpenBLAS's and LibTorch's own getters.
+  using GetFn = int (*)();
+  const auto parallel = reinterpret_cast<GetFn>(dlsym(RTLD_DEFAULT, "openblas_get_parallel"));
+  const auto blas_threads =
+      reinterpret_cast<GetFn>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  const int before = at::get_num_threads();
+  EXPECT_EQ(ConfigureThreads(2), 2);
+  EXPECT_EQ(CpuThreads(), 2);
+  if (parallel && parallel() == 1) {
+    ASSERT_NE(blas_threads, nullptr);
+    EXPECT_EQ(blas_threads(), 2);
+    EXPECT_EQ(at::get_num_threads(), 1);
+  } else {
+    EXPECT_EQ(at::get_num_threads(), 2);
+  }
+  ConfigureThreads(before);
 }
 
 TEST(Random, SeedingRepeats) {

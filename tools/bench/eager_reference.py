@@ -19,6 +19,7 @@ draws from a generator seeded the same way, so a seed gives the same noise on on
       50 and 10 steps, at batch 1, as JSON: the eager baseline of `ethead bench`.
 """
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -287,8 +288,9 @@ def bench(args):
 
     def fps(steps, scale):
         def run(s):
-            with torch.inference_mode(), torch.autocast("cuda", dtype=torch.bfloat16,
-                                                        enabled=args.bf16 and dev.type == "cuda"):
+            amp = (torch.autocast("cuda", dtype=torch.bfloat16)
+                   if args.bf16 and dev.type == "cuda" else contextlib.nullcontext())
+            with torch.inference_mode(), amp:
                 g.sample(content, emotion, shape, lengths, s, 0)
         run(sampler_steps(g.schedule, "ddim", 2))  # warm-up: allocator, cuBLAS
         sync()

@@ -16,10 +16,15 @@ c10::Device ParseDevice(const std::string& spec);
 // Whether this build and machine can run CUDA, and how many devices it sees.
 bool CudaAvailable();
 
-// Sets LibTorch's intra-op thread count: `n` > 0 wins, then OMP_NUM_THREADS,
+// Sets the CPU threads of the compute: `n` > 0 wins, then OMP_NUM_THREADS,
 // then every hardware thread (Debian's LibTorch otherwise starts with one
-// thread on some machines). Returns the count in effect.
+// thread on some machines). Where the BLAS is OpenBLAS with its own pthread
+// pool (Debian's), the n threads go to OpenBLAS and LibTorch's OpenMP team
+// gets one: the two pools at n threads each fight for the cores (5x slower
+// on 2 cores). Elsewhere LibTorch gets n. Returns n.
 int ConfigureThreads(int n = 0);
+// The count ConfigureThreads set (LibTorch's own count before any call).
+int CpuThreads();
 
 // Keeps large CPU tensor buffers in the heap instead of mapping and unmapping
 // them on every allocation (glibc's default for blocks above its dynamic mmap
