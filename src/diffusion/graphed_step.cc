@@ -21,7 +21,7 @@ namespace ethead::diffusion::detail {
 bool CudaGraphsAvailable(const at::Tensor& t) { return t.defined() && t.is_cuda(); }
 
 struct GraphedStep::Impl {
-  Denoiser net;
+  Denoiser net{nullptr};
   int64_t b = 0, tp = 0, tw = 0;
   DenoiserInputs in;  // conditioning buffers of one window
   at::Tensor prefix, x, noise;

@@ -5,8 +5,15 @@
 
 #include <chrono>
 #include <cstdlib>
-#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
+#include <torch/csrc/distributed/c10d/Types.hpp>
+// PyTorch's wheels ship LibTorch without Gloo's headers; Debian's has them.
+#if __has_include(<gloo/algorithm.h>)
+#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#define ETHEAD_HAVE_GLOO 1
+#else
+#define ETHEAD_HAVE_GLOO 0
+#endif
 
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
@@ -43,6 +50,7 @@ struct Distributed::Impl {
   c10::Device device{c10::kCPU};
   int64_t bucket_bytes = 0;
   c10::intrusive_ptr<c10d::TCPStore> store;
+#if ETHEAD_HAVE_GLOO
   c10::intrusive_ptr<c10d::ProcessGroupGloo> pg;
 
   // Gloo reduces host tensors; device tensors are staged through the host.
@@ -59,6 +67,21 @@ struct Distributed::Impl {
       if (flats[i].is_cuda()) flats[i].copy_(bufs[i][0]);
     }
   }
+  void Broadcast(std::vector<at::Tensor>& buf, const c10d::BroadcastOptions& o) {
+    pg->broadcast(buf, o)->wait();
+  }
+  void Barrier() { pg->barrier()->wait(); }
+#else
+  [[noreturn]] static void NoGloo() {
+    ETHEAD_FAIL(
+        "distributed training: this LibTorch (a PyTorch wheel) was installed without Gloo's "
+        "headers, so ethead was built without a process group; build against Debian's "
+        "libtorch-dev (see docs/distributed.md)");
+  }
+  void AllReduce(std::vector<at::Tensor>&) { NoGloo(); }
+  void Broadcast(std::vector<at::Tensor>&, const c10d::BroadcastOptions&) { NoGloo(); }
+  void Barrier() { NoGloo(); }
+#endif
 };
 
 Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, double bucket_mb)
@@ -72,10 +95,14 @@ Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, d
   o.numWorkers = static_cast<std::size_t>(env.world);
   o.timeout = std::chrono::minutes(5);
   impl_->store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, o);
+#if ETHEAD_HAVE_GLOO
   auto opts = c10d::ProcessGroupGloo::Options::create();
   opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname(env.master_addr));
   impl_->pg = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, static_cast<int>(env.rank),
                                                           static_cast<int>(env.world), opts);
+#else
+  Impl::NoGloo();
+#endif
   spdlog::info("distributed: rank {} of {} (Gloo, master {}:{})", env.rank, env.world,
                env.master_addr, env.port);
 }
@@ -139,11 +166,11 @@ void Distributed::Broadcast(const std::vector<std::pair<std::string, at::Tensor>
     std::vector<at::Tensor> buf{p.detach().cpu().contiguous()};
     c10d::BroadcastOptions o;
     o.rootRank = 0;
-    impl_->pg->broadcast(buf, o)->wait();
+    impl_->Broadcast(buf, o);
     const_cast<at::Tensor&>(p).copy_(buf[0]);
   }
 }
 
-void Distributed::Barrier() { impl_->pg->barrier()->wait(); }
+void Distributed::Barrier() { impl_->Barrier(); }
 
 }  // namespace ethead::train
