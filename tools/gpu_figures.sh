@@ -12,7 +12,8 @@
 #   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16)
 # Environment: TRAIN_STEPS (3000), TRAIN_SECONDS (stop training then and go on from the
 # last checkpoint; default no limit), VAL_EVERY (500, also the checkpoint cadence),
-# WARMUP (500), PYTHON (python3).
+# WARMUP (500), BENCH_DDPM_STEPS (time that many DDPM steps and scale to 500; default all),
+# PYTHON (python3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CORPUS=$1
@@ -80,6 +81,7 @@ if has bench; then
     read -r name utts flags <<< "$v"
     # shellcheck disable=SC2086
     "$E" bench --checkpoint "$RUN" --device cuda --seconds 10 --utterances "$utts" $flags \
+        ${BENCH_DDPM_STEPS:+--ddpm-steps "$BENCH_DDPM_STEPS"} \
         > "$OUTD/bench_$name.json" 2> "$OUTD/bench_$name.log" || { tail "$OUTD/bench_$name.log"; exit 1; }
     echo "$name: $(tr -d '\n ' < "$OUTD/bench_$name.json")"
   done
