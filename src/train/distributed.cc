@@ -86,6 +86,9 @@ struct Distributed::Impl {
 
 Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, double bucket_mb)
     : impl_(std::make_unique<Impl>()) {
+#if !ETHEAD_HAVE_GLOO
+  Impl::NoGloo();  // before the store: rank 0's would wait for the other ranks first
+#endif
   impl_->env = env;
   impl_->device = device;
   impl_->bucket_bytes = static_cast<int64_t>(bucket_mb * 1024 * 1024);
@@ -100,8 +103,6 @@ Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, d
   opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname(env.master_addr));
   impl_->pg = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, static_cast<int>(env.rank),
                                                           static_cast<int>(env.world), opts);
-#else
-  Impl::NoGloo();
 #endif
   spdlog::info("distributed: rank {} of {} (Gloo, master {}:{})", env.rank, env.world,
                env.master_addr, env.port);

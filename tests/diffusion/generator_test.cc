@@ -41,11 +41,17 @@ DenoiserConfig Tiny(int64_t motion, int64_t cond) {
   return c;
 }
 
-TEST(Generator, AnyLengthDeterministicPerSeed) {
+// The tiny face (7) and head (6, conditioned on the face) pair, 20 steps, in eval mode.
+TalkingHeadGenerator TinyGenerator() {
   ScheduleConfig sc;
   sc.num_steps = 20;
   TalkingHeadGenerator g(Tiny(7, 0), Tiny(6, 7), sc);
   g->eval();
+  return g;
+}
+
+TEST(Generator, AnyLengthDeterministicPerSeed) {
+  TalkingHeadGenerator g = TinyGenerator();
   torch::NoGradGuard ng;
   for (int64_t n : {1, 5, 12}) {
     SpeechFeatures sp;
@@ -72,10 +78,7 @@ TEST(Generator, AnyLengthDeterministicPerSeed) {
 // not see (all but its T_p prefix frames) leaves window 0 alone and changes
 // window 2 only through the generated prefix it inherits.
 TEST(Generator, WindowsAreCausalAndCarryTheirPrefix) {
-  ScheduleConfig sc;
-  sc.num_steps = 20;
-  TalkingHeadGenerator g(Tiny(7, 0), Tiny(6, 7), sc);
-  g->eval();
+  TalkingHeadGenerator g = TinyGenerator();
   torch::NoGradGuard ng;
   const int64_t tw = 5, tp = 2, n = 3 * tw;
   SpeechFeatures sp;
