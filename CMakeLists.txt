@@ -28,6 +28,7 @@ include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 include(vendor)        # must come first: extends the search prefixes
 include(torch)
+include(nccl)
 include(eigen)
 include(sndfile)
 include(soxr)

@@ -31,8 +31,9 @@ say() { echo "[$(date +%T)] $*"; }
 
 if has build; then
   say "build"
-  TARGETS=${TARGETS-ethead pipeline_test} tools/gpu_build.sh > "$OUTD/build.log" 2>&1 || { tail -40 "$OUTD/build.log"; exit 1; }
+  TARGETS=${TARGETS-ethead pipeline_test train_test} tools/gpu_build.sh > "$OUTD/build.log" 2>&1 || { tail -40 "$OUTD/build.log"; exit 1; }
   "$E" info > "$OUTD/info.txt"
+  grep -E "NCCL|error" "$OUTD/build.log" | head -5 || true
 fi
 
 if [ -f "$CORPUS" ]; then
@@ -54,6 +55,9 @@ if has tests; then
   "$B/tests/pipeline/pipeline_test" --gtest_filter='*Cuda*:*Eager*:*Agree*' \
       > "$OUTD/cuda_tests.log" 2>&1 || { tail -60 "$OUTD/cuda_tests.log"; exit 1; }
   grep -E "OK|FAILED|max diff|worst|cpu vs cuda" "$OUTD/cuda_tests.log" || true
+  "$B/tests/train/train_test" --gtest_filter='Distributed*' > "$OUTD/distributed_tests.log" 2>&1 \
+      || { tail -60 "$OUTD/distributed_tests.log"; exit 1; }
+  grep -E "OK|FAILED|SKIPPED" "$OUTD/distributed_tests.log" || true
 fi
 
 RUN=${RUN_DIR:-$WORK/run}  # paper-size checkpoints are ~1 GB each: kept out of OUTD

@@ -52,6 +52,7 @@ int TrainMain(int argc, char** argv) {
     const auto env = train::DistributedEnv::FromEnvironment();
     o.rank = env.rank;
     o.world = env.world;
+    o.distributed = true;
   }
   const train::TrainResult r = train::Train(config, o);
   if (o.rank == 0) {

@@ -1,3 +1,8 @@
 ethead_add_component(train
   SOURCES autocast.cc distributed.cc optimizer.cc talking_head_model.cc trainer.cc
   PUBLIC_DEPS ethead::data ethead::diffusion ethead::metrics ethead::flame)
+if(ETHEAD_NCCL_FOUND)  # cmake/nccl.cmake
+  target_include_directories(ethead_train PRIVATE ${ETHEAD_NCCL_INCLUDE_DIR})
+  target_compile_definitions(ethead_train PRIVATE ETHEAD_WITH_NCCL=1 USE_C10D_NCCL)
+  target_link_libraries(ethead_train PRIVATE ${ETHEAD_NCCL_LIBRARY})
+endif()

@@ -7,14 +7,25 @@
 #include <cstdlib>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #include <torch/csrc/distributed/c10d/Types.hpp>
-// PyTorch's wheels ship LibTorch without Gloo's headers; Debian's has them.
+// Which process groups this LibTorch can give: PyTorch's wheels ship LibTorch
+// without Gloo's headers, Debian's has them; NCCL where cmake/nccl.cmake found
+// nccl.h (a CUDA build; it defines ETHEAD_WITH_NCCL and USE_C10D_NCCL).
 #if __has_include(<gloo/algorithm.h>)
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #define ETHEAD_HAVE_GLOO 1
 #else
 #define ETHEAD_HAVE_GLOO 0
 #endif
+#if defined(ETHEAD_WITH_NCCL)
+#include <c10/cuda/CUDAFunctions.h>
 
+#include <torch/csrc/distributed/c10d/ProcessGroupNCCL.hpp>
+#define ETHEAD_HAVE_NCCL 1
+#else
+#define ETHEAD_HAVE_NCCL 0
+#endif
+
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 
@@ -41,56 +52,102 @@ DistributedEnv DistributedEnv::FromEnvironment() {
   if (const char* a = std::getenv("MASTER_ADDR"); a && *a) e.master_addr = a;
   ETHEAD_CHECK(e.world >= 1, "WORLD_SIZE=", e.world, ": must be >= 1");
   ETHEAD_CHECK(e.rank >= 0 && e.rank < e.world, "RANK=", e.rank, " outside WORLD_SIZE=", e.world);
+  ETHEAD_CHECK(e.local_rank >= 0, "LOCAL_RANK=", e.local_rank, ": must be >= 0");
   ETHEAD_CHECK(e.port > 0 && e.port < 65536, "MASTER_PORT=", e.port, ": not a port");
   return e;
+}
+
+std::vector<std::string> Distributed::Backends() {
+  std::vector<std::string> b;
+  if (ETHEAD_HAVE_NCCL) b.push_back("nccl");
+  if (ETHEAD_HAVE_GLOO) b.push_back("gloo");
+  return b;
+}
+
+c10::Device Distributed::ProcessDevice(const std::string& spec, const DistributedEnv& env) {
+  if (spec == "cuda" || (spec == "auto" && CudaAvailable())) {
+    ETHEAD_CHECK(env.local_rank < CudaDeviceCount(), "distributed: LOCAL_RANK=", env.local_rank,
+                 " but only ", CudaDeviceCount(), " CUDA device(s) visible (one process per GPU)");
+    return c10::Device(c10::kCUDA, static_cast<c10::DeviceIndex>(env.local_rank));
+  }
+  return ParseDevice(spec);
 }
 
 struct Distributed::Impl {
   DistributedEnv env;
   c10::Device device{c10::kCPU};
   int64_t bucket_bytes = 0;
+  bool on_device = false;  // the collectives take device tensors (NCCL)
+  std::string backend;
   c10::intrusive_ptr<c10d::TCPStore> store;
+#if ETHEAD_HAVE_NCCL
+  c10::intrusive_ptr<c10d::ProcessGroupNCCL> nccl;
+#endif
 #if ETHEAD_HAVE_GLOO
-  c10::intrusive_ptr<c10d::ProcessGroupGloo> pg;
+  c10::intrusive_ptr<c10d::ProcessGroupGloo> gloo;
+#endif
 
-  // Gloo reduces host tensors; device tensors are staged through the host.
+  // f(process group) on the one this process has (their base classes differ
+  // between LibTorch 1.13 and 2.x, so no common pointer type).
+  template <class F>
+  c10::intrusive_ptr<c10d::Work> Call(F&& f) {
+#if ETHEAD_HAVE_NCCL
+    if (nccl) return f(*nccl);
+#endif
+#if ETHEAD_HAVE_GLOO
+    if (gloo) return f(*gloo);
+#endif
+    ETHEAD_FAIL("distributed: no process group");
+  }
+
+  // In place on every tensor of `flats`, all in flight at once. Gloo reduces
+  // host tensors, so device tensors are staged through the host; NCCL
+  // reduces them where they are, and wait() only orders the current stream
+  // after the collective (no host synchronisation).
   void AllReduce(std::vector<at::Tensor>& flats) {
     std::vector<c10::intrusive_ptr<c10d::Work>> works;
     std::vector<std::vector<at::Tensor>> bufs;
     bufs.reserve(flats.size());
     for (auto& f : flats) {
-      bufs.push_back({f.is_cuda() ? f.cpu() : f});
-      works.push_back(pg->allreduce(bufs.back()));
+      const bool stage = f.is_cuda() && !on_device;
+      bufs.push_back({stage ? f.cpu() : f});
+      works.push_back(Call([&](auto& pg) { return pg.allreduce(bufs.back()); }));
     }
     for (size_t i = 0; i < works.size(); ++i) {
       works[i]->wait();
-      if (flats[i].is_cuda()) flats[i].copy_(bufs[i][0]);
+      if (!bufs[i][0].is_same(flats[i])) flats[i].copy_(bufs[i][0]);
     }
   }
-  void Broadcast(std::vector<at::Tensor>& buf, const c10d::BroadcastOptions& o) {
-    pg->broadcast(buf, o)->wait();
+  // Rank 0's values of `t` on every process, in place.
+  void Broadcast(const at::Tensor& t) {
+    std::vector<at::Tensor> buf{on_device ? t.detach().contiguous().clone()
+                                          : t.detach().cpu().contiguous()};
+    c10d::BroadcastOptions o;
+    o.rootRank = 0;
+    Call([&](auto& pg) { return pg.broadcast(buf, o); })->wait();
+    const_cast<at::Tensor&>(t).copy_(buf[0]);
   }
-  void Barrier() { pg->barrier()->wait(); }
-#else
-  [[noreturn]] static void NoGloo() {
-    ETHEAD_FAIL(
-        "distributed training: this LibTorch (a PyTorch wheel) was installed without Gloo's "
-        "headers, so ethead was built without a process group; build against Debian's "
-        "libtorch-dev (see docs/distributed.md)");
+  void Barrier() {
+    c10d::BarrierOptions o;
+    if (on_device) o.device_ids = {device.index()};
+    Call([&](auto& pg) { return pg.barrier(o); })->wait();
   }
-  void AllReduce(std::vector<at::Tensor>&) { NoGloo(); }
-  void Broadcast(std::vector<at::Tensor>&, const c10d::BroadcastOptions&) { NoGloo(); }
-  void Barrier() { NoGloo(); }
-#endif
 };
 
 Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, double bucket_mb)
     : impl_(std::make_unique<Impl>()) {
-#if !ETHEAD_HAVE_GLOO
-  Impl::NoGloo();  // before the store: rank 0's would wait for the other ranks first
-#endif
+  const c10::Device dev = device;
+  // Chosen before the store: rank 0's would wait for the other ranks first.
+  const bool nccl = ETHEAD_HAVE_NCCL && dev.is_cuda();
+  ETHEAD_CHECK(nccl || ETHEAD_HAVE_GLOO, "distributed training on ", dev.str(),
+               ": this LibTorch has no process group for it (",
+               dev.is_cuda() ? "ethead was built without NCCL's nccl.h"
+                             : "a PyTorch wheel ships LibTorch without Gloo's headers",
+               "); see docs/distributed.md");
   impl_->env = env;
-  impl_->device = device;
+  impl_->device = dev;
+  impl_->on_device = nccl;
+  impl_->backend = nccl ? "NCCL" : "Gloo";
   impl_->bucket_bytes = static_cast<int64_t>(bucket_mb * 1024 * 1024);
   c10d::TCPStoreOptions o;
   o.port = static_cast<std::uint16_t>(env.port);
@@ -98,14 +155,23 @@ Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, d
   o.numWorkers = static_cast<std::size_t>(env.world);
   o.timeout = std::chrono::minutes(5);
   impl_->store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, o);
-#if ETHEAD_HAVE_GLOO
-  auto opts = c10d::ProcessGroupGloo::Options::create();
-  opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname(env.master_addr));
-  impl_->pg = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, static_cast<int>(env.rank),
-                                                          static_cast<int>(env.world), opts);
+  const int rank = static_cast<int>(env.rank), world = static_cast<int>(env.world);
+#if ETHEAD_HAVE_NCCL
+  if (nccl) {
+    c10::cuda::set_device(dev.index());  // NCCL's communicator binds the current device
+    impl_->nccl = c10::make_intrusive<c10d::ProcessGroupNCCL>(impl_->store, rank, world);
+  }
 #endif
-  spdlog::info("distributed: rank {} of {} (Gloo, master {}:{})", env.rank, env.world,
-               env.master_addr, env.port);
+#if ETHEAD_HAVE_GLOO
+  if (!nccl) {
+    auto opts = c10d::ProcessGroupGloo::Options::create();
+    opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname(env.master_addr));
+    impl_->gloo = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, rank, world, opts);
+  }
+#endif
+  (void)rank, (void)world;
+  spdlog::info("distributed: rank {} of {} on {} ({}, master {}:{})", env.rank, env.world,
+               dev.str(), impl_->backend, env.master_addr, env.port);
 }
 
 Distributed::~Distributed() = default;
@@ -117,6 +183,8 @@ Distributed Distributed::FromEnvironment(const c10::Device& device) {
 
 int64_t Distributed::rank() const { return impl_->env.rank; }
 int64_t Distributed::world() const { return impl_->env.world; }
+const std::string& Distributed::backend() const { return impl_->backend; }
+c10::Device Distributed::device() const { return impl_->device; }
 
 void Distributed::AllReduceGradients(
     const std::vector<std::pair<std::string, at::Tensor>>& params) {
@@ -163,13 +231,7 @@ at::Tensor Distributed::AllReduceSum(const at::Tensor& t) {
 
 void Distributed::Broadcast(const std::vector<std::pair<std::string, at::Tensor>>& params) {
   at::NoGradGuard no_grad;
-  for (const auto& [name, p] : params) {
-    std::vector<at::Tensor> buf{p.detach().cpu().contiguous()};
-    c10d::BroadcastOptions o;
-    o.rootRank = 0;
-    impl_->Broadcast(buf, o);
-    const_cast<at::Tensor&>(p).copy_(buf[0]);
-  }
+  for (const auto& [name, p] : params) impl_->Broadcast(p);
 }
 
 void Distributed::Barrier() { impl_->Barrier(); }

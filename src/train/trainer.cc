@@ -266,11 +266,12 @@ void Run::Prepare() {
   device_ = ParseDevice(cfg_.train.device);
   run_ = opt_.output;
   lead_ = opt_.rank == 0;
-  if (opt_.world > 1) {
+  if (opt_.distributed || opt_.world > 1) {
     DistributedEnv env = DistributedEnv::FromEnvironment();
     ETHEAD_CHECK(env.world == opt_.world && env.rank == opt_.rank, "distributed: options say rank ",
                  opt_.rank, " of ", opt_.world, ", the environment rank ", env.rank, " of ",
                  env.world);
+    device_ = Distributed::ProcessDevice(cfg_.train.device, env);
     dist_ = std::make_unique<Distributed>(env, device_);
   }
 

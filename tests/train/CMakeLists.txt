@@ -1,4 +1,4 @@
-ethead_add_test(train_test SOURCES optimizer_test.cc trainer_test.cc DEPS ethead::train ethead::io)
+ethead_add_test(train_test SOURCES optimizer_test.cc trainer_test.cc distributed_unit_test.cc DEPS ethead::train ethead::io)
 # The CLI end to end: kill -9 and --resume; two Gloo processes vs one.
 add_test(NAME train.kill_resume
          COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/kill_resume_test.py

@@ -2,7 +2,9 @@
 // groups, the engine under PyTorch's DistributedDataParallel. A process
 // group is set up from the environment `torchrun` sets (RANK, WORLD_SIZE,
 // LOCAL_RANK, MASTER_ADDR, MASTER_PORT) with a TCP store on the master; the
-// backend is Gloo (CPU tensors, and CUDA tensors staged through the host).
+// backend is NCCL for CUDA devices where ethead was built with it (device
+// tensors, no host round trip), Gloo otherwise (CPU tensors, and CUDA tensors
+// staged through the host).
 //
 // Each step every process computes the gradients of its shard of the batch
 // (data/motion_dataset.h's WindowSampler shards without overlap); the
@@ -38,8 +40,18 @@ class Distributed {
   Distributed(Distributed&&) noexcept;
   static Distributed FromEnvironment(const c10::Device& device);
 
+  // The process groups this build can create: "nccl" (CUDA builds that
+  // found nccl.h) and "gloo" (LibTorch with Gloo's headers, e.g. Debian's).
+  static std::vector<std::string> Backends();
+  // The device a process works on, from a device spec (core/device.h):
+  // "cuda", and "auto" on a CUDA machine, become cuda:LOCAL_RANK (one process
+  // per GPU, as torchrun starts them); "cuda:N" and "cpu" stay.
+  static c10::Device ProcessDevice(const std::string& spec, const DistributedEnv& env);
+
   int64_t rank() const;
   int64_t world() const;
+  const std::string& backend() const;  // "NCCL" or "Gloo"
+  c10::Device device() const;          // the device the collectives run for
   // Averages the gradients of `params` over all processes (undefined
   // gradients are treated as zero and become defined).
   void AllReduceGradients(const std::vector<std::pair<std::string, at::Tensor>>& params);

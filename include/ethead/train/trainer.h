@@ -100,8 +100,10 @@ struct TrainOptions {
   std::string val_cache;  // the same for `val`
   bool resume = false;
   // Distributed data parallel (train/distributed.h): this process's rank
-  // among `world` (1 = single process).
+  // among `world`. A process group is set up when `distributed` is set (also
+  // for world 1) or world > 1.
   int64_t rank = 0, world = 1;
+  bool distributed = false;
 };
 
 // What a finished (or stopped) run reports.
