@@ -1,6 +1,5 @@
 #include "ethead/core/system_info.h"
 
-#include <ATen/Parallel.h>
 #include <ATen/Version.h>
 #include <dlfcn.h>
 #include <link.h>
@@ -67,7 +66,7 @@ SystemInfo CollectSystemInfo() {
   info.torch_version = TORCH_VERSION;
   info.blas_libraries = LoadedBlasLibraries();
   info.blas = DescribeBlas(info.blas_libraries);
-  info.threads = at::get_num_threads();
+  info.threads = CpuThreads();
 #ifdef ETHEAD_WITH_CUDA
   info.cuda_build = true;
 #endif

@@ -15,7 +15,7 @@ struct SystemInfo {
   std::string torch_version;
   std::string blas;                         // e.g. "OpenBLAS 0.3.21 (...)" or "mkl"
   std::vector<std::string> blas_libraries;  // loaded shared objects that provide BLAS
-  int threads = 0;                          // intra-op threads
+  int threads = 0;                          // CPU threads (core/device.h CpuThreads)
   bool cuda_build = false;                  // compiled against a CUDA LibTorch
   bool cuda_available = false;
   std::vector<std::string> cuda_devices;  // "NVIDIA H100 80GB HBM3 (sm_90, 79.1 GiB)"
