@@ -58,6 +58,7 @@ if has tests; then
   "$B/tests/train/train_test" --gtest_filter='Distributed*' > "$OUTD/distributed_tests.log" 2>&1 \
       || { tail -60 "$OUTD/distributed_tests.log"; exit 1; }
   grep -E "OK|FAILED|SKIPPED" "$OUTD/distributed_tests.log" || true
+  "$PY" tests/train/distributed_test.py "$E" . --device cuda --ranks 1 2>&1 | tail -3
 fi
 
 RUN=${RUN_DIR:-$WORK/run}  # paper-size checkpoints are ~1 GB each: kept out of OUTD

@@ -1,8 +1,12 @@
 """Two `ethead train --distributed` processes (Gloo on the CPU) with half the
 batch each end with the same parameters as one process with the whole batch.
 
-usage: distributed_test.py <ethead> <source dir>
+usage: distributed_test.py <ethead> <source dir> [--device cuda] [--ranks N]
+
+On a GPU machine `--device cuda --ranks 1` runs the NCCL process group as one
+process (NCCL refuses two ranks on one GPU) against the plain run.
 """
+import argparse
 import json
 import os
 import socket
@@ -13,7 +17,13 @@ import tempfile
 
 import numpy as np
 
-ethead, src = sys.argv[1], sys.argv[2]
+ap = argparse.ArgumentParser()
+ap.add_argument("ethead")
+ap.add_argument("src")
+ap.add_argument("--device", default="cpu")
+ap.add_argument("--ranks", type=int, default=2)
+args = ap.parse_args()
+ethead, src, ranks = args.ethead, args.src, args.ranks
 tmp = tempfile.mkdtemp(prefix="ethead-dist-")
 data = os.path.join(tmp, "data")
 # Clips longer than a window (1.28 s): no padded frames, so every shard's
@@ -26,7 +36,8 @@ common = [ethead, "train", "--config", os.path.join(src, "tests/common/tiny_run.
           # A small learning rate: Adam turns the last-bit differences of two
           # summation orders in near-zero gradients into steps of size lr.
           "--set", "train.optimizer.warmup_steps=50",
-          "--set", "model.face.dropout=0", "--set", "model.head.dropout=0"]
+          "--set", "model.face.dropout=0", "--set", "model.head.dropout=0",
+          "--set", f"train.device={args.device}"]
 
 
 def read_safetensors(path):
@@ -57,8 +68,8 @@ with socket.socket() as s:
     port = s.getsockname()[1]
 dist = os.path.join(tmp, "dist")
 procs = []
-for rank in range(2):
-    env = dict(os.environ, RANK=str(rank), WORLD_SIZE="2", LOCAL_RANK=str(rank),
+for rank in range(ranks):
+    env = dict(os.environ, RANK=str(rank), WORLD_SIZE=str(ranks), LOCAL_RANK=str(rank),
                MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS="1")
     procs.append(subprocess.Popen(common + ["--output", dist, "--distributed"], env=env,
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
@@ -78,4 +89,6 @@ for k in a:
 # Both runs logged every step.
 log = [json.loads(l) for l in open(os.path.join(dist, "log.jsonl"))]
 assert [r["step"] for r in log if r["type"] == "train"] == [1, 2, 3, 4, 5]
-print(f"distributed_test: ok (2 Gloo ranks = 1 process, worst difference {worst:.2e} of max(|w|, 1), bound 2e-5)")
+backend = "NCCL" if args.device.startswith("cuda") else "Gloo"
+print(f"distributed_test: ok ({ranks} {backend} rank(s) on {args.device} = 1 process, "
+      f"worst difference {worst:.2e} of max(|w|, 1), bound 2e-5)")
