@@ -59,7 +59,7 @@ TEST(Device, ThreadsGoToOnePoolWhenOpenBlasHasItsOwn) {
   const auto parallel = reinterpret_cast<GetFn>(dlsym(RTLD_DEFAULT, "openblas_get_parallel"));
   const auto blas_threads =
       reinterpret_cast<GetFn>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
-  const int before = at::get_num_threads();
+  const int before = CpuThreads();  // restored at the end, in whichever pool holds it
   EXPECT_EQ(ConfigureThreads(2), 2);
   EXPECT_EQ(CpuThreads(), 2);
   if (parallel && parallel() == 1) {
