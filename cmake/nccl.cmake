@@ -22,7 +22,10 @@ if(ETHEAD_WITH_CUDA AND ETHEAD_WITH_NCCL)
   find_library(ETHEAD_NCCL_LIBRARY NAMES nccl libnccl.so.2 HINTS ${_ethead_nccl_libdirs})
   if(ETHEAD_NCCL_INCLUDE_DIR AND ETHEAD_NCCL_LIBRARY)
     include(CheckCXXSourceCompiles)
-    set(CMAKE_REQUIRED_INCLUDES ${TORCH_INCLUDE_DIRS} ${ETHEAD_NCCL_INCLUDE_DIR})
+    # c10d's CUDA headers include cuda.h: the toolkit's folder (TorchConfig
+    # found CUDAToolkit) comes too.
+    set(CMAKE_REQUIRED_INCLUDES ${TORCH_INCLUDE_DIRS} ${CUDAToolkit_INCLUDE_DIRS}
+        ${ETHEAD_NCCL_INCLUDE_DIR})
     set(CMAKE_REQUIRED_DEFINITIONS -DUSE_C10D_NCCL ${_ethead_torch_flags})
     set(CMAKE_REQUIRED_FLAGS "-std=c++17")
     set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)  # compile only

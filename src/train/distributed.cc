@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #include <torch/csrc/distributed/c10d/Types.hpp>
+#include <torch/csrc/distributed/c10d/Work.hpp>
 // Which process groups this LibTorch can give: PyTorch's wheels ship LibTorch
 // without Gloo's headers, Debian's has them; NCCL where cmake/nccl.cmake found
 // nccl.h (a CUDA build; it defines ETHEAD_WITH_NCCL and USE_C10D_NCCL).
@@ -90,7 +91,7 @@ struct Distributed::Impl {
   // f(process group) on the one this process has (their base classes differ
   // between LibTorch 1.13 and 2.x, so no common pointer type).
   template <class F>
-  c10::intrusive_ptr<c10d::Work> Call(F&& f) {
+  c10::intrusive_ptr<c10d::Work> Call([[maybe_unused]] F&& f) {
 #if ETHEAD_HAVE_NCCL
     if (nccl) return f(*nccl);
 #endif
