@@ -25,7 +25,7 @@ int BenchMain(int argc, char** argv) {
   std::vector<std::string> sets;
   double seconds = 10.0;
   int64_t utterances = 256, ddpm_steps = 0;
-  bool bf16 = false, no_graphs = false;
+  bool bf16 = false, no_graphs = false, no_overlap = false;
   ArgParser args(
       "ethead bench",
       "bench [--checkpoint <run> | --config <run config>] [--set key=value ...] "
@@ -46,6 +46,8 @@ int BenchMain(int argc, char** argv) {
   args.AddInt("ddpm-steps", &ddpm_steps, "time only this many DDPM steps and scale (default all)");
   args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
   args.AddFlag("no-cuda-graphs", &no_graphs, "run the denoiser eagerly on CUDA (no graphs)");
+  args.AddFlag("no-overlap", &no_overlap,
+               "with graphs, run the face and head windows one after the other");
   if (!args.Parse(argc, argv)) return 0;
   const c10::Device dev = ParseDevice(device);
   train::TalkingHeadConfig cfg;
@@ -62,7 +64,8 @@ int BenchMain(int argc, char** argv) {
               {"threads", CpuThreads()},
               {"seconds", seconds},
               {"bf16", bf16},
-              {"cuda_graphs", dev.is_cuda() && !no_graphs}};
+              {"cuda_graphs", dev.is_cuda() && !no_graphs},
+              {"overlap_windows", dev.is_cuda() && !no_graphs && !no_overlap}};
   // Speech features (backbones need their weights; parameter-free sources run anywhere).
   {
     const data::SpeechFeaturizer feat(cfg.features, device);
@@ -105,6 +108,7 @@ int BenchMain(int argc, char** argv) {
       train::Autocast ac(bf16 && dev.is_cuda());
       diffusion::SampleOptions o;
       o.cuda_graphs = !no_graphs;
+      o.overlap_windows = !no_overlap;
       model->generator()->Sample(sp, sampler, o);
     };
     // The warm-up (allocator, cuBLAS, graph capture at this batch size) needs

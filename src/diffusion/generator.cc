@@ -41,6 +41,27 @@ struct TalkingHeadGeneratorImpl::GraphCache {
     std::unique_ptr<detail::GraphedStep> step;
   };
   std::map<Key, Entry> entries;
+
+  // `net`'s graph (`which`: 0 face, 1 head) for windows like `base`, captured
+  // on first use or when stale, with `steps` uploaded.
+  detail::GraphedStep& Get(int which, Denoiser& net, const DenoiserInputs& base,
+                           const at::Tensor& x_T, const std::vector<SamplerStep>& steps) {
+    const bool autocast = at::autocast::is_autocast_enabled(at::kCUDA);
+    const int inputs = (base.enhancement.defined() ? 1 : 0) | (base.cond_motion.defined() ? 2 : 0) |
+                       (base.padding.defined() ? 4 : 0);
+    const Key key{which, x_T.size(0), inputs, autocast, x_T.device().index()};
+    std::vector<const void*> weights;
+    for (const auto& p : net->parameters()) weights.push_back(p.data_ptr());
+    for (const auto& b : net->buffers()) weights.push_back(b.data_ptr());
+    auto& e = entries[key];
+    if (!e.step || e.weights != weights) {
+      e.step.reset();  // free the stale graph's memory before capturing anew
+      e.step = std::make_unique<detail::GraphedStep>(net, base);
+      e.weights = std::move(weights);
+    }
+    e.step->SetSteps(steps);
+    return *e.step;
+  }
 #endif
 };
 
@@ -95,24 +116,26 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindowGraphed(int which, Denoiser& ne
                                                          const at::Tensor& x_T,
                                                          const NoiseFn& noise) {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  const bool autocast = at::autocast::is_autocast_enabled(at::kCUDA);
-  const int inputs = (base.enhancement.defined() ? 1 : 0) | (base.cond_motion.defined() ? 2 : 0) |
-                     (base.padding.defined() ? 4 : 0);
-  const GraphCache::Key key{which, x_T.size(0), inputs, autocast, x_T.device().index()};
-  std::vector<const void*> weights;
-  for (const auto& p : net->parameters()) weights.push_back(p.data_ptr());
-  for (const auto& b : net->buffers()) weights.push_back(b.data_ptr());
-  auto& e = graphs_->entries[key];
-  if (!e.step || e.weights != weights) {
-    e.step.reset();  // free the stale graph's memory before capturing anew
-    e.step = std::make_unique<detail::GraphedStep>(net, base);
-    e.weights = std::move(weights);
-  }
-  e.step->SetSteps(steps);
-  return e.step->Run(prefix_motion, base, x_T, steps, noise);
+  return graphs_->Get(which, net, base, x_T, steps).Run(prefix_motion, base, x_T, steps, noise);
 #else
   (void)which;
   return SampleWindow(net, steps, prefix_motion, base, x_T, noise);
+#endif
+}
+
+std::pair<at::Tensor, at::Tensor> TalkingHeadGeneratorImpl::SampleHeadAndNextFaceGraphed(
+    const std::vector<SamplerStep>& steps, const at::Tensor& head_prefix,
+    const DenoiserInputs& head_in, const at::Tensor& head_T, const at::Tensor& face_prefix,
+    const DenoiserInputs& face_in, const at::Tensor& face_T, const NoiseFn& noise) {
+#if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
+  detail::GraphedWindow h{&graphs_->Get(1, head, head_in, head_T, steps), head_prefix, head_T,
+                          head_in};
+  detail::GraphedWindow f{&graphs_->Get(0, face, face_in, face_T, steps), face_prefix, face_T,
+                          face_in};
+  return detail::RunConcurrently(h, f, steps, noise);
+#else
+  return {SampleWindow(head, steps, head_prefix, head_in, head_T, noise),
+          SampleWindow(face, steps, face_prefix, face_in, face_T, noise)};
 #endif
 }
 
@@ -190,34 +213,57 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   at::Tensor first_enh;
   if (sp.enhancement.defined()) first_enh = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
 
-  at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
-  std::vector<at::Tensor> face_out, head_out;
-  for (int64_t w = 0; w < windows; ++w) {
+  // Window w's inputs: face, and head conditioned on the face window it follows.
+  auto window_base = [&](int64_t w) {
     const int64_t start = w * tw;
-    DenoiserInputs base;
-    base.shape = sp.shape;
-    base.emotion = WindowSlice(sp.emotion, start, tp, tw, first_emotion);
+    DenoiserInputs in;
+    in.shape = sp.shape;
+    in.emotion = WindowSlice(sp.emotion, start, tp, tw, first_emotion);
     if (sp.enhancement.defined())
-      base.enhancement = WindowSlice(sp.enhancement, start, tp, tw, first_enh);
-    base.padding =
+      in.enhancement = WindowSlice(sp.enhancement, start, tp, tw, first_enh);
+    in.padding =
         WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
             .squeeze(-1)
             .logical_not();
-    DenoiserInputs face_in = base;
-    face_in.content = WindowSlice(sp.content, start, tp, tw, face->StartContent(b));
-    at::Tensor f = sample_window(0, face, face_prefix, face_in, face_T);
+    return in;
+  };
+  auto face_inputs = [&](int64_t w) {
+    DenoiserInputs in = window_base(w);
+    in.content = WindowSlice(sp.content, w * tw, tp, tw, face->StartContent(b));
+    return in;
+  };
+  auto head_inputs = [&](int64_t w, const at::Tensor& face_prefix, const at::Tensor& f) {
+    DenoiserInputs in = window_base(w);
+    in.content = WindowSlice(sp.content, w * tw, tp, tw, head->StartContent(b));
+    in.cond_motion = at::cat({face_prefix, f}, 1);
+    return in;
+  };
 
-    DenoiserInputs head_in = base;
-    head_in.content = WindowSlice(sp.content, start, tp, tw, head->StartContent(b));
-    head_in.cond_motion = at::cat({face_prefix, f}, 1);
-    at::Tensor h = sample_window(1, head, head_prefix, head_in, head_T);
-
+  // Face window w + 1 needs only face window w, so with graphs it runs
+  // together with head window w (RunConcurrently); eagerly, one after the
+  // other. The noise is drawn in the same order either way: face 0, head 0,
+  // face 1, head 1, ...
+  at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
+  std::vector<at::Tensor> face_out, head_out;
+  at::Tensor f = sample_window(0, face, face_prefix, face_inputs(0), face_T);
+  for (int64_t w = 0; w < windows; ++w) {
+    const DenoiserInputs head_in = head_inputs(w, face_prefix, f);
+    const at::Tensor next_face_prefix = tp > 0 ? f.narrow(1, tw - tp, tp) : face_prefix;
+    at::Tensor h, next_f;
+    if (w + 1 == windows) {
+      h = sample_window(1, head, head_prefix, head_in, head_T);
+    } else if (graphed && options.overlap_windows) {
+      std::tie(h, next_f) = SampleHeadAndNextFaceGraphed(
+          steps, head_prefix, head_in, head_T, next_face_prefix, face_inputs(w + 1), face_T, randn);
+    } else {
+      h = sample_window(1, head, head_prefix, head_in, head_T);
+      next_f = sample_window(0, face, next_face_prefix, face_inputs(w + 1), face_T);
+    }
     face_out.push_back(f);
     head_out.push_back(h);
-    if (tp > 0) {
-      face_prefix = f.narrow(1, tw - tp, tp);
-      head_prefix = h.narrow(1, tw - tp, tp);
-    }
+    if (tp > 0) head_prefix = h.narrow(1, tw - tp, tp);
+    face_prefix = next_face_prefix;
+    f = next_f;
   }
   return {at::cat(face_out, 1).narrow(1, 0, n), at::cat(head_out, 1).narrow(1, 0, n)};
 }

@@ -8,6 +8,7 @@
 
 #include "ethead/core/error.h"
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
+#include <ATen/cuda/CUDAEvent.h>
 #include <ATen/cuda/CUDAGraph.h>
 #include <c10/cuda/CUDAFunctions.h>
 #include <c10/cuda/CUDAGuard.h>
@@ -123,27 +124,74 @@ void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
   g.uploaded = steps;
 }
 
+void GraphedStep::Load(const at::Tensor& prefix_motion, const DenoiserInputs& base,
+                       const at::Tensor& x_T) {
+  c10::InferenceMode inference;
+  Impl& g = *impl_;
+  CopyInto(g.in.shape, base.shape, "shape");
+  CopyInto(g.in.content, base.content, "content");
+  CopyInto(g.in.emotion, base.emotion, "emotion");
+  CopyInto(g.in.enhancement, base.enhancement, "enhancement");
+  CopyInto(g.in.cond_motion, base.cond_motion, "cond_motion");
+  CopyInto(g.in.padding, base.padding, "padding");
+  g.prefix.copy_(prefix_motion);
+  g.x.copy_(x_T);
+  g.index.zero_();
+}
+
+void GraphedStep::Replay(const at::Tensor& z) {
+  c10::InferenceMode inference;
+  if (z.defined()) impl_->noise.copy_(z);
+  impl_->graph.replay();
+}
+
+at::Tensor GraphedStep::Result() const {
+  c10::InferenceMode inference;
+  return impl_->x.clone();
+}
+
 at::Tensor GraphedStep::Run(const at::Tensor& prefix_motion, const DenoiserInputs& base,
                             const at::Tensor& x_T, const std::vector<SamplerStep>& steps,
                             const NoiseFn& noise) {
-  Impl& g = *impl_;
-  {
-    c10::InferenceMode inference;
-    CopyInto(g.in.shape, base.shape, "shape");
-    CopyInto(g.in.content, base.content, "content");
-    CopyInto(g.in.emotion, base.emotion, "emotion");
-    CopyInto(g.in.enhancement, base.enhancement, "enhancement");
-    CopyInto(g.in.cond_motion, base.cond_motion, "cond_motion");
-    CopyInto(g.in.padding, base.padding, "padding");
-    g.prefix.copy_(prefix_motion);
-    g.x.copy_(x_T);
-    g.index.zero_();
-    for (const auto& s : steps) {
-      if (s.c_noise != 0) g.noise.copy_(noise(g.x.sizes()));
-      g.graph.replay();
+  Load(prefix_motion, base, x_T);
+  for (const auto& s : steps) Replay(s.c_noise != 0 ? noise(x_T.sizes()) : at::Tensor());
+  return Result();
+}
+
+std::pair<at::Tensor, at::Tensor> RunConcurrently(const GraphedWindow& first,
+                                                  const GraphedWindow& second,
+                                                  const std::vector<SamplerStep>& steps,
+                                                  const GraphedStep::NoiseFn& noise) {
+  const c10::cuda::CUDAStream current = c10::cuda::getCurrentCUDAStream();
+  first.step->Load(first.prefix_motion, first.base, first.x_T);
+  second.step->Load(second.prefix_motion, second.base, second.x_T);
+  // `first`'s noise up front, on the current stream: its tensors stay alive
+  // (and their memory unused by the current stream) until the join below.
+  std::vector<at::Tensor> z1;
+  z1.reserve(steps.size());
+  for (const auto& s : steps)
+    z1.push_back(s.c_noise != 0 ? noise(first.x_T.sizes()) : at::Tensor());
+  const c10::cuda::CUDAStream a = c10::cuda::getStreamFromPool();
+  c10::cuda::CUDAStream b = c10::cuda::getStreamFromPool();
+  if (b == a) b = c10::cuda::getStreamFromPool();
+  at::cuda::CUDAEvent ready;
+  ready.record(current);
+  ready.block(a);
+  ready.block(b);
+  for (size_t i = 0; i < steps.size(); ++i) {
+    {
+      c10::cuda::CUDAStreamGuard on_a(a);
+      first.step->Replay(z1[i]);
     }
+    c10::cuda::CUDAStreamGuard on_b(b);  // `second`'s draws come after all of `first`'s
+    second.step->Replay(steps[i].c_noise != 0 ? noise(second.x_T.sizes()) : at::Tensor());
   }
-  return g.x.clone();
+  at::cuda::CUDAEvent done_a, done_b;
+  done_a.record(a);
+  done_b.record(b);
+  done_a.block(current);
+  done_b.block(current);
+  return {first.step->Result(), second.step->Result()};
 }
 
 #else

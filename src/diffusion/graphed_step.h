@@ -15,6 +15,7 @@
 
 #include <functional>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "ethead/diffusion/denoiser.h"
@@ -43,10 +44,34 @@ class GraphedStep {
   at::Tensor Run(const at::Tensor& prefix_motion, const DenoiserInputs& base, const at::Tensor& x_T,
                  const std::vector<SamplerStep>& steps, const NoiseFn& noise);
 
+  // Run's parts, on the current stream: Load copies a window's conditioning,
+  // prefix and x_T into the graph's buffers and resets the step counter;
+  // Replay runs the next step (`z` its noise, undefined where the step draws
+  // none); Result is a copy of x after the last replay.
+  void Load(const at::Tensor& prefix_motion, const DenoiserInputs& base, const at::Tensor& x_T);
+  void Replay(const at::Tensor& z);
+  at::Tensor Result() const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+// One window of `first` and one of `second` at the same time, each graph on a
+// stream of its own, both steps of a sampler step launched back to back: at
+// batch 1 a denoiser step is a chain of small kernels, bound by their latency,
+// so two independent chains share the GPU almost for free. The result equals
+// first.Run(...) followed by second.Run(...), noise included: all of
+// `first`'s draws are made before any of `second`'s (the one-at-a-time order).
+struct GraphedWindow {
+  GraphedStep* step = nullptr;
+  at::Tensor prefix_motion, x_T;
+  DenoiserInputs base;
+};
+std::pair<at::Tensor, at::Tensor> RunConcurrently(const GraphedWindow& first,
+                                                  const GraphedWindow& second,
+                                                  const std::vector<SamplerStep>& steps,
+                                                  const GraphedStep::NoiseFn& noise);
 #endif
 
 }  // namespace ethead::diffusion::detail

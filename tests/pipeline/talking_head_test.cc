@@ -198,10 +198,15 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
       diffusion::SampleOptions graphs, eager;
       graphs.seed = eager.seed = 9;
       eager.cuda_graphs = false;
+      diffusion::SampleOptions serial = graphs;  // head w, then face w + 1
+      serial.overlap_windows = false;
       train::Autocast ac(bf16);
       const auto a = model.generator()->Sample(sp, s, graphs);
       const auto b = model.generator()->Sample(sp, s, eager);
       const auto again = model.generator()->Sample(sp, s, graphs);
+      // Two streams at once change nothing: the same kernels on the same noise.
+      EXPECT_EQ(MaxDiffOnRealFrames(a, model.generator()->Sample(sp, s, serial), sp.lengths), 0.0)
+          << kind << (bf16 ? " bf16" : "");
       const double tol = bf16 ? 2e-2 : 1e-5;
       EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), tol) << kind << (bf16 ? " bf16" : "");
       EXPECT_EQ(MaxDiffOnRealFrames(a, again, sp.lengths), 0.0) << kind;

@@ -11,6 +11,7 @@
 
 #include <functional>
 #include <memory>
+#include <utility>
 
 #include "ethead/diffusion/denoiser.h"
 #include "ethead/diffusion/schedule.h"
@@ -55,6 +56,9 @@ struct SampleOptions {
   // CUDA graph: one launch per step instead of a few hundred kernels. The
   // graphs are kept per batch size and re-captured when the parameters move.
   bool cuda_graphs = true;
+  // With graphs, run head window w and face window w + 1 at the same time on
+  // two streams (the same result; faster where a step is latency-bound).
+  bool overlap_windows = true;
 };
 
 class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGeneratorImpl> {
@@ -87,6 +91,13 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
   at::Tensor SampleWindowGraphed(int which, Denoiser& net, const std::vector<SamplerStep>& steps,
                                  const at::Tensor& prefix_motion, const DenoiserInputs& base,
                                  const at::Tensor& x_T, const NoiseFn& noise);
+
+  // Head window w and face window w + 1 through their graphs at once, on two
+  // streams; returns (head, face), equal to running them one after the other.
+  std::pair<at::Tensor, at::Tensor> SampleHeadAndNextFaceGraphed(
+      const std::vector<SamplerStep>& steps, const at::Tensor& head_prefix,
+      const DenoiserInputs& head_in, const at::Tensor& head_T, const at::Tensor& face_prefix,
+      const DenoiserInputs& face_in, const at::Tensor& face_T, const NoiseFn& noise);
 
   struct GraphCache;  // CUDA graphs of the denoiser steps (generator.cc)
   std::shared_ptr<GraphCache> graphs_;
