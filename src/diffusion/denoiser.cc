@@ -48,7 +48,8 @@ void DenoiserImpl::reset() {
       "decoder", nn::TransformerDecoder(nn::TransformerDecoderLayerOptions(e, config.heads)
                                             .dim_feedforward(config.ff_mult * e)
                                             .dropout(config.dropout),
-                                        config.layers));
+                                        config.layers, /*final_norm=*/false,
+                                        /*aligned_memory=*/true));
   emotion_norm = register_module("emotion_norm", nn::AdaLayerNorm(e, config.emotion_dim));
   if (config.enhancement_dim > 0)
     enhancement_norm = register_module(
@@ -93,7 +94,9 @@ at::Tensor DenoiserImpl::forward(const DenoiserInputs& in) {
   }
   at::Tensor memory = content_proj(in.content);
   at::Tensor padding = in.padding.defined() ? in.padding : at::Tensor();
-  h = decoder->forward(h, memory, /*tgt_mask=*/at::Tensor(), alignment_mask, padding);
+  // The cross-attention of alignment_mask, computed as what it is: frame i
+  // reads speech frame i alone (MultiheadAttention::ForwardAligned).
+  h = decoder->forward(h, memory, /*tgt_mask=*/at::Tensor(), /*memory_mask=*/at::Tensor(), padding);
 
   at::Tensor emotion = in.emotion;
   if (config.enhancement_dim > 0) {

@@ -114,4 +114,20 @@ at::Tensor MultiheadAttentionImpl::forward(const at::Tensor& query, const at::Te
   return out_proj(out.transpose(1, 2).reshape({b, lq, e}));
 }
 
+at::Tensor MultiheadAttentionImpl::ForwardAligned(const at::Tensor& value) {
+  const int64_t e = options.embed_dim(), h = options.num_heads();
+  ETHEAD_CHECK(value.dim() == 3 && value.size(2) == e, "attention: value must be (B, L, ", e,
+               "), got ", value.sizes());
+  at::Tensor v =
+      at::linear(value, in_proj_weight.narrow(0, 2 * e, e),
+                 in_proj_bias.defined() ? in_proj_bias.narrow(0, 2 * e, e) : at::Tensor());
+  const double p = options.dropout();
+  if (is_training() && p > 0) {
+    const int64_t b = value.size(0), l = value.size(1);
+    const at::Tensor keep = at::empty({b, l, h, 1}, v.options()).bernoulli_(1.0 - p) / (1.0 - p);
+    v = (v.view({b, l, h, e / h}) * keep).view({b, l, e});
+  }
+  return out_proj(v);
+}
+
 }  // namespace ethead::nn

@@ -6,8 +6,9 @@
 
 namespace ethead::nn {
 
-TransformerDecoderLayerImpl::TransformerDecoderLayerImpl(TransformerDecoderLayerOptions o)
-    : options(std::move(o)) {
+TransformerDecoderLayerImpl::TransformerDecoderLayerImpl(TransformerDecoderLayerOptions o,
+                                                         bool aligned)
+    : options(std::move(o)), aligned_memory(aligned) {
   reset();
 }
 
@@ -36,6 +37,19 @@ at::Tensor TransformerDecoderLayerImpl::FeedForward(const at::Tensor& x) {
   return dropout3(linear2(dropout(h)));
 }
 
+at::Tensor TransformerDecoderLayerImpl::CrossAttention(const at::Tensor& x,
+                                                       const at::Tensor& memory,
+                                                       const at::Tensor& memory_mask,
+                                                       const at::Tensor& memory_key_padding_mask) {
+  if (!aligned_memory)
+    return multihead_attn(x, memory, memory, memory_mask, memory_key_padding_mask);
+  ETHEAD_CHECK(!memory_mask.defined() && !memory_key_padding_mask.defined(),
+               "transformer: an aligned-memory decoder takes no memory masks");
+  ETHEAD_CHECK(memory.size(1) == x.size(1), "transformer: aligned memory of ", memory.size(1),
+               " frames for ", x.size(1), " target frames");
+  return multihead_attn->ForwardAligned(memory);
+}
+
 at::Tensor TransformerDecoderLayerImpl::forward(const at::Tensor& tgt, const at::Tensor& memory,
                                                 const at::Tensor& tgt_mask,
                                                 const at::Tensor& memory_mask,
@@ -45,18 +59,20 @@ at::Tensor TransformerDecoderLayerImpl::forward(const at::Tensor& tgt, const at:
   if (options.norm_first()) {
     at::Tensor n = norm1(x);
     x = x + dropout1(self_attn(n, n, n, tgt_mask, tgt_key_padding_mask));
-    x = x +
-        dropout2(multihead_attn(norm2(x), memory, memory, memory_mask, memory_key_padding_mask));
+    x = x + dropout2(CrossAttention(norm2(x), memory, memory_mask, memory_key_padding_mask));
     return x + FeedForward(norm3(x));
   }
   x = norm1(x + dropout1(self_attn(x, x, x, tgt_mask, tgt_key_padding_mask)));
-  x = norm2(x + dropout2(multihead_attn(x, memory, memory, memory_mask, memory_key_padding_mask)));
+  x = norm2(x + dropout2(CrossAttention(x, memory, memory_mask, memory_key_padding_mask)));
   return norm3(x + FeedForward(x));
 }
 
 TransformerDecoderImpl::TransformerDecoderImpl(TransformerDecoderLayerOptions layer, int64_t n,
-                                               bool final_norm_)
-    : layer_options(std::move(layer)), num_layers(n), final_norm(final_norm_) {
+                                               bool final_norm_, bool aligned)
+    : layer_options(std::move(layer)),
+      num_layers(n),
+      final_norm(final_norm_),
+      aligned_memory(aligned) {
   reset();
 }
 
@@ -64,7 +80,7 @@ void TransformerDecoderImpl::reset() {
   ETHEAD_CHECK(num_layers > 0, "transformer: num_layers must be positive, got ", num_layers);
   layers = register_module("layers", torch::nn::ModuleList());
   for (int64_t i = 0; i < num_layers; ++i)
-    layers->push_back(TransformerDecoderLayer(layer_options));
+    layers->push_back(TransformerDecoderLayer(layer_options, aligned_memory));
   if (final_norm) {
     norm = register_module(
         "norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({layer_options.d_model()})

@@ -119,6 +119,45 @@ TEST(Nn, AlignmentMaskIsolatesFrames) {
   }
 }
 
+TEST(Nn, AlignedCrossAttentionIsTheMaskedOne) {
+  // ForwardAligned against the attention it stands for: forward with the
+  // diagonal mask, in one layer and through a decoder on the same weights.
+  torch::manual_seed(2);
+  const int64_t E = 16, T = 9;
+  MultiheadAttention attn(MultiheadAttentionOptions(E, 4));
+  attn->eval();
+  torch::NoGradGuard no_grad;
+  const at::Tensor x = at::randn({3, T, E}), mem = at::randn({3, T, E});
+  ExpectClose(attn->ForwardAligned(mem), attn(x, mem, mem, AlignmentMask(T)), "one layer", 1e-6);
+
+  auto layer = TransformerDecoderLayerOptions(E, 4).dim_feedforward(32).dropout(0.1);
+  TransformerDecoder masked(layer, 2), aligned(layer, 2, /*final_norm=*/false,
+                                               /*aligned_memory=*/true);
+  for (auto& p : aligned->named_parameters()) p.value().copy_(masked->named_parameters()[p.key()]);
+  masked->eval();
+  aligned->eval();
+  const at::Tensor pad = at::arange(T).ge(T - 2).unsqueeze(0).expand({3, T});
+  ExpectClose(aligned->forward(x, mem, {}, {}, pad),
+              masked->forward(x, mem, {}, AlignmentMask(T), pad), "decoder", 1e-5);
+  EXPECT_THROW(aligned->forward(x, mem, {}, AlignmentMask(T)), Error);
+  EXPECT_THROW(aligned->forward(x, mem.narrow(1, 0, T - 1)), Error);
+
+  // Training: dropout keeps or zeroes each head's v_i as a whole, rescaled.
+  MultiheadAttention drop(MultiheadAttentionOptions(E, 4).dropout(0.5));
+  drop->out_proj->weight.copy_(at::eye(E));
+  drop->out_proj->bias.zero_();
+  const at::Tensor v = at::linear(mem, drop->in_proj_weight.narrow(0, 2 * E, E),
+                                  drop->in_proj_bias.narrow(0, 2 * E, E))
+                           .view({3, T, 4, 4});
+  const at::Tensor got = drop->ForwardAligned(mem).view({3, T, 4, 4});
+  const at::Tensor kept = (got - 2 * v).abs().amax(-1) <= 1e-5;
+  const at::Tensor dropped = got.abs().amax(-1) == 0;
+  EXPECT_TRUE(kept.logical_xor(dropped).all().item<bool>());
+  const double frac = kept.to(at::kFloat).mean().item<double>();
+  EXPECT_GT(frac, 0.3);
+  EXPECT_LT(frac, 0.7);
+}
+
 TEST(Nn, AdaLnStartsAsPlainLayerNorm) {
   AdaLayerNorm ada(8, 3);
   at::Tensor x = at::randn({2, 4, 8});

@@ -87,7 +87,12 @@ class DenoiserImpl : public torch::nn::Cloneable<DenoiserImpl> {
   torch::nn::Linear motion_proj{nullptr}, shape_proj{nullptr}, content_proj{nullptr};
   torch::nn::Linear cond_proj{nullptr};
   nn::TimestepEmbedding time_embed{nullptr};
-  at::Tensor pos_embed, start_motion, start_content, alignment_mask;
+  at::Tensor pos_embed, start_motion, start_content;
+  // (L, L) bool, true = masked: the diagonal mask the decoder's aligned
+  // cross-attention realises (motion frame i reads speech frame i). A buffer,
+  // so checkpoints carry it for PyTorch's nn.TransformerDecoder (memory_mask;
+  // tools/bench/eager_reference.py) and for DiffPoseTalk-style code.
+  at::Tensor alignment_mask;
   nn::TransformerDecoder decoder{nullptr};
   nn::AdaLayerNorm emotion_norm{nullptr};      // decoder output modulated by emotion
   nn::AdaLayerNorm enhancement_norm{nullptr};  // emotion modulated by the MASE features

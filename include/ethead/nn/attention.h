@@ -42,6 +42,13 @@ class MultiheadAttentionImpl : public torch::nn::Cloneable<MultiheadAttentionImp
   // (cross-attention) one (2E x E) product projects both.
   at::Tensor forward(const at::Tensor& query, const at::Tensor& key, const at::Tensor& value,
                      const at::Tensor& attn_mask = {}, const at::Tensor& key_padding_mask = {});
+  // The same for a diagonal attention mask, query i seeing only key i
+  // (forward with AlignmentMask(L)), computed without the attention: the
+  // softmax over one key is exactly 1, so output i = out_proj(W_v value_i +
+  // b_v), and the q and k projections drop out. value (B, L, E) -> (B, L, E);
+  // the queries' length must be L. In training, attention dropout keeps or
+  // zeroes (and rescales) each head's v_i, as it would the head's one weight.
+  at::Tensor ForwardAligned(const at::Tensor& value);
 
   MultiheadAttentionOptions options;
   at::Tensor in_proj_weight, in_proj_bias;

@@ -16,7 +16,11 @@ namespace ethead::nn {
 
 class TransformerDecoderLayerImpl : public torch::nn::Cloneable<TransformerDecoderLayerImpl> {
  public:
-  explicit TransformerDecoderLayerImpl(TransformerDecoderLayerOptions options);
+  // `aligned_memory`: target frame i attends to memory frame i only (S = T;
+  // the cross-attention of AlignmentMask(T), through
+  // MultiheadAttention::ForwardAligned); forward then takes no memory masks.
+  explicit TransformerDecoderLayerImpl(TransformerDecoderLayerOptions options,
+                                       bool aligned_memory = false);
   void reset() override;
 
   // tgt (B, T, E), memory (B, S, E) -> (B, T, E). Masks as in attention.h:
@@ -28,6 +32,7 @@ class TransformerDecoderLayerImpl : public torch::nn::Cloneable<TransformerDecod
                      const at::Tensor& memory_key_padding_mask = {});
 
   TransformerDecoderLayerOptions options;
+  bool aligned_memory;
   MultiheadAttention self_attn{nullptr}, multihead_attn{nullptr};
   torch::nn::Linear linear1{nullptr}, linear2{nullptr};
   torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr}, norm3{nullptr};
@@ -35,14 +40,18 @@ class TransformerDecoderLayerImpl : public torch::nn::Cloneable<TransformerDecod
 
  private:
   at::Tensor FeedForward(const at::Tensor& x);
+  at::Tensor CrossAttention(const at::Tensor& x, const at::Tensor& memory,
+                            const at::Tensor& memory_mask,
+                            const at::Tensor& memory_key_padding_mask);
 };
 TORCH_MODULE(TransformerDecoderLayer);
 
 class TransformerDecoderImpl : public torch::nn::Cloneable<TransformerDecoderImpl> {
  public:
-  // `final_norm` adds a LayerNorm after the last layer (PyTorch's `norm`).
+  // `final_norm` adds a LayerNorm after the last layer (PyTorch's `norm`);
+  // `aligned_memory` as in TransformerDecoderLayer.
   TransformerDecoderImpl(TransformerDecoderLayerOptions layer, int64_t num_layers,
-                         bool final_norm = false);
+                         bool final_norm = false, bool aligned_memory = false);
   void reset() override;
 
   // As TransformerDecoderLayer::forward, through every layer.
@@ -53,7 +62,7 @@ class TransformerDecoderImpl : public torch::nn::Cloneable<TransformerDecoderImp
 
   TransformerDecoderLayerOptions layer_options;
   int64_t num_layers;
-  bool final_norm;
+  bool final_norm, aligned_memory;
   torch::nn::ModuleList layers{nullptr};
   torch::nn::LayerNorm norm{nullptr};
 };
