@@ -43,13 +43,14 @@ at::Tensor ShapeBeside(const std::string& audio_path) {
 
 int InferMain(int argc, char** argv) {
   std::string checkpoint, input, output, sampler = "ddpm", meshes;
-  int64_t steps = 0, seed = 0, batch = 16;
+  int64_t steps = 0, seed = 0, batch = 16, border_blend = 0;
   bool vertices = false, render = false, bf16 = false, no_graphs = false, host_noise = false;
   pipeline::InferenceOptions o;
   ArgParser args(
       "ethead infer",
       "infer --checkpoint <run folder> --input <file|folder> --output <folder> "
-      "[--device auto|cpu|cuda[:N]] [--batch N] [--sampler ddpm|ddim] [--steps N] [--seed N] "
+      "[--device auto|cpu|cuda[:N]] [--batch N] [--sampler ddpm|ddim] [--steps N] [--border-blend "
+      "N] [--seed N] "
       "[--bf16] [--no-cuda-graphs] [--host-noise] [--vertices] [--meshes obj|ply] [--render]",
       "Generates one FLAME sequence per audio file (<name>.npz with exp (T, 50), jaw (T, 3), "
       "neck (T, 3) axis-angle, shape (100), fps; T = round(duration x 25)), mirroring a "
@@ -64,6 +65,8 @@ int InferMain(int argc, char** argv) {
   args.AddInt("batch", &batch, "utterances sampled together (default 16)");
   args.AddString("sampler", &sampler, "ddpm (default, all steps) | ddim");
   args.AddInt("steps", &steps, "DDIM steps (default: all)");
+  args.AddInt("border-blend", &border_blend,
+              "blend each window's first N frames onto the frames it continues (default 0: off)");
   args.AddInt("seed", &seed, "noise seed (utterance i of a run uses seed + i)");
   args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
   args.AddFlag("no-cuda-graphs", &no_graphs, "run the denoiser eagerly on CUDA (no graphs)");
@@ -80,6 +83,7 @@ int InferMain(int argc, char** argv) {
   if (!args.Parse(argc, argv)) return 0;
   o.sampler.kind = sampler;
   o.sampler.steps = steps;
+  o.sampler.border_blend = border_blend;
   o.seed = static_cast<uint64_t>(seed);
   o.batch = batch;
   o.precision = bf16 ? "bf16" : "fp32";

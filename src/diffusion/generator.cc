@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 #include <ATen/autocast_mode.h>
 
+#include <algorithm>
 #include <map>
 #include <tuple>
 
@@ -239,6 +240,31 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     return in;
   };
 
+  // Border blending (SamplerConfig::border_blend = K > 0): the network also
+  // predicts the prefix slots, and where its last prefix frame lands, p̂, is
+  // where the window's first frames continue from. The real last frame p
+  // differs by δ = p − p̂ (the excess jump at the border); frame k of the
+  // window (k < K) is moved by δ·(1 − k/K), so the first frame continues from
+  // p as the network continues from p̂ (an offset blend, as inertialization
+  // in character animation). p̂ comes from one more denoiser
+  // call on the finished window at the last sampler step's t (no noise drawn).
+  const int64_t blend = std::min<int64_t>(sampler.border_blend, tw);
+  at::Tensor blend_weights;
+  if (blend > 0)
+    blend_weights =
+        (1.0 - at::arange(tw, at::TensorOptions().dtype(at::kFloat)) / static_cast<double>(blend))
+            .clamp_min(0.0)
+            .view({1, tw, 1})
+            .to(dev);
+  auto blended = [&](Denoiser& net, const at::Tensor& prefix, DenoiserInputs in,
+                     const at::Tensor& x) {
+    if (blend == 0 || tp == 0) return x;
+    in.motion = at::cat({prefix, x}, 1);
+    in.steps = at::full({b}, steps.back().t, x.options().dtype(at::kLong));
+    const at::Tensor p_hat = net(in).narrow(1, tp - 1, 1).to(x.scalar_type());
+    return x + (prefix.narrow(1, tp - 1, 1) - p_hat) * blend_weights;
+  };
+
   // Face window w + 1 needs only face window w, so with graphs it runs
   // together with head window w (RunConcurrently); eagerly, one after the
   // other. The noise is drawn in the same order either way: face 0, head 0,
@@ -250,15 +276,22 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     const DenoiserInputs head_in = head_inputs(w, face_prefix, f);
     const at::Tensor next_face_prefix = tp > 0 ? f.narrow(1, tw - tp, tp) : face_prefix;
     at::Tensor h, next_f;
+    DenoiserInputs next_face_in;
     if (w + 1 == windows) {
       h = sample_window(1, head, head_prefix, head_in, head_T);
     } else if (graphed && options.overlap_windows) {
+      next_face_in = face_inputs(w + 1);
       std::tie(h, next_f) = SampleHeadAndNextFaceGraphed(
-          steps, head_prefix, head_in, head_T, next_face_prefix, face_inputs(w + 1), face_T, randn);
+          steps, head_prefix, head_in, head_T, next_face_prefix, next_face_in, face_T, randn);
     } else {
       h = sample_window(1, head, head_prefix, head_in, head_T);
-      next_f = sample_window(0, face, next_face_prefix, face_inputs(w + 1), face_T);
+      next_face_in = face_inputs(w + 1);
+      next_f = sample_window(0, face, next_face_prefix, next_face_in, face_T);
     }
+    // Every window but the first continues real frames: blend its border
+    // (the first's prefix is the learned start).
+    if (w > 0) h = blended(head, head_prefix, head_in, h);
+    if (next_f.defined()) next_f = blended(face, next_face_prefix, next_face_in, next_f);
     face_out.push_back(f);
     head_out.push_back(h);
     if (tp > 0) head_prefix = h.narrow(1, tw - tp, tp);

@@ -24,6 +24,7 @@ void SamplerConfig::Validate() const {
                kind, "'");
   ETHEAD_CHECK(steps >= 0, "config key 'steps' must be >= 0, got ", steps);
   ETHEAD_CHECK(eta >= 0 && eta <= 1, "config key 'eta' must be in [0, 1], got ", eta);
+  ETHEAD_CHECK(border_blend >= 0, "config key 'border_blend' must be >= 0, got ", border_blend);
 }
 
 NoiseSchedule::NoiseSchedule(const ScheduleConfig& config) : config_(config) {

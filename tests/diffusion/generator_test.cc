@@ -100,6 +100,45 @@ TEST(Generator, WindowsAreCausalAndCarryTheirPrefix) {
   }
 }
 
+// Border blending (SamplerConfig::border_blend = K): the first window and
+// every frame of window 1 from K on are untouched, and window 1's first K
+// frames move by one offset δ scaled by 1 − k/K (a rank-one change:
+// difference / weight is the same δ for every k < K). δ is p − p̂: it brings
+// the frame the network puts at the last prefix slot back onto the real one.
+TEST(Generator, BorderBlendMovesOnlyTheFirstFramesOfLaterWindows) {
+  TalkingHeadGenerator g = TinyGenerator();
+  torch::NoGradGuard ng;
+  const int64_t tw = 5, n = 2 * tw, k_blend = 3;
+  SpeechFeatures sp;
+  sp.content = at::randn({1, n, 8});
+  sp.emotion = at::randn({1, n, 6});
+  sp.shape = at::randn({1, 4});
+  SamplerConfig plain;
+  plain.kind = "ddim";
+  plain.steps = 4;
+  SamplerConfig blend = plain;
+  blend.border_blend = k_blend;
+  const auto a = g->Sample(sp, plain, 3), b = g->Sample(sp, blend, 3);
+  const at::Tensor &x = a.face, &y = b.face;
+  EXPECT_TRUE(at::equal(x.narrow(1, 0, tw), y.narrow(1, 0, tw)));  // first window
+  EXPECT_TRUE(at::allclose(x.narrow(1, tw + k_blend, tw - k_blend),
+                           y.narrow(1, tw + k_blend, tw - k_blend), 1e-5, 1e-6));
+  const at::Tensor delta0 = y[0][tw] - x[0][tw];
+  EXPECT_GT(delta0.abs().max().item<float>(), 1e-4);
+  for (int64_t k = 1; k < k_blend; ++k) {
+    const double wk = 1.0 - static_cast<double>(k) / k_blend;
+    EXPECT_TRUE(at::allclose((y[0][tw + k] - x[0][tw + k]) / wk, delta0, 1e-4, 1e-5)) << k;
+  }
+  // The head: its first window alike; its window 1 is conditioned on the
+  // blended face window, so all of it follows (and is blended itself).
+  EXPECT_TRUE(at::equal(a.head.narrow(1, 0, tw), b.head.narrow(1, 0, tw)));
+  EXPECT_FALSE(at::allclose(a.head.narrow(1, tw + k_blend, tw - k_blend),
+                            b.head.narrow(1, tw + k_blend, tw - k_blend), 1e-5, 1e-6));
+  SamplerConfig bad = plain;
+  bad.border_blend = -1;
+  EXPECT_THROW(bad.Validate(), Error);
+}
+
 TEST(Generator, RejectsInconsistentConfigs) {
   ScheduleConfig sc;
   sc.num_steps = 20;

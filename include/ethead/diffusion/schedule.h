@@ -79,11 +79,17 @@ struct SamplerConfig {
   std::string kind = "ddpm";  // "ddpm" (all T steps, the paper) or "ddim"
   int64_t steps = 0;          // DDIM steps; 0 = all T
   double eta = 0.0;           // DDIM stochasticity (0 = deterministic)
+  // Window borders (generator.cc): each window after the first is moved over
+  // its first `border_blend` frames, fully at the first and linearly less,
+  // by how far the network's own estimate of the last prefix frame is from
+  // that frame. 0 = off (the paper's sampler).
+  int64_t border_blend = 0;
   template <typename V>
   void Fields(V& v) {
     v("kind", kind);
     v("steps", steps);
     v("eta", eta);
+    v("border_blend", border_blend);
   }
   void Validate() const;
 };
