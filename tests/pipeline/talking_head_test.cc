@@ -125,7 +125,8 @@ double MaxDiffOnRealFrames(const diffusion::GeneratedMotion& a, const diffusion:
 // The C++ sampler against tools/bench/eager_reference.py: the same network
 // written with PyTorch's own modules, the sampler coefficients computed from
 // their formulas, the same noise draws. DDPM over all 500 steps (per-step
-// noise) and DDIM with per-row seeds, on two utterances of different lengths.
+// noise) and DDIM with per-row seeds, on two utterances of different lengths;
+// DDIM once more with the offset blend at window borders.
 void CheckAgainstEagerReference(const std::string& run, const std::string& device) {
   const c10::Device d(device);
   const std::string ck = train::ResolveCheckpoint(run);
@@ -133,19 +134,23 @@ void CheckAgainstEagerReference(const std::string& run, const std::string& devic
   const auto sp = RandomSpeech(model.config(), d);
   struct Case {
     std::string sampler;
-    int64_t steps;
+    int64_t steps, border_blend;
     std::vector<uint64_t> row_seeds;
     std::string flags;
   };
   for (const Case& c :
-       {Case{"ddpm", 0, {}, "--sampler ddpm --seed 3"}, Case{"ddim",
-                                                             10,
-                                                             {11, 12},
-                                                             "--sampler ddim --steps 10 --seed 3 "
-                                                             "--row-seeds 11,12"}}) {
+       {Case{"ddpm", 0, 0, {}, "--sampler ddpm --seed 3"},
+        Case{"ddim", 10, 0, {11, 12}, "--sampler ddim --steps 10 --seed 3 --row-seeds 11,12"},
+        Case{"ddim",
+             10,
+             3,
+             {11, 12},
+             "--sampler ddim --steps 10 --seed 3 --row-seeds 11,12 "
+             "--border-blend 3"}}) {
     diffusion::SamplerConfig s;
     s.kind = c.sampler;
     s.steps = c.steps;
+    s.border_blend = c.border_blend;
     diffusion::SampleOptions so;
     so.seed = 3;
     so.row_seeds = c.row_seeds;
@@ -153,6 +158,14 @@ void CheckAgainstEagerReference(const std::string& run, const std::string& devic
     {
       c10::InferenceMode guard;
       out = model.generator()->Sample(sp, s, so);
+      if (c.border_blend > 0) {  // the blend case is not the plain one again
+        diffusion::SamplerConfig plain = s;
+        plain.border_blend = 0;
+        const auto p = model.generator()->Sample(sp, plain, so);
+        const int64_t tw = model.config().face.window;
+        EXPECT_GT((p.face.narrow(1, tw, 1) - out.face.narrow(1, tw, 1)).abs().max().item<double>(),
+                  1e-4);
+      }
     }
     TempDir dir;
     io::WriteNpz(dir.Path("case.npz"), {{"content", sp.content.cpu()},

@@ -196,7 +196,21 @@ class Generators:
                 x = x + noise(x.shape) * c_noise
         return x
 
-    def sample(self, content, emotion, shape, lengths, steps, seed, row_seeds=None):
+    def blend(self, net, steps, prefix, x, cond, k):
+        """Offset blend at a border: frame j < k moves by (p - p_hat)(1 - j/k), where p is the
+        last prefix frame and p_hat the network's prediction of it at the last step's t."""
+        if k <= 0:
+            return x
+        tp, tw = net.c["prefix"], net.c["window"]
+        t_last = steps[-1][0]
+        out = net(torch.cat([prefix, x], 1),
+                  torch.full((x.shape[0],), t_last, dtype=torch.long, device=x.device), **cond)
+        delta = prefix[:, tp - 1:tp] - out[:, tp - 1:tp]
+        w = torch.clamp(1 - torch.arange(tw, device=x.device, dtype=x.dtype) / min(k, tw), min=0)
+        return x + delta * w.view(1, tw, 1)
+
+    def sample(self, content, emotion, shape, lengths, steps, seed, row_seeds=None,
+               border_blend=0):
         dev = self.device
         b, n = content.shape[:2]
         tw, tp = self.face.c["window"], self.face.c["prefix"]
@@ -235,10 +249,14 @@ class Generators:
             fc = dict(base, content=window_slice(content, start, tp, tw,
                                                  self.face.start_content.expand(b, -1, -1)))
             f = self.window(self.face, steps, face_prefix, face_T, fc, noise)
+            if w > 0:
+                f = self.blend(self.face, steps, face_prefix, f, fc, border_blend)
             hc = dict(base, content=window_slice(content, start, tp, tw,
                                                  self.head.start_content.expand(b, -1, -1)),
                       cond_motion=torch.cat([face_prefix, f], 1))
             h = self.window(self.head, steps, head_prefix, head_T, hc, noise)
+            if w > 0:
+                h = self.blend(self.head, steps, head_prefix, h, hc, border_blend)
             face_out.append(f)
             head_out.append(h)
             if tp > 0:
@@ -256,7 +274,7 @@ def check(args):
     lengths = torch.from_numpy(case["lengths"]).long()
     inputs = [torch.from_numpy(case[k]).to(dev) for k in ("content", "emotion", "shape")]
     with torch.inference_mode():
-        face, head = g.sample(*inputs, lengths, steps, args.seed, row_seeds)
+        face, head = g.sample(*inputs, lengths, steps, args.seed, row_seeds, args.border_blend)
         face, head = face.cpu(), head.cpu()
     worst = 0.0
     for name, ours in (("face", face), ("head", head)):
@@ -265,7 +283,7 @@ def check(args):
             d = (ours[i, :t] - theirs[i, :t]).abs().max().item()
             worst = max(worst, d)
             print(f"{name} row {i} ({t} frames): max |C++ - eager| = {d:.3g}")
-    print(f"eager_reference check ({kind}, {len(steps)} steps, {dev}): worst {worst:.3g}, "
+    print(f"eager_reference check ({kind}, {len(steps)} steps, border_blend {args.border_blend}, {dev}): worst {worst:.3g}, "
           f"tolerance {args.atol:g}")
     return 0 if worst <= args.atol else 1
 
@@ -326,6 +344,7 @@ def main():
     c.add_argument("--steps", type=int, default=0)
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--row-seeds", default="")
+    c.add_argument("--border-blend", type=int, default=0)
     c.add_argument("--atol", type=float, default=1e-4)
     b = sub.add_parser("bench")
     b.add_argument("checkpoint")
