@@ -50,6 +50,21 @@ TalkingHeadGenerator TinyGenerator() {
   return g;
 }
 
+// One utterance of n frames of random speech for the tiny pair, and DDIM 4.
+SpeechFeatures OneUtterance(int64_t n) {
+  SpeechFeatures sp;
+  sp.content = at::randn({1, n, 8});
+  sp.emotion = at::randn({1, n, 6});
+  sp.shape = at::randn({1, 4});
+  return sp;
+}
+SamplerConfig Ddim4() {
+  SamplerConfig s;
+  s.kind = "ddim";
+  s.steps = 4;
+  return s;
+}
+
 TEST(Generator, AnyLengthDeterministicPerSeed) {
   TalkingHeadGenerator g = TinyGenerator();
   torch::NoGradGuard ng;
@@ -81,13 +96,8 @@ TEST(Generator, WindowsAreCausalAndCarryTheirPrefix) {
   TalkingHeadGenerator g = TinyGenerator();
   torch::NoGradGuard ng;
   const int64_t tw = 5, tp = 2, n = 3 * tw;
-  SpeechFeatures sp;
-  sp.content = at::randn({1, n, 8});
-  sp.emotion = at::randn({1, n, 6});
-  sp.shape = at::randn({1, 4});
-  SamplerConfig ddim;
-  ddim.kind = "ddim";
-  ddim.steps = 4;
+  const SpeechFeatures sp = OneUtterance(n);
+  const SamplerConfig ddim = Ddim4();
   SpeechFeatures other = sp;
   other.content = sp.content.clone();
   other.content.narrow(1, tw, tw - tp).add_(3.0);  // window 1's frames 5..7
@@ -109,13 +119,8 @@ TEST(Generator, BorderBlendMovesOnlyTheFirstFramesOfLaterWindows) {
   TalkingHeadGenerator g = TinyGenerator();
   torch::NoGradGuard ng;
   const int64_t tw = 5, n = 2 * tw, k_blend = 3;
-  SpeechFeatures sp;
-  sp.content = at::randn({1, n, 8});
-  sp.emotion = at::randn({1, n, 6});
-  sp.shape = at::randn({1, 4});
-  SamplerConfig plain;
-  plain.kind = "ddim";
-  plain.steps = 4;
+  const SpeechFeatures sp = OneUtterance(n);
+  const SamplerConfig plain = Ddim4();
   SamplerConfig blend = plain;
   blend.border_blend = k_blend;
   const auto a = g->Sample(sp, plain, 3), b = g->Sample(sp, blend, 3);
