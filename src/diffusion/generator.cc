@@ -214,8 +214,9 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   at::Tensor first_enh;
   if (sp.enhancement.defined()) first_enh = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
 
-  // Window w's inputs: face, and head conditioned on the face window it follows.
-  auto window_base = [&](int64_t w) {
+  // Window w's inputs: the face's, and the head's, which are the face's with
+  // the head's start content and the face window it follows.
+  auto face_inputs = [&](int64_t w) {
     const int64_t start = w * tw;
     DenoiserInputs in;
     in.shape = sp.shape;
@@ -226,15 +227,11 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
         WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
             .squeeze(-1)
             .logical_not();
+    in.content = WindowSlice(sp.content, start, tp, tw, face->StartContent(b));
     return in;
   };
-  auto face_inputs = [&](int64_t w) {
-    DenoiserInputs in = window_base(w);
-    in.content = WindowSlice(sp.content, w * tw, tp, tw, face->StartContent(b));
-    return in;
-  };
-  auto head_inputs = [&](int64_t w, const at::Tensor& face_prefix, const at::Tensor& f) {
-    DenoiserInputs in = window_base(w);
+  auto head_inputs = [&](int64_t w, DenoiserInputs in, const at::Tensor& face_prefix,
+                         const at::Tensor& f) {
     in.content = WindowSlice(sp.content, w * tw, tp, tw, head->StartContent(b));
     in.cond_motion = at::cat({face_prefix, f}, 1);
     return in;
@@ -271,21 +268,21 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   // face 1, head 1, ...
   at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
   std::vector<at::Tensor> face_out, head_out;
-  at::Tensor f = sample_window(0, face, face_prefix, face_inputs(0), face_T);
+  DenoiserInputs face_in = face_inputs(0);
+  at::Tensor f = sample_window(0, face, face_prefix, face_in, face_T);
   for (int64_t w = 0; w < windows; ++w) {
-    const DenoiserInputs head_in = head_inputs(w, face_prefix, f);
+    const DenoiserInputs head_in = head_inputs(w, face_in, face_prefix, f);
     const at::Tensor next_face_prefix = tp > 0 ? f.narrow(1, tw - tp, tp) : face_prefix;
     at::Tensor h, next_f;
     DenoiserInputs next_face_in;
+    if (w + 1 < windows) next_face_in = face_inputs(w + 1);
     if (w + 1 == windows) {
       h = sample_window(1, head, head_prefix, head_in, head_T);
     } else if (graphed && options.overlap_windows) {
-      next_face_in = face_inputs(w + 1);
       std::tie(h, next_f) = SampleHeadAndNextFaceGraphed(
           steps, head_prefix, head_in, head_T, next_face_prefix, next_face_in, face_T, randn);
     } else {
       h = sample_window(1, head, head_prefix, head_in, head_T);
-      next_face_in = face_inputs(w + 1);
       next_f = sample_window(0, face, next_face_prefix, next_face_in, face_T);
     }
     // Every window but the first continues real frames: blend its border
@@ -296,6 +293,7 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     head_out.push_back(h);
     if (tp > 0) head_prefix = h.narrow(1, tw - tp, tp);
     face_prefix = next_face_prefix;
+    face_in = std::move(next_face_in);
     f = next_f;
   }
   return {at::cat(face_out, 1).narrow(1, 0, n), at::cat(head_out, 1).narrow(1, 0, n)};
