@@ -137,16 +137,15 @@ struct Distributed::Impl {
 
 Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, double bucket_mb)
     : impl_(std::make_unique<Impl>()) {
-  const c10::Device dev = device;
   // Chosen before the store: rank 0's would wait for the other ranks first.
-  const bool nccl = ETHEAD_HAVE_NCCL && dev.is_cuda();
-  ETHEAD_CHECK(nccl || ETHEAD_HAVE_GLOO, "distributed training on ", dev.str(),
+  const bool nccl = ETHEAD_HAVE_NCCL && device.is_cuda();
+  ETHEAD_CHECK(nccl || ETHEAD_HAVE_GLOO, "distributed training on ", device.str(),
                ": this LibTorch has no process group for it (",
-               dev.is_cuda() ? "ethead was built without NCCL's nccl.h"
-                             : "a PyTorch wheel ships LibTorch without Gloo's headers",
+               device.is_cuda() ? "ethead was built without NCCL's nccl.h"
+                                : "a PyTorch wheel ships LibTorch without Gloo's headers",
                "); see docs/distributed.md");
   impl_->env = env;
-  impl_->device = dev;
+  impl_->device = device;
   impl_->on_device = nccl;
   impl_->backend = nccl ? "NCCL" : "Gloo";
   impl_->bucket_bytes = static_cast<int64_t>(bucket_mb * 1024 * 1024);
@@ -156,10 +155,10 @@ Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, d
   o.numWorkers = static_cast<std::size_t>(env.world);
   o.timeout = std::chrono::minutes(5);
   impl_->store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, o);
-  const int rank = static_cast<int>(env.rank), world = static_cast<int>(env.world);
+  [[maybe_unused]] const int rank = static_cast<int>(env.rank), world = static_cast<int>(env.world);
 #if ETHEAD_HAVE_NCCL
   if (nccl) {
-    c10::cuda::set_device(dev.index());  // NCCL's communicator binds the current device
+    c10::cuda::set_device(device.index());  // NCCL's communicator binds the current device
     impl_->nccl = c10::make_intrusive<c10d::ProcessGroupNCCL>(impl_->store, rank, world);
   }
 #endif
@@ -170,9 +169,8 @@ Distributed::Distributed(const DistributedEnv& env, const c10::Device& device, d
     impl_->gloo = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, rank, world, opts);
   }
 #endif
-  (void)rank, (void)world;
   spdlog::info("distributed: rank {} of {} on {} ({}, master {}:{})", env.rank, env.world,
-               dev.str(), impl_->backend, env.master_addr, env.port);
+               device.str(), impl_->backend, env.master_addr, env.port);
 }
 
 Distributed::~Distributed() = default;
@@ -185,7 +183,6 @@ Distributed Distributed::FromEnvironment(const c10::Device& device) {
 int64_t Distributed::rank() const { return impl_->env.rank; }
 int64_t Distributed::world() const { return impl_->env.world; }
 const std::string& Distributed::backend() const { return impl_->backend; }
-c10::Device Distributed::device() const { return impl_->device; }
 
 void Distributed::AllReduceGradients(
     const std::vector<std::pair<std::string, at::Tensor>>& params) {

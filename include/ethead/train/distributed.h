@@ -51,7 +51,6 @@ class Distributed {
   int64_t rank() const;
   int64_t world() const;
   const std::string& backend() const;  // "NCCL" or "Gloo"
-  c10::Device device() const;          // the device the collectives run for
   // Averages the gradients of `params` over all processes (undefined
   // gradients are treated as zero and become defined).
   void AllReduceGradients(const std::vector<std::pair<std::string, at::Tensor>>& params);
