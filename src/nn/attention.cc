@@ -83,27 +83,28 @@ void MultiheadAttentionImpl::reset() {
   if (options.bias()) torch::nn::init::zeros_(out_proj->bias);
 }
 
+at::Tensor MultiheadAttentionImpl::InProj(const at::Tensor& x, int64_t from, int64_t n) const {
+  return at::linear(x, in_proj_weight.narrow(0, from, n),
+                    in_proj_bias.defined() ? in_proj_bias.narrow(0, from, n) : at::Tensor());
+}
+
 at::Tensor MultiheadAttentionImpl::forward(const at::Tensor& query, const at::Tensor& key,
                                            const at::Tensor& value, const at::Tensor& attn_mask,
                                            const at::Tensor& key_padding_mask) {
   const int64_t e = options.embed_dim(), h = options.num_heads(), d = e / h;
   const int64_t b = query.size(0), lq = query.size(1), lk = key.size(1);
-  auto bias_slice = [&](int64_t from, int64_t n) {
-    return in_proj_bias.defined() ? in_proj_bias.narrow(0, from, n) : at::Tensor();
-  };
   at::Tensor q, k, v;
   if (query.is_same(key) && key.is_same(value)) {
     auto qkv = at::linear(query, in_proj_weight, in_proj_bias).chunk(3, -1);
     q = qkv[0], k = qkv[1], v = qkv[2];
   } else if (key.is_same(value)) {
-    q = at::linear(query, in_proj_weight.narrow(0, 0, e), bias_slice(0, e));
-    auto kv =
-        at::linear(key, in_proj_weight.narrow(0, e, 2 * e), bias_slice(e, 2 * e)).chunk(2, -1);
+    q = InProj(query, 0, e);
+    auto kv = InProj(key, e, 2 * e).chunk(2, -1);
     k = kv[0], v = kv[1];
   } else {
-    q = at::linear(query, in_proj_weight.narrow(0, 0, e), bias_slice(0, e));
-    k = at::linear(key, in_proj_weight.narrow(0, e, e), bias_slice(e, e));
-    v = at::linear(value, in_proj_weight.narrow(0, 2 * e, e), bias_slice(2 * e, e));
+    q = InProj(query, 0, e);
+    k = InProj(key, e, e);
+    v = InProj(value, 2 * e, e);
   }
   auto heads = [&](const at::Tensor& x, int64_t len) {
     return x.view({b, len, h, d}).transpose(1, 2);  // (B, H, L, D)
@@ -118,9 +119,7 @@ at::Tensor MultiheadAttentionImpl::ForwardAligned(const at::Tensor& value) {
   const int64_t e = options.embed_dim(), h = options.num_heads();
   ETHEAD_CHECK(value.dim() == 3 && value.size(2) == e, "attention: value must be (B, L, ", e,
                "), got ", value.sizes());
-  at::Tensor v =
-      at::linear(value, in_proj_weight.narrow(0, 2 * e, e),
-                 in_proj_bias.defined() ? in_proj_bias.narrow(0, 2 * e, e) : at::Tensor());
+  at::Tensor v = InProj(value, 2 * e, e);
   const double p = options.dropout();
   if (is_training() && p > 0) {
     const int64_t b = value.size(0), l = value.size(1);

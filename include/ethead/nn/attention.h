@@ -53,6 +53,10 @@ class MultiheadAttentionImpl : public torch::nn::Cloneable<MultiheadAttentionImp
   MultiheadAttentionOptions options;
   at::Tensor in_proj_weight, in_proj_bias;
   torch::nn::Linear out_proj{nullptr};
+
+ private:
+  // x through rows [from, from + n) of the fused input projection.
+  at::Tensor InProj(const at::Tensor& x, int64_t from, int64_t n) const;
 };
 TORCH_MODULE(MultiheadAttention);
 
