@@ -9,7 +9,8 @@
 #           place of WavLM / emotion2vec, whose weights are not on the host) at batch 64 on
 #           actors 1-7 of an `ethead synth` corpus, validated on actor 8
 #   bench   `ethead bench` (CUDA graphs, bf16, eager) and tools/bench/eager_reference.py
-#   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16)
+#   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16),
+#           and both with the border blend of 4 frames
 # Environment: TRAIN_STEPS (3000), TRAIN_SECONDS (stop training then and go on from the
 # last checkpoint; default no limit), VAL_EVERY (500, also the checkpoint cadence),
 # WARMUP (500), BENCH_DDPM_STEPS (time that many DDPM steps and scale to 500; default all),
@@ -99,11 +100,12 @@ if has eval; then
   say "eval"
   FLAME=$WORK/flame
   "$E" flame-synth --output "$FLAME" --seed 0 > /dev/null
-  for v in "ddpm 0 fp32" "ddim 50 fp32" "ddim 50 bf16"; do
-    read -r sampler steps prec <<< "$v"
+  for v in "ddpm 0 fp32 0" "ddim 50 fp32 0" "ddim 50 bf16 0" "ddpm 0 fp32 4" "ddim 50 fp32 4"; do
+    read -r sampler steps prec blend <<< "$v"
     name=${sampler}${steps}_$prec
-    flag=()
-    [ "$prec" = bf16 ] && flag=(--bf16)
+    flag=(--border-blend "$blend")
+    [ "$blend" != 0 ] && name=${name}_blend$blend
+    [ "$prec" = bf16 ] && flag+=(--bf16)
     t0=$(date +%s%N)
     "$E" infer --checkpoint "$RUN" --input "$SPLIT/test" --output "$WORK/pred_$name" \
         --sampler "$sampler" --steps "$steps" --batch 64 --device cuda "${flag[@]}" --quiet \

@@ -2,6 +2,8 @@
 
 #include <ATen/ATen.h>
 
+#include <tuple>
+
 #include "ethead/core/error.h"
 
 namespace ethead::diffusion {
@@ -74,36 +76,53 @@ void CheckFrames(const at::Tensor& t, const char* name, int64_t b, int64_t l, in
 }  // namespace
 
 at::Tensor DenoiserImpl::forward(const DenoiserInputs& in) {
-  const int64_t b = in.motion.size(0), l = config.frames();
-  CheckFrames(in.motion, "motion", b, l, config.motion_dim);
+  return Denoise(in.motion, in.steps, Condition(in));
+}
+
+DenoiserCondition DenoiserImpl::Condition(const DenoiserInputs& in) {
+  ETHEAD_CHECK(in.content.defined() && in.content.dim() == 3, "denoiser: 'content' must be (B, L, ",
+               config.content_dim, ")");
+  const int64_t b = in.content.size(0), l = config.frames();
   CheckFrames(in.content, "content", b, l, config.content_dim);
   CheckFrames(in.emotion, "emotion", b, l, config.emotion_dim);
-  ETHEAD_CHECK(in.steps.defined() && in.steps.dim() == 1 && in.steps.size(0) == b,
-               "denoiser: 'steps' must be (", b, ")");
   ETHEAD_CHECK(in.shape.defined() && in.shape.dim() == 2 && in.shape.size(0) == b &&
                    in.shape.size(1) == config.shape_dim,
                "denoiser: 'shape' must be (", b, ", ", config.shape_dim, ")");
-
-  // Per-frame embeddings: motion, plus one timestep-and-template vector for
-  // every frame, plus a learned position.
-  at::Tensor h = motion_proj(in.motion);
-  h = h + (time_embed(in.steps) + shape_proj(in.shape)).unsqueeze(1) + pos_embed;
+  ETHEAD_CHECK(!in.padding.defined() ||
+                   (in.padding.dim() == 2 && in.padding.size(0) == b && in.padding.size(1) == l),
+               "denoiser: 'padding' must be (", b, ", ", l, ")");
+  DenoiserCondition c;
+  // One template vector for every frame, plus a learned position, plus the
+  // face motion the head generator follows.
+  c.frame = shape_proj(in.shape).unsqueeze(1) + pos_embed;
   if (config.cond_motion_dim > 0) {
     CheckFrames(in.cond_motion, "cond_motion", b, l, config.cond_motion_dim);
-    h = h + cond_proj(in.cond_motion);
+    c.frame = c.frame + cond_proj(in.cond_motion);
   }
-  at::Tensor memory = content_proj(in.content);
-  at::Tensor padding = in.padding.defined() ? in.padding : at::Tensor();
   // The cross-attention of alignment_mask, computed as what it is: frame i
   // reads speech frame i alone (MultiheadAttention::ForwardAligned).
-  h = decoder->forward(h, memory, /*tgt_mask=*/at::Tensor(), /*memory_mask=*/at::Tensor(), padding);
-
+  c.cross = decoder->Cross(content_proj(in.content));
   at::Tensor emotion = in.emotion;
   if (config.enhancement_dim > 0) {
     CheckFrames(in.enhancement, "enhancement", b, l, config.enhancement_dim);
     emotion = enhancement_norm(emotion, in.enhancement);
   }
-  return head(emotion_norm(h, emotion));
+  std::tie(c.emotion_scale, c.emotion_shift) = emotion_norm->Modulation(emotion);
+  c.padding = in.padding;
+  return c;
+}
+
+at::Tensor DenoiserImpl::Denoise(const at::Tensor& motion, const at::Tensor& steps,
+                                 const DenoiserCondition& c) {
+  ETHEAD_CHECK(c.frame.defined(), "denoiser: an empty condition");
+  const int64_t b = c.frame.size(0), l = config.frames();
+  CheckFrames(motion, "motion", b, l, config.motion_dim);
+  ETHEAD_CHECK(steps.defined() && steps.dim() == 1 && steps.size(0) == b,
+               "denoiser: 'steps' must be (", b, ")");
+  const at::Tensor h = motion_proj(motion) + time_embed(steps).unsqueeze(1) + c.frame;
+  const at::Tensor out =
+      decoder->ForwardWithCross(h, c.cross, /*tgt_mask=*/at::Tensor(), c.padding);
+  return head(emotion_norm->Modulate(out, {c.emotion_scale, c.emotion_shift}));
 }
 
 }  // namespace ethead::diffusion

@@ -33,12 +33,14 @@ at::Tensor WindowSlice(const at::Tensor& x, int64_t start, int64_t prefix, int64
 // Captured steps, keyed by (generator, batch, which optional inputs, autocast,
 // device), each with the parameter addresses it was captured with: a graph
 // reads its weights where they were, so moved or replaced parameters make it
-// stale and it is captured again.
+// stale and it is captured again. Weights changed in place (their version
+// counters moved) reach a graph's bf16 copy of the network by Refresh.
 struct TalkingHeadGeneratorImpl::GraphCache {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
   using Key = std::tuple<int, int64_t, int, bool, int>;
   struct Entry {
     std::vector<const void*> weights;
+    std::vector<int64_t> versions;
     std::unique_ptr<detail::GraphedStep> step;
   };
   std::map<Key, Entry> entries;
@@ -52,14 +54,22 @@ struct TalkingHeadGeneratorImpl::GraphCache {
                        (base.padding.defined() ? 4 : 0);
     const Key key{which, x_T.size(0), inputs, autocast, x_T.device().index()};
     std::vector<const void*> weights;
-    for (const auto& p : net->parameters()) weights.push_back(p.data_ptr());
-    for (const auto& b : net->buffers()) weights.push_back(b.data_ptr());
+    std::vector<int64_t> versions;
+    for (const auto& list : {net->parameters(), net->buffers()}) {
+      for (const auto& t : list) {
+        weights.push_back(t.data_ptr());
+        versions.push_back(t.is_inference() ? 0 : t._version());  // inference tensors keep none
+      }
+    }
     auto& e = entries[key];
     if (!e.step || e.weights != weights) {
       e.step.reset();  // free the stale graph's memory before capturing anew
       e.step = std::make_unique<detail::GraphedStep>(net, base);
       e.weights = std::move(weights);
+    } else if (e.versions != versions) {
+      e.step->Refresh();
     }
+    e.versions = std::move(versions);
     e.step->SetSteps(steps);
     return *e.step;
   }
@@ -100,11 +110,11 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
                                                   const NoiseFn& noise) {
   const int64_t b = x_T.size(0), tp = net->config.prefix, tw = net->config.window;
   at::Tensor x = x_T;
-  DenoiserInputs in = base;
+  const DenoiserCondition c = net->Condition(base);  // the same for every step
   for (const auto& s : steps) {
-    in.motion = at::cat({prefix_motion, x}, 1);
-    in.steps = at::full({b}, s.t, x.options().dtype(at::kLong));
-    at::Tensor x0 = net(in).narrow(1, tp, tw);
+    const at::Tensor motion = at::cat({prefix_motion, x}, 1);
+    const at::Tensor t = at::full({b}, s.t, x.options().dtype(at::kLong));
+    at::Tensor x0 = net->Denoise(motion, t, c).narrow(1, tp, tw);
     x = ApplyStep(s, x, x0, s.c_noise != 0 ? noise(x.sizes()) : at::Tensor());
   }
   return x;
@@ -210,6 +220,7 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   }
   const at::Tensor valid =
       (at::arange(windows * tw, at::kLong).unsqueeze(0) < lengths.unsqueeze(1)).to(dev);
+  const int64_t shortest = lengths.min().item<int64_t>();  // on the host
   const at::Tensor first_emotion = sp.emotion.narrow(1, 0, 1).expand({-1, tp, -1});
   at::Tensor first_enh;
   if (sp.enhancement.defined()) first_enh = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
@@ -223,10 +234,14 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     in.emotion = WindowSlice(sp.emotion, start, tp, tw, first_emotion);
     if (sp.enhancement.defined())
       in.enhancement = WindowSlice(sp.enhancement, start, tp, tw, first_enh);
-    in.padding =
-        WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
-            .squeeze(-1)
-            .logical_not();
+    // A window without padded frames in any row has no mask: the
+    // self-attention then runs unmasked (a faster kernel on CUDA).
+    if (shortest < start + tw) {
+      in.padding =
+          WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
+              .squeeze(-1)
+              .logical_not();
+    }
     in.content = WindowSlice(sp.content, start, tp, tw, face->StartContent(b));
     return in;
   };

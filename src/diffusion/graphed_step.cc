@@ -1,6 +1,7 @@
 #include "graphed_step.h"
 
 #include <ATen/ATen.h>
+#include <ATen/CPUGeneratorImpl.h>
 #include <ATen/autocast_mode.h>
 #include <c10/core/InferenceMode.h>
 
@@ -17,14 +18,45 @@
 
 namespace ethead::diffusion::detail {
 
+Denoiser Bf16Copy(const Denoiser& net, std::vector<std::pair<at::Tensor, at::Tensor>>* pairs) {
+  c10::InferenceMode normal_tensors(false);  // set_data needs them
+  at::NoGradGuard no_grad;
+  // clone() runs reset(), which draws initial weights from the global CPU
+  // generator: put its state back, so a capture in the middle of training
+  // (a validation) leaves the training's random stream alone.
+  at::Generator cpu = at::detail::getDefaultCPUGenerator();
+  const at::Tensor cpu_state = cpu.get_state();
+  auto copy = std::dynamic_pointer_cast<DenoiserImpl>(net->clone());
+  cpu.set_state(cpu_state);
+  auto to_bf16 = [](at::Tensor& t) {
+    if (t.defined()) t.set_data(t.to(at::kBFloat16));
+  };
+  for (const auto& m : copy->modules(/*include_self=*/false)) {
+    if (auto* linear = m->as<torch::nn::LinearImpl>()) {
+      to_bf16(linear->weight);
+      to_bf16(linear->bias);
+    } else if (auto* attention = m->as<nn::MultiheadAttentionImpl>()) {
+      to_bf16(attention->in_proj_weight);
+      to_bf16(attention->in_proj_bias);
+    }
+  }
+  pairs->clear();
+  const auto params = copy->named_parameters(), buffers = copy->named_buffers();
+  for (const auto& p : net->named_parameters()) pairs->emplace_back(p.value(), params[p.key()]);
+  for (const auto& p : net->named_buffers()) pairs->emplace_back(p.value(), buffers[p.key()]);
+  return Denoiser(copy);
+}
+
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
 
 bool CudaGraphsAvailable(const at::Tensor& t) { return t.defined() && t.is_cuda(); }
 
 struct GraphedStep::Impl {
-  Denoiser net{nullptr};
+  Denoiser net{nullptr};  // what the graph runs: the caller's network, or its bf16 copy
+  // With the copy: (caller's tensor, the copy's), parameters and buffers.
+  std::vector<std::pair<at::Tensor, at::Tensor>> copied;
   int64_t b = 0, tp = 0, tw = 0;
-  DenoiserInputs in;  // conditioning buffers of one window
+  DenoiserCondition cond;  // conditioning buffers of one window
   at::Tensor prefix, x, noise;
   at::Tensor index;                   // (1,) int64: the step being run
   at::Tensor t_table;                 // (T,) int64 timesteps
@@ -34,11 +66,10 @@ struct GraphedStep::Impl {
 
   // The captured work: one step and the counter's advance.
   void Step() {
-    DenoiserInputs s = in;
-    s.motion = at::cat({prefix, x}, 1);
-    s.steps = t_table.index_select(0, index).expand({b});
+    const at::Tensor motion = at::cat({prefix, x}, 1);
+    const at::Tensor steps = t_table.index_select(0, index).expand({b});
     const at::Tensor c = coef_table.index_select(0, index).reshape({3});
-    const at::Tensor x0 = net->forward(s).narrow(1, tp, tw);
+    const at::Tensor x0 = net->Denoise(motion, steps, cond).narrow(1, tp, tw);
     x.copy_(x * c[0] + x0 * c[1] + noise * c[2]);
     index.add_(1);
   }
@@ -46,28 +77,52 @@ struct GraphedStep::Impl {
 
 namespace {
 at::Tensor Like(const at::Tensor& t) { return t.defined() ? at::zeros_like(t) : at::Tensor(); }
+
+DenoiserCondition Like(const DenoiserCondition& c) {
+  DenoiserCondition out;
+  out.frame = Like(c.frame);
+  for (const auto& t : c.cross) out.cross.push_back(Like(t));
+  out.emotion_scale = Like(c.emotion_scale);
+  out.emotion_shift = Like(c.emotion_shift);
+  out.padding = Like(c.padding);
+  return out;
+}
+
 void CopyInto(at::Tensor& dst, const at::Tensor& src, const char* name) {
   ETHEAD_CHECK(dst.defined() == src.defined(), "graphed step: '", name,
                "' present at capture and absent now, or the reverse");
   if (dst.defined()) dst.copy_(src);
 }
+
+void CopyInto(DenoiserCondition& dst, const DenoiserCondition& src) {
+  CopyInto(dst.frame, src.frame, "frame");
+  ETHEAD_CHECK(dst.cross.size() == src.cross.size(), "graphed step: ", src.cross.size(),
+               " cross-attention outputs for ", dst.cross.size());
+  for (size_t i = 0; i < dst.cross.size(); ++i) CopyInto(dst.cross[i], src.cross[i], "cross");
+  CopyInto(dst.emotion_scale, src.emotion_scale, "emotion_scale");
+  CopyInto(dst.emotion_shift, src.emotion_shift, "emotion_shift");
+  CopyInto(dst.padding, src.padding, "padding");
+}
+
 }  // namespace
 
 GraphedStep::GraphedStep(Denoiser net, const DenoiserInputs& like) : impl_(new Impl) {
-  c10::InferenceMode inference;
   Impl& g = *impl_;
-  g.net = std::move(net);
+#if TORCH_VERSION_MAJOR > 2 || TORCH_VERSION_MINOR >= 4
+  const bool bf16 = at::autocast::is_autocast_enabled(at::kCUDA) &&
+                    at::autocast::get_autocast_dtype(at::kCUDA) == at::kBFloat16;
+#else
+  const bool bf16 =
+      at::autocast::is_enabled() && at::autocast::get_autocast_gpu_dtype() == at::kBFloat16;
+#endif
+  g.net = bf16 ? Bf16Copy(net, &g.copied) : std::move(net);
+  c10::InferenceMode inference;
   const auto& cfg = g.net->config;
   g.b = like.content.size(0);
   g.tp = cfg.prefix;
   g.tw = cfg.window;
   const auto opts = like.content.options().dtype(at::kFloat);
-  g.in.shape = Like(like.shape);
-  g.in.content = Like(like.content);
-  g.in.emotion = Like(like.emotion);
-  g.in.enhancement = Like(like.enhancement);
-  g.in.cond_motion = Like(like.cond_motion);
-  g.in.padding = Like(like.padding);
+  g.cond = Like(g.net->Condition(like));
   g.prefix = at::zeros({g.b, g.tp, cfg.motion_dim}, opts);
   g.x = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
   g.noise = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
@@ -76,9 +131,9 @@ GraphedStep::GraphedStep(Denoiser net, const DenoiserInputs& like) : impl_(new I
   g.coef_table = at::zeros({cfg.num_steps, 3}, opts);
 
   // Warm up on a side stream (cuBLAS handles and workspaces, kernel choice),
-  // then capture there: the legacy default stream cannot be captured. Weight
-  // casts of autocast are captured too rather than taken from its cache,
-  // whose tensors do not outlive the autocast scope.
+  // then capture there: the legacy default stream cannot be captured. With
+  // autocast's cache off, casts are captured rather than read from tensors
+  // that die with its scope (under bf16 the weights need none: Bf16Copy).
   c10::cuda::device_synchronize();  // set-up, once per capture
   const c10::cuda::CUDAStream stream = c10::cuda::getStreamFromPool();
   {
@@ -96,6 +151,11 @@ GraphedStep::GraphedStep(Denoiser net, const DenoiserInputs& like) : impl_(new I
 }
 
 GraphedStep::~GraphedStep() = default;
+
+void GraphedStep::Refresh() {
+  c10::InferenceMode inference;
+  for (auto& [source, copy] : impl_->copied) copy.copy_(source);
+}
 
 void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
   c10::InferenceMode inference;
@@ -128,12 +188,7 @@ void GraphedStep::Load(const at::Tensor& prefix_motion, const DenoiserInputs& ba
                        const at::Tensor& x_T) {
   c10::InferenceMode inference;
   Impl& g = *impl_;
-  CopyInto(g.in.shape, base.shape, "shape");
-  CopyInto(g.in.content, base.content, "content");
-  CopyInto(g.in.emotion, base.emotion, "emotion");
-  CopyInto(g.in.enhancement, base.enhancement, "enhancement");
-  CopyInto(g.in.cond_motion, base.cond_motion, "cond_motion");
-  CopyInto(g.in.padding, base.padding, "padding");
+  CopyInto(g.cond, g.net->Condition(base));
   g.prefix.copy_(prefix_motion);
   g.x.copy_(x_T);
   g.index.zero_();

@@ -23,6 +23,15 @@
 
 namespace ethead::diffusion::detail {
 
+// A copy of `net` whose linear layers (and the attention's fused input
+// projections) hold bf16 weights; `pairs` receives (net's tensor, the copy's)
+// for every parameter and buffer, for refreshing the copy. Under bf16
+// autocast the copy computes what `net` does, bit for bit (autocast's cast of
+// a weight is the same rounding), without a cast kernel per weight per step:
+// a captured graph cannot use autocast's weight cache, which is freed with its
+// scope.
+Denoiser Bf16Copy(const Denoiser& net, std::vector<std::pair<at::Tensor, at::Tensor>>* pairs);
+
 // True when this build captures CUDA graphs (CUDA and LibTorch 2.x) and `t`
 // is on a CUDA device.
 bool CudaGraphsAvailable(const at::Tensor& t);
@@ -38,6 +47,10 @@ class GraphedStep {
   GraphedStep(const GraphedStep&) = delete;
   GraphedStep& operator=(const GraphedStep&) = delete;
 
+  // Under bf16 autocast the graph runs a bf16 copy of the network
+  // (Bf16Copy): Refresh copies the network's current weights into it, for
+  // weights changed in place since the capture (an optimizer's step).
+  void Refresh();
   // Uploads the sampler's timesteps and coefficients (only when they changed).
   void SetSteps(const std::vector<SamplerStep>& steps);
   // Runs the uploaded steps over one window; same contract as the eager loop.

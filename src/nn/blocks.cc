@@ -43,15 +43,23 @@ void AdaLayerNormImpl::reset() {
 }
 
 at::Tensor AdaLayerNormImpl::forward(const at::Tensor& x, const at::Tensor& cond) {
-  ETHEAD_CHECK(x.dim() == 3 && x.size(-1) == dim, "AdaLN: x must be (B, T, ", dim, "), got ",
-               x.sizes());
+  return Modulate(x, Modulation(cond));
+}
+
+std::pair<at::Tensor, at::Tensor> AdaLayerNormImpl::Modulation(const at::Tensor& cond) {
   ETHEAD_CHECK((cond.dim() == 2 || cond.dim() == 3) && cond.size(-1) == cond_dim,
                "AdaLN: condition must be (B, ", cond_dim, ") or (B, T, ", cond_dim, "), got ",
                cond.sizes());
   at::Tensor c = cond.dim() == 2 ? cond.unsqueeze(1) : cond;  // (B, 1|T, C)
   auto gb = proj(c).chunk(2, -1);
-  at::Tensor normed = at::layer_norm(x, {dim}, {}, {}, eps);
-  return normed * (1 + gb[0]) + gb[1];
+  return {1 + gb[0], gb[1]};
+}
+
+at::Tensor AdaLayerNormImpl::Modulate(const at::Tensor& x,
+                                      const std::pair<at::Tensor, at::Tensor>& m) const {
+  ETHEAD_CHECK(x.dim() == 3 && x.size(-1) == dim, "AdaLN: x must be (B, T, ", dim, "), got ",
+               x.sizes());
+  return at::layer_norm(x, {dim}, {}, {}, eps) * m.first + m.second;
 }
 
 at::Tensor SinusoidalTable(int64_t max_len, int64_t dim) {

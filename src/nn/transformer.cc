@@ -37,17 +37,20 @@ at::Tensor TransformerDecoderLayerImpl::FeedForward(const at::Tensor& x) {
   return dropout3(linear2(dropout(h)));
 }
 
-at::Tensor TransformerDecoderLayerImpl::CrossAttention(const at::Tensor& x,
-                                                       const at::Tensor& memory,
-                                                       const at::Tensor& memory_mask,
-                                                       const at::Tensor& memory_key_padding_mask) {
-  if (!aligned_memory)
-    return multihead_attn(x, memory, memory, memory_mask, memory_key_padding_mask);
-  ETHEAD_CHECK(!memory_mask.defined() && !memory_key_padding_mask.defined(),
-               "transformer: an aligned-memory decoder takes no memory masks");
-  ETHEAD_CHECK(memory.size(1) == x.size(1), "transformer: aligned memory of ", memory.size(1),
-               " frames for ", x.size(1), " target frames");
-  return multihead_attn->ForwardAligned(memory);
+template <typename CrossFn>
+at::Tensor TransformerDecoderLayerImpl::Block(const at::Tensor& tgt, const CrossFn& cross,
+                                              const at::Tensor& tgt_mask,
+                                              const at::Tensor& tgt_key_padding_mask) {
+  at::Tensor x = tgt;
+  if (options.norm_first()) {
+    at::Tensor n = norm1(x);
+    x = x + dropout1(self_attn(n, n, n, tgt_mask, tgt_key_padding_mask));
+    x = x + dropout2(cross(norm2(x)));
+    return x + FeedForward(norm3(x));
+  }
+  x = norm1(x + dropout1(self_attn(x, x, x, tgt_mask, tgt_key_padding_mask)));
+  x = norm2(x + dropout2(cross(x)));
+  return norm3(x + FeedForward(x));
 }
 
 at::Tensor TransformerDecoderLayerImpl::forward(const at::Tensor& tgt, const at::Tensor& memory,
@@ -55,16 +58,32 @@ at::Tensor TransformerDecoderLayerImpl::forward(const at::Tensor& tgt, const at:
                                                 const at::Tensor& memory_mask,
                                                 const at::Tensor& tgt_key_padding_mask,
                                                 const at::Tensor& memory_key_padding_mask) {
-  at::Tensor x = tgt;
-  if (options.norm_first()) {
-    at::Tensor n = norm1(x);
-    x = x + dropout1(self_attn(n, n, n, tgt_mask, tgt_key_padding_mask));
-    x = x + dropout2(CrossAttention(norm2(x), memory, memory_mask, memory_key_padding_mask));
-    return x + FeedForward(norm3(x));
+  if (aligned_memory) {
+    ETHEAD_CHECK(!memory_mask.defined() && !memory_key_padding_mask.defined(),
+                 "transformer: an aligned-memory decoder takes no memory masks");
+    return ForwardWithCross(tgt, Cross(memory), tgt_mask, tgt_key_padding_mask);
   }
-  x = norm1(x + dropout1(self_attn(x, x, x, tgt_mask, tgt_key_padding_mask)));
-  x = norm2(x + dropout2(CrossAttention(x, memory, memory_mask, memory_key_padding_mask)));
-  return norm3(x + FeedForward(x));
+  auto cross = [&](const at::Tensor& x) {
+    return multihead_attn(x, memory, memory, memory_mask, memory_key_padding_mask);
+  };
+  return Block(tgt, cross, tgt_mask, tgt_key_padding_mask);
+}
+
+at::Tensor TransformerDecoderLayerImpl::Cross(const at::Tensor& memory) {
+  ETHEAD_CHECK(aligned_memory, "transformer: Cross is for aligned-memory layers");
+  return multihead_attn->ForwardAligned(memory);
+}
+
+at::Tensor TransformerDecoderLayerImpl::ForwardWithCross(const at::Tensor& tgt,
+                                                         const at::Tensor& cross,
+                                                         const at::Tensor& tgt_mask,
+                                                         const at::Tensor& tgt_key_padding_mask) {
+  ETHEAD_CHECK(aligned_memory, "transformer: ForwardWithCross is for aligned-memory layers");
+  ETHEAD_CHECK(cross.dim() == 3 && cross.size(0) == tgt.size(0) && cross.size(1) == tgt.size(1),
+               "transformer: aligned cross-attention output ", cross.sizes(), " for targets ",
+               tgt.sizes());
+  return Block(
+      tgt, [&](const at::Tensor&) { return cross; }, tgt_mask, tgt_key_padding_mask);
 }
 
 TransformerDecoderImpl::TransformerDecoderImpl(TransformerDecoderLayerOptions layer, int64_t n,
@@ -97,6 +116,27 @@ at::Tensor TransformerDecoderImpl::forward(const at::Tensor& tgt, const at::Tens
   for (const auto& layer : *layers) {
     x = layer->as<TransformerDecoderLayerImpl>()->forward(
         x, memory, tgt_mask, memory_mask, tgt_key_padding_mask, memory_key_padding_mask);
+  }
+  return final_norm ? norm(x) : x;
+}
+
+std::vector<at::Tensor> TransformerDecoderImpl::Cross(const at::Tensor& memory) {
+  std::vector<at::Tensor> out;
+  for (const auto& layer : *layers)
+    out.push_back(layer->as<TransformerDecoderLayerImpl>()->Cross(memory));
+  return out;
+}
+
+at::Tensor TransformerDecoderImpl::ForwardWithCross(const at::Tensor& tgt,
+                                                    const std::vector<at::Tensor>& cross,
+                                                    const at::Tensor& tgt_mask,
+                                                    const at::Tensor& tgt_key_padding_mask) {
+  ETHEAD_CHECK(static_cast<int64_t>(cross.size()) == num_layers, "transformer: ", cross.size(),
+               " cross-attention outputs for ", num_layers, " layers");
+  at::Tensor x = tgt;
+  for (int64_t i = 0; i < num_layers; ++i) {
+    x = layers[i]->as<TransformerDecoderLayerImpl>()->ForwardWithCross(x, cross[i], tgt_mask,
+                                                                       tgt_key_padding_mask);
   }
   return final_norm ? norm(x) : x;
 }

@@ -227,6 +227,25 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
                   MaxDiffOnRealFrames(a, b, sp.lengths));
     }
   }
+  // Weights changed in place after the capture (as an optimizer steps between
+  // validations) reach the graphs, the bf16 copy's included.
+  diffusion::SamplerConfig s;
+  s.kind = "ddim";
+  s.steps = 10;
+  diffusion::SampleOptions graphs, eager;
+  eager.cuda_graphs = false;
+  for (bool bf16 : {false, true}) {
+    train::Autocast ac(bf16);
+    const auto before = model.generator()->Sample(sp, s, graphs);
+    for (auto& p : model.generator()->parameters()) p.mul_(1.05);
+    const auto a = model.generator()->Sample(sp, s, graphs);
+    const auto b = model.generator()->Sample(sp, s, eager);
+    EXPECT_GT(MaxDiffOnRealFrames(a, before, sp.lengths), 1e-3) << (bf16 ? "bf16" : "fp32");
+    EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), bf16 ? 2e-2 : 1e-5)
+        << (bf16 ? "bf16" : "fp32");
+    std::printf("graphs vs eager after an in-place change%s: max diff %.3g\n", bf16 ? ", bf16" : "",
+                MaxDiffOnRealFrames(a, b, sp.lengths));
+  }
 }
 
 // The same seed and noise (drawn on the host) on the CPU and on CUDA: the

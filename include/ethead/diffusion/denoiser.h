@@ -16,6 +16,8 @@
 
 #include <torch/nn/modules/linear.h>
 
+#include <vector>
+
 #include "ethead/nn/blocks.h"
 #include "ethead/nn/transformer.h"
 
@@ -70,13 +72,32 @@ struct DenoiserInputs {
   at::Tensor padding;      // optional (B, L) bool, true = padded frame (not attended)
 };
 
+// What a window's conditioning contributes to each of its denoising steps. It
+// does not depend on the noisy motion or the step, so a sampler computes it
+// once per window (Condition) and reuses it for every step (Denoise): the
+// speech reaches the decoder through the aligned cross-attention, whose output
+// is the memory's value projection alone. All (B, L, width) unless noted.
+struct DenoiserCondition {
+  at::Tensor frame;                         // template, position and conditioning-motion embeddings
+  std::vector<at::Tensor> cross;            // each decoder layer's cross-attention output
+  at::Tensor emotion_scale, emotion_shift;  // AdaLN of the decoder output: 1 + γ, β
+  at::Tensor padding;                       // (B, L) bool, or undefined
+};
+
 class DenoiserImpl : public torch::nn::Cloneable<DenoiserImpl> {
  public:
   explicit DenoiserImpl(DenoiserConfig config);
   void reset() override;
 
-  // Predicted clean motion (B, L, motion_dim).
+  // Predicted clean motion (B, L, motion_dim); Denoise(in.motion, in.steps,
+  // Condition(in)).
   at::Tensor forward(const DenoiserInputs& in);
+  // `in`'s conditioning (motion and steps unused); in training, with fresh
+  // dropout of the cross-attention at every call.
+  DenoiserCondition Condition(const DenoiserInputs& in);
+  // motion (B, L, motion_dim), steps (B,) -> predicted clean motion.
+  at::Tensor Denoise(const at::Tensor& motion, const at::Tensor& steps,
+                     const DenoiserCondition& condition);
 
   // The learned start prefix of a first window: motion (B, prefix, motion_dim)
   // and content features (B, prefix, content_dim).

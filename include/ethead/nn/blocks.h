@@ -8,6 +8,8 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
 
+#include <utility>
+
 #include "ethead/nn/options.h"
 
 namespace ethead::nn {
@@ -37,6 +39,12 @@ class AdaLayerNormImpl : public torch::nn::Cloneable<AdaLayerNormImpl> {
   // x (B, T, dim); cond (B, cond_dim) for one condition per sequence, or
   // (B, T, cond_dim) per frame -> (B, T, dim).
   at::Tensor forward(const at::Tensor& x, const at::Tensor& cond);
+
+  // forward's two halves, for a condition that stays while x changes (the
+  // emotion of a diffusion window, over all its steps): Modulation(cond) is
+  // [1 + γ(c), β(c)], each (B, 1|T, dim); Modulate(x, m) is LN(x) · m[0] + m[1].
+  std::pair<at::Tensor, at::Tensor> Modulation(const at::Tensor& cond);
+  at::Tensor Modulate(const at::Tensor& x, const std::pair<at::Tensor, at::Tensor>& m) const;
 
   int64_t dim, cond_dim;
   double eps;

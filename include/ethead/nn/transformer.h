@@ -10,6 +10,8 @@
 #include <torch/nn/modules/dropout.h>
 #include <torch/nn/modules/normalization.h>
 
+#include <vector>
+
 #include "ethead/nn/attention.h"
 
 namespace ethead::nn {
@@ -31,6 +33,14 @@ class TransformerDecoderLayerImpl : public torch::nn::Cloneable<TransformerDecod
                      const at::Tensor& tgt_key_padding_mask = {},
                      const at::Tensor& memory_key_padding_mask = {});
 
+  // An aligned-memory layer's cross-attention output depends on the memory
+  // alone: Cross(memory) (B, T, E) is it, and ForwardWithCross the layer with
+  // it in place of the memory (forward = ForwardWithCross(tgt, Cross(memory))).
+  at::Tensor Cross(const at::Tensor& memory);
+  at::Tensor ForwardWithCross(const at::Tensor& tgt, const at::Tensor& cross,
+                              const at::Tensor& tgt_mask = {},
+                              const at::Tensor& tgt_key_padding_mask = {});
+
   TransformerDecoderLayerOptions options;
   bool aligned_memory;
   MultiheadAttention self_attn{nullptr}, multihead_attn{nullptr};
@@ -40,9 +50,10 @@ class TransformerDecoderLayerImpl : public torch::nn::Cloneable<TransformerDecod
 
  private:
   at::Tensor FeedForward(const at::Tensor& x);
-  at::Tensor CrossAttention(const at::Tensor& x, const at::Tensor& memory,
-                            const at::Tensor& memory_mask,
-                            const at::Tensor& memory_key_padding_mask);
+  // The block around a cross-attention `cross(x)` of the (normed) stream x.
+  template <typename CrossFn>
+  at::Tensor Block(const at::Tensor& tgt, const CrossFn& cross, const at::Tensor& tgt_mask,
+                   const at::Tensor& tgt_key_padding_mask);
 };
 TORCH_MODULE(TransformerDecoderLayer);
 
@@ -59,6 +70,13 @@ class TransformerDecoderImpl : public torch::nn::Cloneable<TransformerDecoderImp
                      const at::Tensor& tgt_mask = {}, const at::Tensor& memory_mask = {},
                      const at::Tensor& tgt_key_padding_mask = {},
                      const at::Tensor& memory_key_padding_mask = {});
+
+  // For aligned_memory: every layer's Cross(memory), which a diffusion sampler
+  // computes once per window instead of once per step, and forward on them.
+  std::vector<at::Tensor> Cross(const at::Tensor& memory);
+  at::Tensor ForwardWithCross(const at::Tensor& tgt, const std::vector<at::Tensor>& cross,
+                              const at::Tensor& tgt_mask = {},
+                              const at::Tensor& tgt_key_padding_mask = {});
 
   TransformerDecoderLayerOptions layer_options;
   int64_t num_layers;
