@@ -49,8 +49,8 @@ int InferMain(int argc, char** argv) {
   ArgParser args(
       "ethead infer",
       "infer --checkpoint <run folder> --input <file|folder> --output <folder> "
-      "[--device auto|cpu|cuda[:N]] [--batch N] [--sampler ddpm|ddim] [--steps N] [--border-blend "
-      "N] [--seed N] "
+      "[--device auto|cpu|cuda[:N]] [--batch N] [--sampler ddpm|ddim] [--steps N] [--eta X] "
+      "[--border-blend N] [--seed N] "
       "[--bf16] [--no-cuda-graphs] [--host-noise] [--vertices] [--meshes obj|ply] [--render]",
       "Generates one FLAME sequence per audio file (<name>.npz with exp (T, 50), jaw (T, 3), "
       "neck (T, 3) axis-angle, shape (100), fps; T = round(duration x 25)), mirroring a "
@@ -65,6 +65,7 @@ int InferMain(int argc, char** argv) {
   args.AddInt("batch", &batch, "utterances sampled together (default 16)");
   args.AddString("sampler", &sampler, "ddpm (default, all steps) | ddim");
   args.AddInt("steps", &steps, "DDIM steps (default: all)");
+  args.AddDouble("eta", &o.sampler.eta, "DDIM stochasticity: 0 (default) deterministic, 1 DDPM-like");
   args.AddInt("border-blend", &border_blend,
               "blend each window's first N frames onto the frames it continues (default 0: off)");
   args.AddInt("seed", &seed, "noise seed (utterance i of a run uses seed + i)");

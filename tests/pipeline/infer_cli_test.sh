@@ -29,6 +29,10 @@ if "$ethead" infer --checkpoint "$tmp/nothing" --input "$tmp/in/a.wav" --output 
     > "$tmp/missing.log" 2>&1; then echo "missing checkpoint accepted"; exit 1; fi
 grep -q "nothing' does not exist" "$tmp/missing.log" || { cat "$tmp/missing.log"; exit 1; }
 
+if "$ethead" infer --checkpoint "$tmp/run" --input "$tmp/in/a.wav" --output "$tmp/o3" \
+    --sampler ddim --eta 1.5 > "$tmp/eta.log" 2>&1; then echo "eta 1.5 accepted"; exit 1; fi
+grep -q "'eta' must be in \[0, 1\], got 1.5" "$tmp/eta.log" || { cat "$tmp/eta.log"; exit 1; }
+
 # A long WAV streams through its windows; the output has round(duration x 25) frames.
 "$py" - "$tmp/long.wav" "$long" <<'PY'
 import sys
