@@ -36,7 +36,8 @@ int BenchMain(int argc, char** argv) {
       "50 and 10 steps at batch 1, the speech features' time per second of audio, and the "
       "peak GPU memory. Weights are random unless --checkpoint is given (speed does not "
       "depend on them). --ddpm-steps N < 500 times N steps and scales to 500 (for slow CPUs; "
-      "the JSON says so).");
+      "the JSON says so). The samplers are the paper's, without infer's border blend (one "
+      "more denoiser call per window).");
   args.AddString("checkpoint", &checkpoint, "a trained run (its config and weights)");
   args.AddString("config", &config_file, "run configuration (default configs: paper sizes)");
   args.AddRepeated("set", &sets, "override one config value");
@@ -116,11 +117,13 @@ int BenchMain(int argc, char** argv) {
     diffusion::SamplerConfig warm;
     warm.kind = "ddim";
     warm.steps = 2;
+    warm.border_blend = 0;
     const double t = TimeSeconds(
         dev, [&] { run(s); }, /*iters=*/1, /*warmups=*/1, [&] { run(warm); });
     return static_cast<double>(frames * b) / (t * scale);
   };
   diffusion::SamplerConfig ddpm;
+  ddpm.border_blend = 0;
   double scale = 1.0;
   if (ddpm_steps > 0 && ddpm_steps < cfg.schedule.num_steps) {
     // DDIM over N steps costs what N DDPM steps cost (one call per step and generator).
@@ -137,6 +140,7 @@ int BenchMain(int argc, char** argv) {
     diffusion::SamplerConfig d;
     d.kind = "ddim";
     d.steps = n;
+    d.border_blend = 0;
     out["ddim" + std::to_string(n) + "_fps_batch1"] = fps(d, 1, 1.0);
   }
   if (dev.is_cuda()) out["peak_gpu_mib"] = PeakCudaMemoryMiB(dev);

@@ -33,12 +33,12 @@ rm -rf "$OUT/run"
 echo "== 3/6 inference on the held-out speaker"
 rm -rf "$OUT/pred"
 "$E" infer --checkpoint "$OUT/run" --input "$OUT/split/test" --output "$OUT/pred" \
-    --sampler ddim --steps 25 --border-blend 4 --device cpu
+    --sampler ddim --steps 25 --device cpu
 if [ ${#WAVS[@]} -gt 0 ]; then
   mkdir -p "$OUT/yours"
   for w in "${WAVS[@]}"; do
     "$E" infer --checkpoint "$OUT/run" --input "$w" --output "$OUT/yours" --sampler ddim \
-        --steps 25 --border-blend 4 --device cpu --render
+        --steps 25 --device cpu --render
   done
 fi
 

@@ -43,7 +43,7 @@ at::Tensor ShapeBeside(const std::string& audio_path) {
 
 int InferMain(int argc, char** argv) {
   std::string checkpoint, input, output, sampler = "ddpm", meshes;
-  int64_t steps = 0, seed = 0, batch = 16, border_blend = 0;
+  int64_t steps = 0, seed = 0, batch = 16, border_blend = 4;
   bool vertices = false, render = false, bf16 = false, no_graphs = false, host_noise = false;
   pipeline::InferenceOptions o;
   ArgParser args(
@@ -65,9 +65,11 @@ int InferMain(int argc, char** argv) {
   args.AddInt("batch", &batch, "utterances sampled together (default 16)");
   args.AddString("sampler", &sampler, "ddpm (default, all steps) | ddim");
   args.AddInt("steps", &steps, "DDIM steps (default: all)");
-  args.AddDouble("eta", &o.sampler.eta, "DDIM stochasticity: 0 (default) deterministic, 1 DDPM-like");
+  args.AddDouble("eta", &o.sampler.eta,
+                 "DDIM stochasticity: 0 (default) deterministic, 1 DDPM-like");
   args.AddInt("border-blend", &border_blend,
-              "blend each window's first N frames onto the frames it continues (default 0: off)");
+              "blend each window's first N frames onto the frames it continues (default 4; 0: "
+              "off, the paper's sampler)");
   args.AddInt("seed", &seed, "noise seed (utterance i of a run uses seed + i)");
   args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
   args.AddFlag("no-cuda-graphs", &no_graphs, "run the denoiser eagerly on CUDA (no graphs)");

@@ -116,11 +116,13 @@ TEST(Generator, WindowsAreCausalAndCarryTheirPrefix) {
 // difference / weight is the same δ for every k < K). δ is p − p̂: it brings
 // the frame the network puts at the last prefix slot back onto the real one.
 TEST(Generator, BorderBlendMovesOnlyTheFirstFramesOfLaterWindows) {
+  EXPECT_EQ(SamplerConfig().border_blend, 4);  // on by default; 0 is the paper's sampler
   TalkingHeadGenerator g = TinyGenerator();
   torch::NoGradGuard ng;
   const int64_t tw = 5, n = 2 * tw, k_blend = 3;
   const SpeechFeatures sp = OneUtterance(n);
-  const SamplerConfig plain = Ddim4();
+  SamplerConfig plain = Ddim4();
+  plain.border_blend = 0;
   SamplerConfig blend = plain;
   blend.border_blend = k_blend;
   const auto a = g->Sample(sp, plain, 3), b = g->Sample(sp, blend, 3);

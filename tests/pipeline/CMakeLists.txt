@@ -10,3 +10,9 @@ add_test(NAME pipeline.infer_cli
                  ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
 set_tests_properties(pipeline.infer_cli PROPERTIES
                      PASS_REGULAR_EXPRESSION "infer_cli_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+# Window stitching of a trained tiny model against the data's own (a few minutes on 2 cores).
+add_test(NAME pipeline.window_stitching
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/stitching_test.sh $<TARGET_FILE:ethead>
+                 ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
+set_tests_properties(pipeline.window_stitching PROPERTIES
+                     PASS_REGULAR_EXPRESSION "stitching_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")

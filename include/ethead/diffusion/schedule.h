@@ -82,8 +82,9 @@ struct SamplerConfig {
   // Window borders (generator.cc): each window after the first is moved over
   // its first `border_blend` frames, fully at the first and linearly less,
   // by how far the network's own estimate of the last prefix frame is from
-  // that frame. 0 = off (the paper's sampler).
-  int64_t border_blend = 0;
+  // that frame. 0 = off, the paper's sampler; the default 4 brings the jumps at
+  // the borders to the data's own (docs/talking-head.md, "Window borders").
+  int64_t border_blend = 4;
   template <typename V>
   void Fields(V& v) {
     v("kind", kind);
