@@ -26,10 +26,10 @@ namespace ethead::diffusion::detail {
 // A copy of `net` whose linear layers (and the attention's fused input
 // projections) hold bf16 weights; `pairs` receives (net's tensor, the copy's)
 // for every parameter and buffer, for refreshing the copy. Under bf16
-// autocast the copy computes what `net` does, bit for bit (autocast's cast of
-// a weight is the same rounding), without a cast kernel per weight per step:
-// a captured graph cannot use autocast's weight cache, which is freed with its
-// scope.
+// autocast the copy multiplies with the weights autocast would use (its cast
+// is the same rounding: Denoiser.Bf16CopyRoundsOnlyTheLinearWeights), without
+// a cast kernel per weight per step: a captured graph cannot use autocast's
+// weight cache, which is freed with its scope.
 Denoiser Bf16Copy(const Denoiser& net, std::vector<std::pair<at::Tensor, at::Tensor>>* pairs);
 
 // True when this build captures CUDA graphs (CUDA and LibTorch 2.x) and `t`
