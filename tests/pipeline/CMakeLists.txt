@@ -14,5 +14,6 @@ set_tests_properties(pipeline.infer_cli PROPERTIES
 add_test(NAME pipeline.window_stitching
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/stitching_test.sh $<TARGET_FILE:ethead>
                  ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
-set_tests_properties(pipeline.window_stitching PROPERTIES
+# COST: started first, alongside the others, not alone at the end of a fresh run.
+set_tests_properties(pipeline.window_stitching PROPERTIES COST 1000
                      PASS_REGULAR_EXPRESSION "stitching_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
