@@ -105,7 +105,8 @@ int BenchMain(int argc, char** argv) {
   };
   auto fps = [&](const diffusion::SamplerConfig& s, int64_t b, double scale) {
     const auto sp = speech(b);
-    auto run = [&](const diffusion::SamplerConfig& sampler) {
+    auto run = [&](diffusion::SamplerConfig sampler) {
+      sampler.border_blend = 0;  // the paper's samplers
       train::Autocast ac(bf16 && dev.is_cuda());
       diffusion::SampleOptions o;
       o.cuda_graphs = !no_graphs;
@@ -117,13 +118,11 @@ int BenchMain(int argc, char** argv) {
     diffusion::SamplerConfig warm;
     warm.kind = "ddim";
     warm.steps = 2;
-    warm.border_blend = 0;
     const double t = TimeSeconds(
         dev, [&] { run(s); }, /*iters=*/1, /*warmups=*/1, [&] { run(warm); });
     return static_cast<double>(frames * b) / (t * scale);
   };
   diffusion::SamplerConfig ddpm;
-  ddpm.border_blend = 0;
   double scale = 1.0;
   if (ddpm_steps > 0 && ddpm_steps < cfg.schedule.num_steps) {
     // DDIM over N steps costs what N DDPM steps cost (one call per step and generator).
@@ -140,7 +139,6 @@ int BenchMain(int argc, char** argv) {
     diffusion::SamplerConfig d;
     d.kind = "ddim";
     d.steps = n;
-    d.border_blend = 0;
     out["ddim" + std::to_string(n) + "_fps_batch1"] = fps(d, 1, 1.0);
   }
   if (dev.is_cuda()) out["peak_gpu_mib"] = PeakCudaMemoryMiB(dev);

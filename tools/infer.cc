@@ -43,7 +43,7 @@ at::Tensor ShapeBeside(const std::string& audio_path) {
 
 int InferMain(int argc, char** argv) {
   std::string checkpoint, input, output, sampler = "ddpm", meshes;
-  int64_t steps = 0, seed = 0, batch = 16, border_blend = 4;
+  int64_t steps = 0, seed = 0, batch = 16;
   bool vertices = false, render = false, bf16 = false, no_graphs = false, host_noise = false;
   pipeline::InferenceOptions o;
   ArgParser args(
@@ -67,7 +67,7 @@ int InferMain(int argc, char** argv) {
   args.AddInt("steps", &steps, "DDIM steps (default: all)");
   args.AddDouble("eta", &o.sampler.eta,
                  "DDIM stochasticity: 0 (default) deterministic, 1 DDPM-like");
-  args.AddInt("border-blend", &border_blend,
+  args.AddInt("border-blend", &o.sampler.border_blend,
               "blend each window's first N frames onto the frames it continues (default 4; 0: "
               "off, the paper's sampler)");
   args.AddInt("seed", &seed, "noise seed (utterance i of a run uses seed + i)");
@@ -86,7 +86,6 @@ int InferMain(int argc, char** argv) {
   if (!args.Parse(argc, argv)) return 0;
   o.sampler.kind = sampler;
   o.sampler.steps = steps;
-  o.sampler.border_blend = border_blend;
   o.seed = static_cast<uint64_t>(seed);
   o.batch = batch;
   o.precision = bf16 ? "bf16" : "fp32";

@@ -30,14 +30,14 @@ at::Tensor WindowSlice(const at::Tensor& x, int64_t start, int64_t prefix, int64
   return at::cat(parts, 1);
 }
 
-// Captured steps, keyed by (generator, batch, which optional inputs, autocast,
+// Captured steps, keyed by (generator, batch, padding mask or none, autocast,
 // device), each with the parameter addresses it was captured with: a graph
 // reads its weights where they were, so moved or replaced parameters make it
 // stale and it is captured again. Weights changed in place (their version
 // counters moved) reach a graph's bf16 copy of the network by Refresh.
 struct TalkingHeadGeneratorImpl::GraphCache {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  using Key = std::tuple<int, int64_t, int, bool, int>;
+  using Key = std::tuple<int, int64_t, bool, bool, int>;
   struct Entry {
     std::vector<const void*> weights;
     std::vector<int64_t> versions;
@@ -45,14 +45,12 @@ struct TalkingHeadGeneratorImpl::GraphCache {
   };
   std::map<Key, Entry> entries;
 
-  // `net`'s graph (`which`: 0 face, 1 head) for windows like `base`, captured
-  // on first use or when stale, with `steps` uploaded.
-  detail::GraphedStep& Get(int which, Denoiser& net, const DenoiserInputs& base,
+  // `net`'s graph (`which`: 0 face, 1 head) for windows conditioned like `c`,
+  // captured on first use or when stale, with `steps` uploaded.
+  detail::GraphedStep& Get(int which, Denoiser& net, const DenoiserCondition& c,
                            const at::Tensor& x_T, const std::vector<SamplerStep>& steps) {
     const bool autocast = at::autocast::is_autocast_enabled(at::kCUDA);
-    const int inputs = (base.enhancement.defined() ? 1 : 0) | (base.cond_motion.defined() ? 2 : 0) |
-                       (base.padding.defined() ? 4 : 0);
-    const Key key{which, x_T.size(0), inputs, autocast, x_T.device().index()};
+    const Key key{which, x_T.size(0), c.padding.defined(), autocast, x_T.device().index()};
     std::vector<const void*> weights;
     std::vector<int64_t> versions;
     for (const auto& list : {net->parameters(), net->buffers()}) {
@@ -64,7 +62,7 @@ struct TalkingHeadGeneratorImpl::GraphCache {
     auto& e = entries[key];
     if (!e.step || e.weights != weights) {
       e.step.reset();  // free the stale graph's memory before capturing anew
-      e.step = std::make_unique<detail::GraphedStep>(net, base);
+      e.step = std::make_unique<detail::GraphedStep>(net, c);
       e.weights = std::move(weights);
     } else if (e.versions != versions) {
       e.step->Refresh();
@@ -106,11 +104,10 @@ void TalkingHeadGeneratorImpl::reset() {
 at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
                                                   const std::vector<SamplerStep>& steps,
                                                   const at::Tensor& prefix_motion,
-                                                  const DenoiserInputs& base, const at::Tensor& x_T,
+                                                  const DenoiserCondition& c, const at::Tensor& x_T,
                                                   const NoiseFn& noise) {
   const int64_t b = x_T.size(0), tp = net->config.prefix, tw = net->config.window;
   at::Tensor x = x_T;
-  const DenoiserCondition c = net->Condition(base);  // the same for every step
   for (const auto& s : steps) {
     const at::Tensor motion = at::cat({prefix_motion, x}, 1);
     const at::Tensor t = at::full({b}, s.t, x.options().dtype(at::kLong));
@@ -123,30 +120,31 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
 at::Tensor TalkingHeadGeneratorImpl::SampleWindowGraphed(int which, Denoiser& net,
                                                          const std::vector<SamplerStep>& steps,
                                                          const at::Tensor& prefix_motion,
-                                                         const DenoiserInputs& base,
+                                                         const DenoiserCondition& condition,
                                                          const at::Tensor& x_T,
                                                          const NoiseFn& noise) {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  return graphs_->Get(which, net, base, x_T, steps).Run(prefix_motion, base, x_T, steps, noise);
+  return graphs_->Get(which, net, condition, x_T, steps)
+      .Run(prefix_motion, condition, x_T, steps, noise);
 #else
   (void)which;
-  return SampleWindow(net, steps, prefix_motion, base, x_T, noise);
+  return SampleWindow(net, steps, prefix_motion, condition, x_T, noise);
 #endif
 }
 
 std::pair<at::Tensor, at::Tensor> TalkingHeadGeneratorImpl::SampleHeadAndNextFaceGraphed(
     const std::vector<SamplerStep>& steps, const at::Tensor& head_prefix,
-    const DenoiserInputs& head_in, const at::Tensor& head_T, const at::Tensor& face_prefix,
-    const DenoiserInputs& face_in, const at::Tensor& face_T, const NoiseFn& noise) {
+    const DenoiserCondition& head_c, const at::Tensor& head_T, const at::Tensor& face_prefix,
+    const DenoiserCondition& face_c, const at::Tensor& face_T, const NoiseFn& noise) {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  detail::GraphedWindow h{&graphs_->Get(1, head, head_in, head_T, steps), head_prefix, head_T,
-                          head_in};
-  detail::GraphedWindow f{&graphs_->Get(0, face, face_in, face_T, steps), face_prefix, face_T,
-                          face_in};
+  detail::GraphedWindow h{&graphs_->Get(1, head, head_c, head_T, steps), head_prefix, head_T,
+                          head_c};
+  detail::GraphedWindow f{&graphs_->Get(0, face, face_c, face_T, steps), face_prefix, face_T,
+                          face_c};
   return detail::RunConcurrently(h, f, steps, noise);
 #else
-  return {SampleWindow(head, steps, head_prefix, head_in, head_T, noise),
-          SampleWindow(face, steps, face_prefix, face_in, face_T, noise)};
+  return {SampleWindow(head, steps, head_prefix, head_c, head_T, noise),
+          SampleWindow(face, steps, face_prefix, face_c, face_T, noise)};
 #endif
 }
 
@@ -204,9 +202,9 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   const bool graphed = options.cuda_graphs && detail::CudaGraphsAvailable(sp.content) &&
                        !at::GradMode::is_enabled() && !is_training();
   auto sample_window = [&](int which, Denoiser& net, const at::Tensor& prefix_motion,
-                           const DenoiserInputs& in, const at::Tensor& x_T) {
-    return graphed ? SampleWindowGraphed(which, net, steps, prefix_motion, in, x_T, randn)
-                   : SampleWindow(net, steps, prefix_motion, in, x_T, randn);
+                           const DenoiserCondition& c, const at::Tensor& x_T) {
+    return graphed ? SampleWindowGraphed(which, net, steps, prefix_motion, c, x_T, randn)
+                   : SampleWindow(net, steps, prefix_motion, c, x_T, randn);
   };
 
   // (B, windows · T_w) bool on the device, true = a real frame: frames past an
@@ -259,7 +257,8 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   // window (k < K) is moved by δ·(1 − k/K), so the first frame continues from
   // p as the network continues from p̂ (an offset blend, as inertialization
   // in character animation). p̂ comes from one more denoiser
-  // call on the finished window at the last sampler step's t (no noise drawn).
+  // call on the finished window at the last sampler step's t (no noise drawn),
+  // on the window's condition.
   const int64_t blend = std::min<int64_t>(sampler.border_blend, tw);
   at::Tensor blend_weights;
   if (blend > 0)
@@ -268,42 +267,47 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
             .clamp_min(0.0)
             .view({1, tw, 1})
             .to(dev);
-  auto blended = [&](Denoiser& net, const at::Tensor& prefix, DenoiserInputs in,
+  auto blended = [&](Denoiser& net, const at::Tensor& prefix, const DenoiserCondition& c,
                      const at::Tensor& x) {
     if (blend == 0 || tp == 0) return x;
-    in.motion = at::cat({prefix, x}, 1);
-    in.steps = at::full({b}, steps.back().t, x.options().dtype(at::kLong));
-    const at::Tensor p_hat = net(in).narrow(1, tp - 1, 1).to(x.scalar_type());
+    const at::Tensor t = at::full({b}, steps.back().t, x.options().dtype(at::kLong));
+    const at::Tensor p_hat =
+        net->Denoise(at::cat({prefix, x}, 1), t, c).narrow(1, tp - 1, 1).to(x.scalar_type());
     return x + (prefix.narrow(1, tp - 1, 1) - p_hat) * blend_weights;
   };
 
   // Face window w + 1 needs only face window w, so with graphs it runs
   // together with head window w (RunConcurrently); eagerly, one after the
   // other. The noise is drawn in the same order either way: face 0, head 0,
-  // face 1, head 1, ...
+  // face 1, head 1, ... Each window's conditioning is computed once
+  // (Denoiser::Condition), for its sampling and its border blend.
   at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
   std::vector<at::Tensor> face_out, head_out;
   DenoiserInputs face_in = face_inputs(0);
-  at::Tensor f = sample_window(0, face, face_prefix, face_in, face_T);
+  at::Tensor f = sample_window(0, face, face_prefix, face->Condition(face_in), face_T);
   for (int64_t w = 0; w < windows; ++w) {
-    const DenoiserInputs head_in = head_inputs(w, face_in, face_prefix, f);
+    const DenoiserCondition head_c = head->Condition(head_inputs(w, face_in, face_prefix, f));
     const at::Tensor next_face_prefix = tp > 0 ? f.narrow(1, tw - tp, tp) : face_prefix;
     at::Tensor h, next_f;
     DenoiserInputs next_face_in;
-    if (w + 1 < windows) next_face_in = face_inputs(w + 1);
+    DenoiserCondition next_face_c;
+    if (w + 1 < windows) {
+      next_face_in = face_inputs(w + 1);
+      next_face_c = face->Condition(next_face_in);
+    }
     if (w + 1 == windows) {
-      h = sample_window(1, head, head_prefix, head_in, head_T);
+      h = sample_window(1, head, head_prefix, head_c, head_T);
     } else if (graphed && options.overlap_windows) {
       std::tie(h, next_f) = SampleHeadAndNextFaceGraphed(
-          steps, head_prefix, head_in, head_T, next_face_prefix, next_face_in, face_T, randn);
+          steps, head_prefix, head_c, head_T, next_face_prefix, next_face_c, face_T, randn);
     } else {
-      h = sample_window(1, head, head_prefix, head_in, head_T);
-      next_f = sample_window(0, face, next_face_prefix, next_face_in, face_T);
+      h = sample_window(1, head, head_prefix, head_c, head_T);
+      next_f = sample_window(0, face, next_face_prefix, next_face_c, face_T);
     }
     // Every window but the first continues real frames: blend its border
     // (the first's prefix is the learned start).
-    if (w > 0) h = blended(head, head_prefix, head_in, h);
-    if (next_f.defined()) next_f = blended(face, next_face_prefix, next_face_in, next_f);
+    if (w > 0) h = blended(head, head_prefix, head_c, h);
+    if (next_f.defined()) next_f = blended(face, next_face_prefix, next_face_c, next_f);
     face_out.push_back(f);
     head_out.push_back(h);
     if (tp > 0) head_prefix = h.narrow(1, tw - tp, tp);

@@ -106,7 +106,7 @@ void CopyInto(DenoiserCondition& dst, const DenoiserCondition& src) {
 
 }  // namespace
 
-GraphedStep::GraphedStep(Denoiser net, const DenoiserInputs& like) : impl_(new Impl) {
+GraphedStep::GraphedStep(Denoiser net, const DenoiserCondition& like) : impl_(new Impl) {
   Impl& g = *impl_;
 #if TORCH_VERSION_MAJOR > 2 || TORCH_VERSION_MINOR >= 4
   const bool bf16 = at::autocast::is_autocast_enabled(at::kCUDA) &&
@@ -118,11 +118,11 @@ GraphedStep::GraphedStep(Denoiser net, const DenoiserInputs& like) : impl_(new I
   g.net = bf16 ? Bf16Copy(net, &g.copied) : std::move(net);
   c10::InferenceMode inference;
   const auto& cfg = g.net->config;
-  g.b = like.content.size(0);
+  g.b = like.frame.size(0);
   g.tp = cfg.prefix;
   g.tw = cfg.window;
-  const auto opts = like.content.options().dtype(at::kFloat);
-  g.cond = Like(g.net->Condition(like));
+  const auto opts = like.frame.options().dtype(at::kFloat);
+  g.cond = Like(like);
   g.prefix = at::zeros({g.b, g.tp, cfg.motion_dim}, opts);
   g.x = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
   g.noise = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
@@ -184,11 +184,11 @@ void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
   g.uploaded = steps;
 }
 
-void GraphedStep::Load(const at::Tensor& prefix_motion, const DenoiserInputs& base,
+void GraphedStep::Load(const at::Tensor& prefix_motion, const DenoiserCondition& condition,
                        const at::Tensor& x_T) {
   c10::InferenceMode inference;
   Impl& g = *impl_;
-  CopyInto(g.cond, g.net->Condition(base));
+  CopyInto(g.cond, condition);
   g.prefix.copy_(prefix_motion);
   g.x.copy_(x_T);
   g.index.zero_();
@@ -205,10 +205,10 @@ at::Tensor GraphedStep::Result() const {
   return impl_->x.clone();
 }
 
-at::Tensor GraphedStep::Run(const at::Tensor& prefix_motion, const DenoiserInputs& base,
+at::Tensor GraphedStep::Run(const at::Tensor& prefix_motion, const DenoiserCondition& condition,
                             const at::Tensor& x_T, const std::vector<SamplerStep>& steps,
                             const NoiseFn& noise) {
-  Load(prefix_motion, base, x_T);
+  Load(prefix_motion, condition, x_T);
   for (const auto& s : steps) Replay(s.c_noise != 0 ? noise(x_T.sizes()) : at::Tensor());
   return Result();
 }
@@ -218,8 +218,8 @@ std::pair<at::Tensor, at::Tensor> RunConcurrently(const GraphedWindow& first,
                                                   const std::vector<SamplerStep>& steps,
                                                   const GraphedStep::NoiseFn& noise) {
   const c10::cuda::CUDAStream current = c10::cuda::getCurrentCUDAStream();
-  first.step->Load(first.prefix_motion, first.base, first.x_T);
-  second.step->Load(second.prefix_motion, second.base, second.x_T);
+  first.step->Load(first.prefix_motion, first.condition, first.x_T);
+  second.step->Load(second.prefix_motion, second.condition, second.x_T);
   // `first`'s noise up front, on the current stream: its tensors stay alive
   // (and their memory unused by the current stream) until the join below.
   std::vector<at::Tensor> z1;

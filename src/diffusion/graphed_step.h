@@ -40,9 +40,9 @@ bool CudaGraphsAvailable(const at::Tensor& t);
 class GraphedStep {
  public:
   using NoiseFn = std::function<at::Tensor(at::IntArrayRef)>;
-  // Captures `net`'s step for windows shaped like `like` (a DenoiserInputs of
-  // one window, motion and steps aside), under the autocast state in effect.
-  GraphedStep(Denoiser net, const DenoiserInputs& like);
+  // Captures `net`'s step for windows whose conditioning is shaped like `like`
+  // (net->Condition of one window), under the autocast state in effect.
+  GraphedStep(Denoiser net, const DenoiserCondition& like);
   ~GraphedStep();
   GraphedStep(const GraphedStep&) = delete;
   GraphedStep& operator=(const GraphedStep&) = delete;
@@ -54,14 +54,16 @@ class GraphedStep {
   // Uploads the sampler's timesteps and coefficients (only when they changed).
   void SetSteps(const std::vector<SamplerStep>& steps);
   // Runs the uploaded steps over one window; same contract as the eager loop.
-  at::Tensor Run(const at::Tensor& prefix_motion, const DenoiserInputs& base, const at::Tensor& x_T,
-                 const std::vector<SamplerStep>& steps, const NoiseFn& noise);
+  at::Tensor Run(const at::Tensor& prefix_motion, const DenoiserCondition& condition,
+                 const at::Tensor& x_T, const std::vector<SamplerStep>& steps,
+                 const NoiseFn& noise);
 
   // Run's parts, on the current stream: Load copies a window's conditioning,
   // prefix and x_T into the graph's buffers and resets the step counter;
   // Replay runs the next step (`z` its noise, undefined where the step draws
   // none); Result is a copy of x after the last replay.
-  void Load(const at::Tensor& prefix_motion, const DenoiserInputs& base, const at::Tensor& x_T);
+  void Load(const at::Tensor& prefix_motion, const DenoiserCondition& condition,
+            const at::Tensor& x_T);
   void Replay(const at::Tensor& z);
   at::Tensor Result() const;
 
@@ -79,7 +81,7 @@ class GraphedStep {
 struct GraphedWindow {
   GraphedStep* step = nullptr;
   at::Tensor prefix_motion, x_T;
-  DenoiserInputs base;
+  DenoiserCondition condition;
 };
 std::pair<at::Tensor, at::Tensor> RunConcurrently(const GraphedWindow& first,
                                                   const GraphedWindow& second,

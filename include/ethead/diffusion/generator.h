@@ -83,21 +83,22 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
   using NoiseFn = std::function<at::Tensor(at::IntArrayRef)>;
   // One reverse process of `net` over one window: x_T (B, T_w, D) to the
   // clean window (B, T_w, D), conditioned on `prefix_motion` (B, T_p, D) and
-  // the rest of `base`.
+  // the window's `condition` (net->Condition of its inputs).
   at::Tensor SampleWindow(Denoiser& net, const std::vector<SamplerStep>& steps,
-                          const at::Tensor& prefix_motion, const DenoiserInputs& base,
+                          const at::Tensor& prefix_motion, const DenoiserCondition& condition,
                           const at::Tensor& x_T, const NoiseFn& noise);
   // The same through a captured CUDA graph of `net`'s step (`which`: 0 face, 1 head).
   at::Tensor SampleWindowGraphed(int which, Denoiser& net, const std::vector<SamplerStep>& steps,
-                                 const at::Tensor& prefix_motion, const DenoiserInputs& base,
-                                 const at::Tensor& x_T, const NoiseFn& noise);
+                                 const at::Tensor& prefix_motion,
+                                 const DenoiserCondition& condition, const at::Tensor& x_T,
+                                 const NoiseFn& noise);
 
   // Head window w and face window w + 1 through their graphs at once, on two
   // streams; returns (head, face), equal to running them one after the other.
   std::pair<at::Tensor, at::Tensor> SampleHeadAndNextFaceGraphed(
       const std::vector<SamplerStep>& steps, const at::Tensor& head_prefix,
-      const DenoiserInputs& head_in, const at::Tensor& head_T, const at::Tensor& face_prefix,
-      const DenoiserInputs& face_in, const at::Tensor& face_T, const NoiseFn& noise);
+      const DenoiserCondition& head_c, const at::Tensor& head_T, const at::Tensor& face_prefix,
+      const DenoiserCondition& face_c, const at::Tensor& face_T, const NoiseFn& noise);
 
   struct GraphCache;  // CUDA graphs of the denoiser steps (generator.cc)
   std::shared_ptr<GraphCache> graphs_;
