@@ -15,7 +15,6 @@
 #include "ethead/core/logging.h"
 #include "ethead/core/system_info.h"
 #include "ethead/data/speech_features.h"
-#include "ethead/train/autocast.h"
 #include "ethead/train/trainer.h"
 
 namespace ethead::tools {
@@ -45,7 +44,7 @@ int BenchMain(int argc, char** argv) {
   args.AddDouble("seconds", &seconds, "utterance length (default 10)");
   args.AddInt("utterances", &utterances, "utterances of the batched run (default 256)");
   args.AddInt("ddpm-steps", &ddpm_steps, "time only this many DDPM steps and scale (default all)");
-  args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
+  args.AddFlag("bf16", &bf16, "run the denoisers in bfloat16 on CUDA");
   args.AddFlag("no-cuda-graphs", &no_graphs, "run the denoiser eagerly on CUDA (no graphs)");
   args.AddFlag("no-overlap", &no_overlap,
                "with graphs, run the face and head windows one after the other");
@@ -107,8 +106,8 @@ int BenchMain(int argc, char** argv) {
     const auto sp = speech(b);
     auto run = [&](diffusion::SamplerConfig sampler) {
       sampler.border_blend = 0;  // the paper's samplers
-      train::Autocast ac(bf16 && dev.is_cuda());
       diffusion::SampleOptions o;
+      o.bf16 = bf16 && dev.is_cuda();
       o.cuda_graphs = !no_graphs;
       o.overlap_windows = !no_overlap;
       model->generator()->Sample(sp, sampler, o);

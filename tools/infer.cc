@@ -71,7 +71,7 @@ int InferMain(int argc, char** argv) {
               "blend each window's first N frames onto the frames it continues (default 4; 0: "
               "off, the paper's sampler)");
   args.AddInt("seed", &seed, "noise seed (utterance i of a run uses seed + i)");
-  args.AddFlag("bf16", &bf16, "bfloat16 autocast on CUDA");
+  args.AddFlag("bf16", &bf16, "run the denoisers in bfloat16 on CUDA");
   args.AddFlag("no-cuda-graphs", &no_graphs, "run the denoiser eagerly on CUDA (no graphs)");
   args.AddFlag("host-noise", &host_noise,
                "draw the noise on the CPU: a seed gives the same noise on every device");

@@ -30,17 +30,63 @@ at::Tensor WindowSlice(const at::Tensor& x, int64_t start, int64_t prefix, int64
   return at::cat(parts, 1);
 }
 
-// Captured steps, keyed by (generator, batch, padding mask or none, autocast,
-// device), each with the parameter addresses it was captured with: a graph
-// reads its weights where they were, so moved or replaced parameters make it
-// stale and it is captured again. Weights changed in place (their version
-// counters moved) reach a graph's bf16 copy of the network by Refresh.
+namespace {
+
+// Where a network's parameters and buffers live, and their version counters.
+struct WeightState {
+  std::vector<const void*> where;
+  std::vector<int64_t> versions;
+};
+
+WeightState StateOf(const Denoiser& net) {
+  WeightState s;
+  for (const auto& list : {net->parameters(), net->buffers()}) {
+    for (const auto& t : list) {
+      s.where.push_back(t.data_ptr());
+      s.versions.push_back(t.is_inference() ? 0 : t._version());  // inference tensors keep none
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+// The bf16 copies of the two denoisers (SampleOptions::bf16), made on first
+// use. Moved or replaced weights make a copy anew; weights changed in place
+// (their version counters moved: an optimizer's step) are copied into it, so
+// its own tensors stay where a captured graph reads them.
+struct TalkingHeadGeneratorImpl::Bf16Copies {
+  struct Entry {
+    WeightState source;
+    Denoiser net{nullptr};
+    std::vector<std::pair<at::Tensor, at::Tensor>> pairs;  // (source tensor, copy's)
+  };
+  Entry entries[2];  // face, head
+
+  Denoiser Get(int which, const Denoiser& source) {
+    Entry& e = entries[which];
+    WeightState now = StateOf(source);
+    if (!e.net || e.source.where != now.where) {
+      e.net = detail::Bf16Copy(source, &e.pairs);
+    } else if (e.source.versions != now.versions) {
+      c10::InferenceMode inference;
+      for (auto& [from, to] : e.pairs) to.copy_(from);
+    }
+    e.source = std::move(now);
+    return e.net;
+  }
+};
+
+// Captured steps, keyed by (generator, batch, padding mask or none, the
+// network's precision, autocast, device), each with the weight addresses it
+// was captured with: a graph reads its weights where they were, so moved or
+// replaced weights make it stale and it is captured again (weights changed in
+// place are read as they are).
 struct TalkingHeadGeneratorImpl::GraphCache {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  using Key = std::tuple<int, int64_t, bool, bool, int>;
+  using Key = std::tuple<int, int64_t, bool, at::ScalarType, bool, int>;
   struct Entry {
     std::vector<const void*> weights;
-    std::vector<int64_t> versions;
     std::unique_ptr<detail::GraphedStep> step;
   };
   std::map<Key, Entry> entries;
@@ -49,25 +95,19 @@ struct TalkingHeadGeneratorImpl::GraphCache {
   // captured on first use or when stale, with `steps` uploaded.
   detail::GraphedStep& Get(int which, Denoiser& net, const DenoiserCondition& c,
                            const at::Tensor& x_T, const std::vector<SamplerStep>& steps) {
-    const bool autocast = at::autocast::is_autocast_enabled(at::kCUDA);
-    const Key key{which, x_T.size(0), c.padding.defined(), autocast, x_T.device().index()};
-    std::vector<const void*> weights;
-    std::vector<int64_t> versions;
-    for (const auto& list : {net->parameters(), net->buffers()}) {
-      for (const auto& t : list) {
-        weights.push_back(t.data_ptr());
-        versions.push_back(t.is_inference() ? 0 : t._version());  // inference tensors keep none
-      }
-    }
+    const Key key{which,
+                  x_T.size(0),
+                  c.padding.defined(),
+                  net->motion_proj->weight.scalar_type(),
+                  at::autocast::is_autocast_enabled(at::kCUDA),
+                  x_T.device().index()};
+    std::vector<const void*> weights = StateOf(net).where;
     auto& e = entries[key];
     if (!e.step || e.weights != weights) {
       e.step.reset();  // free the stale graph's memory before capturing anew
       e.step = std::make_unique<detail::GraphedStep>(net, c);
       e.weights = std::move(weights);
-    } else if (e.versions != versions) {
-      e.step->Refresh();
     }
-    e.versions = std::move(versions);
     e.step->SetSteps(steps);
     return *e.step;
   }
@@ -99,6 +139,7 @@ void TalkingHeadGeneratorImpl::reset() {
   face = register_module("face", Denoiser(face_config));
   head = register_module("head", Denoiser(head_config));
   graphs_ = std::make_shared<GraphCache>();  // a clone captures its own
+  bf16_ = std::make_shared<Bf16Copies>();
 }
 
 at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
@@ -111,7 +152,7 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
   for (const auto& s : steps) {
     const at::Tensor motion = at::cat({prefix_motion, x}, 1);
     const at::Tensor t = at::full({b}, s.t, x.options().dtype(at::kLong));
-    at::Tensor x0 = net->Denoise(motion, t, c).narrow(1, tp, tw);
+    at::Tensor x0 = detail::DenoiseInOwnPrecision(net, motion, t, c).narrow(1, tp, tw);
     x = ApplyStep(s, x, x0, s.c_noise != 0 ? noise(x.sizes()) : at::Tensor());
   }
   return x;
@@ -133,18 +174,19 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindowGraphed(int which, Denoiser& ne
 }
 
 std::pair<at::Tensor, at::Tensor> TalkingHeadGeneratorImpl::SampleHeadAndNextFaceGraphed(
-    const std::vector<SamplerStep>& steps, const at::Tensor& head_prefix,
-    const DenoiserCondition& head_c, const at::Tensor& head_T, const at::Tensor& face_prefix,
-    const DenoiserCondition& face_c, const at::Tensor& face_T, const NoiseFn& noise) {
+    const std::vector<SamplerStep>& steps, Denoiser& head_net, const at::Tensor& head_prefix,
+    const DenoiserCondition& head_c, const at::Tensor& head_T, Denoiser& face_net,
+    const at::Tensor& face_prefix, const DenoiserCondition& face_c, const at::Tensor& face_T,
+    const NoiseFn& noise) {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  detail::GraphedWindow h{&graphs_->Get(1, head, head_c, head_T, steps), head_prefix, head_T,
+  detail::GraphedWindow h{&graphs_->Get(1, head_net, head_c, head_T, steps), head_prefix, head_T,
                           head_c};
-  detail::GraphedWindow f{&graphs_->Get(0, face, face_c, face_T, steps), face_prefix, face_T,
+  detail::GraphedWindow f{&graphs_->Get(0, face_net, face_c, face_T, steps), face_prefix, face_T,
                           face_c};
   return detail::RunConcurrently(h, f, steps, noise);
 #else
-  return {SampleWindow(head, steps, head_prefix, head_c, head_T, noise),
-          SampleWindow(face, steps, face_prefix, face_c, face_T, noise)};
+  return {SampleWindow(head_net, steps, head_prefix, head_c, head_T, noise),
+          SampleWindow(face_net, steps, face_prefix, face_c, face_T, noise)};
 #endif
 }
 
@@ -201,8 +243,18 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   // Graphs capture inference only: no autograd, no dropout.
   const bool graphed = options.cuda_graphs && detail::CudaGraphsAvailable(sp.content) &&
                        !at::GradMode::is_enabled() && !is_training();
-  auto sample_window = [&](int which, Denoiser& net, const at::Tensor& prefix_motion,
-                           const DenoiserCondition& c, const at::Tensor& x_T) {
+  // The networks the steps run: the denoisers, or their bf16 copies. A
+  // window's conditioning comes from the denoiser itself, once per window, in
+  // the precision of the network that runs its steps.
+  Denoiser face_run = options.bf16 ? bf16_->Get(0, face) : face;
+  Denoiser head_run = options.bf16 ? bf16_->Get(1, head) : head;
+  auto condition = [&](Denoiser& net, const DenoiserInputs& in) {
+    const DenoiserCondition c = net->Condition(in);
+    return options.bf16 ? detail::CastCondition(c, at::kBFloat16) : c;
+  };
+  auto sample_window = [&](int which, const at::Tensor& prefix_motion, const DenoiserCondition& c,
+                           const at::Tensor& x_T) {
+    Denoiser& net = which == 0 ? face_run : head_run;
     return graphed ? SampleWindowGraphed(which, net, steps, prefix_motion, c, x_T, randn)
                    : SampleWindow(net, steps, prefix_motion, c, x_T, randn);
   };
@@ -272,7 +324,7 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     if (blend == 0 || tp == 0) return x;
     const at::Tensor t = at::full({b}, steps.back().t, x.options().dtype(at::kLong));
     const at::Tensor p_hat =
-        net->Denoise(at::cat({prefix, x}, 1), t, c).narrow(1, tp - 1, 1).to(x.scalar_type());
+        detail::DenoiseInOwnPrecision(net, at::cat({prefix, x}, 1), t, c).narrow(1, tp - 1, 1);
     return x + (prefix.narrow(1, tp - 1, 1) - p_hat) * blend_weights;
   };
 
@@ -284,30 +336,31 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
   std::vector<at::Tensor> face_out, head_out;
   DenoiserInputs face_in = face_inputs(0);
-  at::Tensor f = sample_window(0, face, face_prefix, face->Condition(face_in), face_T);
+  at::Tensor f = sample_window(0, face_prefix, condition(face, face_in), face_T);
   for (int64_t w = 0; w < windows; ++w) {
-    const DenoiserCondition head_c = head->Condition(head_inputs(w, face_in, face_prefix, f));
+    const DenoiserCondition head_c = condition(head, head_inputs(w, face_in, face_prefix, f));
     const at::Tensor next_face_prefix = tp > 0 ? f.narrow(1, tw - tp, tp) : face_prefix;
     at::Tensor h, next_f;
     DenoiserInputs next_face_in;
     DenoiserCondition next_face_c;
     if (w + 1 < windows) {
       next_face_in = face_inputs(w + 1);
-      next_face_c = face->Condition(next_face_in);
+      next_face_c = condition(face, next_face_in);
     }
     if (w + 1 == windows) {
-      h = sample_window(1, head, head_prefix, head_c, head_T);
+      h = sample_window(1, head_prefix, head_c, head_T);
     } else if (graphed && options.overlap_windows) {
-      std::tie(h, next_f) = SampleHeadAndNextFaceGraphed(
-          steps, head_prefix, head_c, head_T, next_face_prefix, next_face_c, face_T, randn);
+      std::tie(h, next_f) =
+          SampleHeadAndNextFaceGraphed(steps, head_run, head_prefix, head_c, head_T, face_run,
+                                       next_face_prefix, next_face_c, face_T, randn);
     } else {
-      h = sample_window(1, head, head_prefix, head_c, head_T);
-      next_f = sample_window(0, face, next_face_prefix, next_face_c, face_T);
+      h = sample_window(1, head_prefix, head_c, head_T);
+      next_f = sample_window(0, next_face_prefix, next_face_c, face_T);
     }
     // Every window but the first continues real frames: blend its border
     // (the first's prefix is the learned start).
-    if (w > 0) h = blended(head, head_prefix, head_c, h);
-    if (next_f.defined()) next_f = blended(face, next_face_prefix, next_face_c, next_f);
+    if (w > 0) h = blended(head_run, head_prefix, head_c, h);
+    if (next_f.defined()) next_f = blended(face_run, next_face_prefix, next_face_c, next_f);
     face_out.push_back(f);
     head_out.push_back(h);
     if (tp > 0) head_prefix = h.narrow(1, tw - tp, tp);

@@ -4,6 +4,7 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <ATen/autocast_mode.h>
 #include <c10/core/InferenceMode.h>
+#include <c10/core/impl/LocalDispatchKeySet.h>
 
 #include <algorithm>
 
@@ -22,22 +23,15 @@ Denoiser Bf16Copy(const Denoiser& net, std::vector<std::pair<at::Tensor, at::Ten
   c10::InferenceMode normal_tensors(false);  // set_data needs them
   at::NoGradGuard no_grad;
   // clone() runs reset(), which draws initial weights from the global CPU
-  // generator: put its state back, so a capture in the middle of training
+  // generator: put its state back, so a copy made in the middle of training
   // (a validation) leaves the training's random stream alone.
   at::Generator cpu = at::detail::getDefaultCPUGenerator();
   const at::Tensor cpu_state = cpu.get_state();
   auto copy = std::dynamic_pointer_cast<DenoiserImpl>(net->clone());
   cpu.set_state(cpu_state);
-  auto to_bf16 = [](at::Tensor& t) {
-    if (t.defined()) t.set_data(t.to(at::kBFloat16));
-  };
-  for (const auto& m : copy->modules(/*include_self=*/false)) {
-    if (auto* linear = m->as<torch::nn::LinearImpl>()) {
-      to_bf16(linear->weight);
-      to_bf16(linear->bias);
-    } else if (auto* attention = m->as<nn::MultiheadAttentionImpl>()) {
-      to_bf16(attention->in_proj_weight);
-      to_bf16(attention->in_proj_bias);
+  for (const auto& list : {copy->parameters(), copy->buffers()}) {
+    for (at::Tensor t : list) {
+      if (t.is_floating_point()) t.set_data(t.to(at::kBFloat16));
     }
   }
   pairs->clear();
@@ -47,14 +41,33 @@ Denoiser Bf16Copy(const Denoiser& net, std::vector<std::pair<at::Tensor, at::Ten
   return Denoiser(copy);
 }
 
+DenoiserCondition CastCondition(const DenoiserCondition& c, at::ScalarType dtype) {
+  auto cast = [&](const at::Tensor& t) {
+    return t.defined() && t.is_floating_point() ? t.to(dtype) : t;
+  };
+  DenoiserCondition out;
+  out.frame = cast(c.frame);
+  for (const auto& t : c.cross) out.cross.push_back(cast(t));
+  out.emotion_scale = cast(c.emotion_scale);
+  out.emotion_shift = cast(c.emotion_shift);
+  out.padding = c.padding;
+  return out;
+}
+
+at::Tensor DenoiseInOwnPrecision(Denoiser& net, const at::Tensor& motion, const at::Tensor& steps,
+                                 const DenoiserCondition& c) {
+  const at::ScalarType dtype = net->motion_proj->weight.scalar_type();
+  if (dtype == motion.scalar_type()) return net->Denoise(motion, steps, c).to(at::kFloat);
+  c10::impl::ExcludeDispatchKeyGuard no_autocast(c10::autocast_dispatch_keyset);
+  return net->Denoise(motion.to(dtype), steps, c).to(at::kFloat);
+}
+
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
 
 bool CudaGraphsAvailable(const at::Tensor& t) { return t.defined() && t.is_cuda(); }
 
 struct GraphedStep::Impl {
-  Denoiser net{nullptr};  // what the graph runs: the caller's network, or its bf16 copy
-  // With the copy: (caller's tensor, the copy's), parameters and buffers.
-  std::vector<std::pair<at::Tensor, at::Tensor>> copied;
+  Denoiser net{nullptr};  // what the graph runs (in its own precision)
   int64_t b = 0, tp = 0, tw = 0;
   DenoiserCondition cond;  // conditioning buffers of one window
   at::Tensor prefix, x, noise;
@@ -69,7 +82,7 @@ struct GraphedStep::Impl {
     const at::Tensor motion = at::cat({prefix, x}, 1);
     const at::Tensor steps = t_table.index_select(0, index).expand({b});
     const at::Tensor c = coef_table.index_select(0, index).reshape({3});
-    const at::Tensor x0 = net->Denoise(motion, steps, cond).narrow(1, tp, tw);
+    const at::Tensor x0 = DenoiseInOwnPrecision(net, motion, steps, cond).narrow(1, tp, tw);
     x.copy_(x * c[0] + x0 * c[1] + noise * c[2]);
     index.add_(1);
   }
@@ -108,14 +121,7 @@ void CopyInto(DenoiserCondition& dst, const DenoiserCondition& src) {
 
 GraphedStep::GraphedStep(Denoiser net, const DenoiserCondition& like) : impl_(new Impl) {
   Impl& g = *impl_;
-#if TORCH_VERSION_MAJOR > 2 || TORCH_VERSION_MINOR >= 4
-  const bool bf16 = at::autocast::is_autocast_enabled(at::kCUDA) &&
-                    at::autocast::get_autocast_dtype(at::kCUDA) == at::kBFloat16;
-#else
-  const bool bf16 =
-      at::autocast::is_enabled() && at::autocast::get_autocast_gpu_dtype() == at::kBFloat16;
-#endif
-  g.net = bf16 ? Bf16Copy(net, &g.copied) : std::move(net);
+  g.net = std::move(net);
   c10::InferenceMode inference;
   const auto& cfg = g.net->config;
   g.b = like.frame.size(0);
@@ -132,8 +138,8 @@ GraphedStep::GraphedStep(Denoiser net, const DenoiserCondition& like) : impl_(ne
 
   // Warm up on a side stream (cuBLAS handles and workspaces, kernel choice),
   // then capture there: the legacy default stream cannot be captured. With
-  // autocast's cache off, casts are captured rather than read from tensors
-  // that die with its scope (under bf16 the weights need none: Bf16Copy).
+  // autocast's cache off, a caller's autocast casts are captured rather than
+  // read from tensors that die with its scope (a bf16 network needs none).
   c10::cuda::device_synchronize();  // set-up, once per capture
   const c10::cuda::CUDAStream stream = c10::cuda::getStreamFromPool();
   {
@@ -151,11 +157,6 @@ GraphedStep::GraphedStep(Denoiser net, const DenoiserCondition& like) : impl_(ne
 }
 
 GraphedStep::~GraphedStep() = default;
-
-void GraphedStep::Refresh() {
-  c10::InferenceMode inference;
-  for (auto& [source, copy] : impl_->copied) copy.copy_(source);
-}
 
 void GraphedStep::SetSteps(const std::vector<SamplerStep>& steps) {
   c10::InferenceMode inference;

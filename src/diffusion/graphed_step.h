@@ -23,14 +23,22 @@
 
 namespace ethead::diffusion::detail {
 
-// A copy of `net` whose linear layers (and the attention's fused input
-// projections) hold bf16 weights; `pairs` receives (net's tensor, the copy's)
-// for every parameter and buffer, for refreshing the copy. Under bf16
-// autocast the copy multiplies with the weights autocast would use (its cast
-// is the same rounding: Denoiser.Bf16CopyRoundsOnlyTheLinearWeights), without
-// a cast kernel per weight per step: a captured graph cannot use autocast's
-// weight cache, which is freed with its scope.
+// `net` in bf16: a copy in which every floating-point parameter and buffer is
+// rounded to bf16 (SampleOptions::bf16); `pairs` receives (net's tensor, the
+// copy's) for every parameter and buffer, for refreshing the copy in place.
+// Made without moving the global CPU random stream.
 Denoiser Bf16Copy(const Denoiser& net, std::vector<std::pair<at::Tensor, at::Tensor>>* pairs);
+
+// `c` in the floating-point type `dtype` (the padding mask stays bool).
+DenoiserCondition CastCondition(const DenoiserCondition& c, at::ScalarType dtype);
+
+// One denoiser call of a sampler in the network's own precision: `motion`
+// (B, L, D) float32 is cast to the type of net's weights, `c` must already be
+// in it (CastCondition), and x̂₀ comes back as float32. A bf16 network runs
+// with autocast kept out, so its layer norms stay in bf16 (autocast would run
+// them, and the residual stream after them, in fp32).
+at::Tensor DenoiseInOwnPrecision(Denoiser& net, const at::Tensor& motion, const at::Tensor& steps,
+                                 const DenoiserCondition& c);
 
 // True when this build captures CUDA graphs (CUDA and LibTorch 2.x) and `t`
 // is on a CUDA device.
@@ -40,17 +48,14 @@ bool CudaGraphsAvailable(const at::Tensor& t);
 class GraphedStep {
  public:
   using NoiseFn = std::function<at::Tensor(at::IntArrayRef)>;
-  // Captures `net`'s step for windows whose conditioning is shaped like `like`
-  // (net->Condition of one window), under the autocast state in effect.
+  // Captures `net`'s step (DenoiseInOwnPrecision: `net` may be a Bf16Copy)
+  // for windows whose conditioning is shaped like `like` (net->Condition of
+  // one window, in the network's precision).
   GraphedStep(Denoiser net, const DenoiserCondition& like);
   ~GraphedStep();
   GraphedStep(const GraphedStep&) = delete;
   GraphedStep& operator=(const GraphedStep&) = delete;
 
-  // Under bf16 autocast the graph runs a bf16 copy of the network
-  // (Bf16Copy): Refresh copies the network's current weights into it, for
-  // weights changed in place since the capture (an optimizer's step).
-  void Refresh();
   // Uploads the sampler's timesteps and coefficients (only when they changed).
   void SetSteps(const std::vector<SamplerStep>& steps);
   // Runs the uploaded steps over one window; same contract as the eager loop.

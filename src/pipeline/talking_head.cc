@@ -12,7 +12,6 @@
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/data/speech_features.h"
-#include "ethead/train/autocast.h"
 #include "ethead/train/trainer.h"
 
 namespace ethead::pipeline {
@@ -146,12 +145,12 @@ std::vector<InferenceResult> TalkingHead::GenerateBatch(const std::vector<Uttera
     sp.lengths = at::tensor(lengths, at::kLong);
     diffusion::GeneratedMotion out;
     {
-      train::Autocast ac(bf16);
       diffusion::SampleOptions so;
       so.seed = opt.seed + order[i0];
       so.row_seeds = seeds;
       so.cuda_graphs = opt.cuda_graphs;
       so.host_noise = opt.host_noise;
+      so.bf16 = bf16;
       out = model.generator()->Sample(sp, opt.sampler, so);
     }
     const train::FlameMotion m = model.ToFlame(out.face.to(at::kFloat), out.head.to(at::kFloat));

@@ -143,44 +143,40 @@ TEST(Denoiser, PaddedFramesDoNotLeak) {
   for (int64_t i = 0; i < 6; ++i) EXPECT_LT(diff[i].item<float>(), 1e-6) << "frame " << i;
 }
 
-// The copy a bf16 CUDA graph runs: linear weights and the attention's fused
-// projections rounded to bf16 as autocast rounds them, everything else the
-// network's own fp32 values; made without moving the global random stream.
-TEST(Denoiser, Bf16CopyRoundsOnlyTheLinearWeights) {
+// The bf16 copy the samplers run (SampleOptions::bf16): every floating
+// parameter and buffer rounded, made without moving the global random stream;
+// a step in bf16 lands within bf16's precision of the fp32 network's.
+TEST(Denoiser, Bf16CopyOfTheWholeNetwork) {
   DenoiserConfig c = Tiny();
-  c.motion_dim = 6;
-  c.cond_motion_dim = 5;
-  c.enhancement_dim = 7;
+  c.cond_motion_dim = 3;
   Denoiser d(c);
   Randomise(d);
-  int64_t linear = 0;
-  for (const auto& m : d->modules(/*include_self=*/false)) {
-    if (m->as<torch::nn::LinearImpl>()) linear += 2;       // weight, bias
-    if (m->as<nn::MultiheadAttentionImpl>()) linear += 2;  // in_proj_weight, in_proj_bias
-  }
-  // Four input projections, the timestep MLP, two AdaLNs and the output MLP;
-  // per layer two out_proj, linear1, linear2 and two fused in_proj.
-  ASSERT_EQ(linear, 2 * (4 + 2 + 1 + 1 + 2) + c.layers * (2 * 4 + 2 * 2));
+  d->eval();
   const at::Tensor state = at::detail::getDefaultCPUGenerator().get_state();
   std::vector<std::pair<at::Tensor, at::Tensor>> pairs;
   Denoiser copy = detail::Bf16Copy(d, &pairs);
   EXPECT_TRUE(at::detail::getDefaultCPUGenerator().get_state().equal(state));
   ASSERT_EQ(pairs.size(), d->parameters().size() + d->buffers().size());
-  int64_t rounded = 0;
   for (const auto& [source, copied] : pairs) {
     EXPECT_NE(source.data_ptr(), copied.data_ptr());
-    if (copied.scalar_type() == at::kBFloat16) {
-      ++rounded;
-      EXPECT_TRUE(copied.equal(source.to(at::kBFloat16)));
-    } else {
-      EXPECT_TRUE(copied.equal(source));
+    if (!source.is_floating_point()) {
+      EXPECT_TRUE(copied.equal(source));  // the alignment mask
+      continue;
     }
+    EXPECT_EQ(copied.scalar_type(), at::kBFloat16);
+    EXPECT_TRUE(copied.equal(source.to(at::kBFloat16)));
   }
-  EXPECT_EQ(rounded, linear);
-  EXPECT_EQ(
-      copy->decoder->layers[0]->as<nn::TransformerDecoderLayerImpl>()->norm1->weight.scalar_type(),
-      at::kFloat);
-  EXPECT_EQ(copy->pos_embed.scalar_type(), at::kFloat);
+  torch::NoGradGuard ng;
+  const DenoiserInputs in = Inputs(c, 3);
+  const DenoiserCondition cond = d->Condition(in);
+  const DenoiserCondition cond16 = detail::CastCondition(cond, at::kBFloat16);
+  EXPECT_EQ(cond16.cross[0].scalar_type(), at::kBFloat16);
+  const at::Tensor ref = d->Denoise(in.motion, in.steps, cond);
+  const at::Tensor out = detail::DenoiseInOwnPrecision(copy, in.motion, in.steps, cond16);
+  EXPECT_EQ(out.scalar_type(), at::kFloat);
+  const double err = (out - ref).abs().max().item<double>();
+  EXPECT_LT(err, 0.05 * ref.abs().max().item<double>());
+  EXPECT_GT(err, 0.0);
 }
 
 TEST(Denoiser, ConfigValidation) {

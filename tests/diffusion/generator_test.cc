@@ -146,6 +146,34 @@ TEST(Generator, BorderBlendMovesOnlyTheFirstFramesOfLaterWindows) {
   EXPECT_THROW(bad.Validate(), Error);
 }
 
+// SampleOptions::bf16: the steps run on bf16 copies of the denoisers, within
+// bf16's precision of the fp32 result, and the copies follow the weights: after
+// an in-place change the result is that of a fresh generator with the new
+// weights (whose copies are made from them), and the denoisers stay fp32.
+TEST(Generator, Bf16CopiesFollowTheWeights) {
+  TalkingHeadGenerator g = TinyGenerator();
+  torch::NoGradGuard ng;
+  const SpeechFeatures sp = OneUtterance(12);
+  SamplerConfig ddim = Ddim4();
+  SampleOptions fp32, bf16;
+  fp32.seed = bf16.seed = 5;
+  bf16.bf16 = true;
+  const auto a = g->Sample(sp, ddim, fp32), b = g->Sample(sp, ddim, bf16);
+  ASSERT_EQ(b.face.scalar_type(), at::kFloat);
+  for (const auto& [x, y] : {std::pair{a.face, b.face}, std::pair{a.head, b.head}}) {
+    const double diff = (x - y).abs().max().item<double>();
+    EXPECT_GT(diff, 0.0);
+    EXPECT_LT(diff, 0.05 * x.abs().max().item<double>());
+  }
+  for (const auto& p : g->parameters()) EXPECT_EQ(p.scalar_type(), at::kFloat);
+  for (auto& p : g->parameters()) p.mul_(1.05);
+  const auto c = g->Sample(sp, ddim, bf16);
+  auto fresh = std::dynamic_pointer_cast<TalkingHeadGeneratorImpl>(g->clone());
+  const auto d = fresh->Sample(sp, ddim, bf16);
+  EXPECT_FALSE(at::equal(b.face, c.face));
+  EXPECT_TRUE(at::equal(c.face, d.face) && at::equal(c.head, d.head));
+}
+
 TEST(Generator, RejectsInconsistentConfigs) {
   ScheduleConfig sc;
   sc.num_steps = 20;

@@ -15,7 +15,6 @@
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/io/npy.h"
-#include "ethead/train/autocast.h"
 #include "ethead/train/trainer.h"
 
 namespace ethead::pipeline {
@@ -195,7 +194,7 @@ TEST_F(PipelineTest, CudaGeneratorMatchesEagerPyTorchReference) {
 }
 
 // A captured CUDA graph replays the same kernels as the eager loop: the same
-// result in fp32 and under bf16 autocast, for DDPM (noise drawn between
+// result in fp32 and with the bf16 networks, for DDPM (noise drawn between
 // replays) and DDIM; and a second call reuses the captured graphs.
 TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
   if (!CudaAvailable()) GTEST_SKIP() << "no CUDA device";
@@ -210,10 +209,10 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
       s.steps = s.kind == "ddim" ? 10 : 0;
       diffusion::SampleOptions graphs, eager;
       graphs.seed = eager.seed = 9;
+      graphs.bf16 = eager.bf16 = bf16;
       eager.cuda_graphs = false;
       diffusion::SampleOptions serial = graphs;  // head w, then face w + 1
       serial.overlap_windows = false;
-      train::Autocast ac(bf16);
       const auto a = model.generator()->Sample(sp, s, graphs);
       const auto b = model.generator()->Sample(sp, s, eager);
       const auto again = model.generator()->Sample(sp, s, graphs);
@@ -235,7 +234,7 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
   diffusion::SampleOptions graphs, eager;
   eager.cuda_graphs = false;
   for (bool bf16 : {false, true}) {
-    train::Autocast ac(bf16);
+    graphs.bf16 = eager.bf16 = bf16;
     const auto before = model.generator()->Sample(sp, s, graphs);
     for (auto& p : model.generator()->parameters()) p.mul_(1.05);
     const auto a = model.generator()->Sample(sp, s, graphs);

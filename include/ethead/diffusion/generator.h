@@ -59,6 +59,12 @@ struct SampleOptions {
   // With graphs, run head window w and face window w + 1 at the same time on
   // two streams (the same result; faster where a step is latency-bound).
   bool overlap_windows = true;
+  // Run the denoising steps on bf16 copies of the denoisers (every weight,
+  // layer norms and residual stream in bf16; no autocast), made once and
+  // refreshed when the weights change. The window conditioning is computed
+  // in fp32 and rounded; the sampler's state x_t and its update stay fp32.
+  // Meant for CUDA; it runs on the CPU too.
+  bool bf16 = false;
 };
 
 class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGeneratorImpl> {
@@ -83,7 +89,7 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
   using NoiseFn = std::function<at::Tensor(at::IntArrayRef)>;
   // One reverse process of `net` over one window: x_T (B, T_w, D) to the
   // clean window (B, T_w, D), conditioned on `prefix_motion` (B, T_p, D) and
-  // the window's `condition` (net->Condition of its inputs).
+  // the window's `condition` (Condition of its inputs, in net's precision).
   at::Tensor SampleWindow(Denoiser& net, const std::vector<SamplerStep>& steps,
                           const at::Tensor& prefix_motion, const DenoiserCondition& condition,
                           const at::Tensor& x_T, const NoiseFn& noise);
@@ -95,13 +101,17 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
 
   // Head window w and face window w + 1 through their graphs at once, on two
   // streams; returns (head, face), equal to running them one after the other.
+  // The nets are the denoisers or their bf16 copies.
   std::pair<at::Tensor, at::Tensor> SampleHeadAndNextFaceGraphed(
-      const std::vector<SamplerStep>& steps, const at::Tensor& head_prefix,
-      const DenoiserCondition& head_c, const at::Tensor& head_T, const at::Tensor& face_prefix,
-      const DenoiserCondition& face_c, const at::Tensor& face_T, const NoiseFn& noise);
+      const std::vector<SamplerStep>& steps, Denoiser& head_net, const at::Tensor& head_prefix,
+      const DenoiserCondition& head_c, const at::Tensor& head_T, Denoiser& face_net,
+      const at::Tensor& face_prefix, const DenoiserCondition& face_c, const at::Tensor& face_T,
+      const NoiseFn& noise);
 
   struct GraphCache;  // CUDA graphs of the denoiser steps (generator.cc)
   std::shared_ptr<GraphCache> graphs_;
+  struct Bf16Copies;  // bf16 copies of the denoisers (SampleOptions::bf16)
+  std::shared_ptr<Bf16Copies> bf16_;
 };
 TORCH_MODULE(TalkingHeadGenerator);
 

@@ -32,7 +32,7 @@ struct InferenceOptions {
   std::string device = "auto";       // auto | cpu | cuda[:N]
   diffusion::SamplerConfig sampler;  // DDPM 500 steps (the paper) or DDIM N; border blend 4
   uint64_t seed = 0;                 // the noise of utterance i is seeded with seed + i
-  std::string precision = "fp32";    // "fp32" | "bf16" (autocast on CUDA; CPU stays fp32)
+  std::string precision = "fp32";    // "fp32" | "bf16" (bf16 denoisers on CUDA; CPU: fp32)
   bool vertices = false;             // also skin the meshes (T, 5023, 3)
   int64_t batch = 16;                // utterances sampled together
   bool cuda_graphs = true;           // replay the denoiser steps as CUDA graphs (CUDA only)
