@@ -219,8 +219,8 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
       // Two streams at once change nothing: the same kernels on the same noise.
       EXPECT_EQ(MaxDiffOnRealFrames(a, model.generator()->Sample(sp, s, serial), sp.lengths), 0.0)
           << kind << (bf16 ? " bf16" : "");
-      const double tol = bf16 ? 2e-2 : 1e-5;
-      EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), tol) << kind << (bf16 ? " bf16" : "");
+      // The same network either way (in bf16, the same bf16 copy): measured 0.
+      EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), 1e-5) << kind << (bf16 ? " bf16" : "");
       EXPECT_EQ(MaxDiffOnRealFrames(a, again, sp.lengths), 0.0) << kind;
       std::printf("graphs vs eager, %s%s: max diff %.3g\n", kind, bf16 ? " bf16" : "",
                   MaxDiffOnRealFrames(a, b, sp.lengths));
@@ -240,8 +240,7 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
     const auto a = model.generator()->Sample(sp, s, graphs);
     const auto b = model.generator()->Sample(sp, s, eager);
     EXPECT_GT(MaxDiffOnRealFrames(a, before, sp.lengths), 1e-3) << (bf16 ? "bf16" : "fp32");
-    EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), bf16 ? 2e-2 : 1e-5)
-        << (bf16 ? "bf16" : "fp32");
+    EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), 1e-5) << (bf16 ? "bf16" : "fp32");
     std::printf("graphs vs eager after an in-place change%s: max diff %.3g\n", bf16 ? ", bf16" : "",
                 MaxDiffOnRealFrames(a, b, sp.lengths));
   }
