@@ -41,17 +41,24 @@ Denoiser Bf16Copy(const Denoiser& net, std::vector<std::pair<at::Tensor, at::Ten
   return Denoiser(copy);
 }
 
-DenoiserCondition CastCondition(const DenoiserCondition& c, at::ScalarType dtype) {
-  auto cast = [&](const at::Tensor& t) {
-    return t.defined() && t.is_floating_point() ? t.to(dtype) : t;
-  };
+namespace {
+// `f` applied to each tensor of `c`, undefined ones included.
+template <typename F>
+DenoiserCondition MapCondition(const DenoiserCondition& c, const F& f) {
   DenoiserCondition out;
-  out.frame = cast(c.frame);
-  for (const auto& t : c.cross) out.cross.push_back(cast(t));
-  out.emotion_scale = cast(c.emotion_scale);
-  out.emotion_shift = cast(c.emotion_shift);
-  out.padding = c.padding;
+  out.frame = f(c.frame);
+  for (const auto& t : c.cross) out.cross.push_back(f(t));
+  out.emotion_scale = f(c.emotion_scale);
+  out.emotion_shift = f(c.emotion_shift);
+  out.padding = f(c.padding);
   return out;
+}
+}  // namespace
+
+DenoiserCondition CastCondition(const DenoiserCondition& c, at::ScalarType dtype) {
+  return MapCondition(c, [&](const at::Tensor& t) {
+    return t.defined() && t.is_floating_point() ? t.to(dtype) : t;
+  });
 }
 
 at::Tensor DenoiseInOwnPrecision(Denoiser& net, const at::Tensor& motion, const at::Tensor& steps,
@@ -89,16 +96,9 @@ struct GraphedStep::Impl {
 };
 
 namespace {
-at::Tensor Like(const at::Tensor& t) { return t.defined() ? at::zeros_like(t) : at::Tensor(); }
-
 DenoiserCondition Like(const DenoiserCondition& c) {
-  DenoiserCondition out;
-  out.frame = Like(c.frame);
-  for (const auto& t : c.cross) out.cross.push_back(Like(t));
-  out.emotion_scale = Like(c.emotion_scale);
-  out.emotion_shift = Like(c.emotion_shift);
-  out.padding = Like(c.padding);
-  return out;
+  return MapCondition(
+      c, [](const at::Tensor& t) { return t.defined() ? at::zeros_like(t) : at::Tensor(); });
 }
 
 void CopyInto(at::Tensor& dst, const at::Tensor& src, const char* name) {
