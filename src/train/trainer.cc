@@ -636,8 +636,13 @@ TrainResult Run::Go() {
       in_window = 0;
       window_start = std::chrono::steady_clock::now();
     }
-    if (due(tc.checkpoint_every)) SaveCheckpoint(step_);
-    if (due(tc.validate_every)) Validate(step_);
+    if (due(tc.checkpoint_every) || due(tc.validate_every)) {
+      // steps_per_s counts training steps alone: the time spent here moves the window's start.
+      const auto t0 = std::chrono::steady_clock::now();
+      if (due(tc.checkpoint_every)) SaveCheckpoint(step_);
+      if (due(tc.validate_every)) Validate(step_);
+      window_start += std::chrono::steady_clock::now() - t0;
+    }
   }
   progress.Finish();
   if (last_checkpoint_.empty() && lead_) SaveCheckpoint(step_);
