@@ -220,10 +220,10 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
       EXPECT_EQ(MaxDiffOnRealFrames(a, model.generator()->Sample(sp, s, serial), sp.lengths), 0.0)
           << kind << (bf16 ? " bf16" : "");
       // The same network either way (in bf16, the same bf16 copy): measured 0.
-      EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), 1e-5) << kind << (bf16 ? " bf16" : "");
+      const double diff = MaxDiffOnRealFrames(a, b, sp.lengths);
+      EXPECT_LE(diff, 1e-5) << kind << (bf16 ? " bf16" : "");
       EXPECT_EQ(MaxDiffOnRealFrames(a, again, sp.lengths), 0.0) << kind;
-      std::printf("graphs vs eager, %s%s: max diff %.3g\n", kind, bf16 ? " bf16" : "",
-                  MaxDiffOnRealFrames(a, b, sp.lengths));
+      std::printf("graphs vs eager, %s%s: max diff %.3g\n", kind, bf16 ? " bf16" : "", diff);
     }
   }
   // Weights changed in place after the capture (as an optimizer steps between
@@ -240,9 +240,10 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
     const auto a = model.generator()->Sample(sp, s, graphs);
     const auto b = model.generator()->Sample(sp, s, eager);
     EXPECT_GT(MaxDiffOnRealFrames(a, before, sp.lengths), 1e-3) << (bf16 ? "bf16" : "fp32");
-    EXPECT_LE(MaxDiffOnRealFrames(a, b, sp.lengths), 1e-5) << (bf16 ? "bf16" : "fp32");
+    const double diff = MaxDiffOnRealFrames(a, b, sp.lengths);
+    EXPECT_LE(diff, 1e-5) << (bf16 ? "bf16" : "fp32");
     std::printf("graphs vs eager after an in-place change%s: max diff %.3g\n", bf16 ? ", bf16" : "",
-                MaxDiffOnRealFrames(a, b, sp.lengths));
+                diff);
   }
 }
 
