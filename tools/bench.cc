@@ -9,19 +9,19 @@
 #include <vector>
 
 #include "commands.h"
-#include "ethead/core/args.h"
+#include "ethead/core/config_args.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/system_info.h"
-#include "ethead/data/speech_features.h"
+#include "ethead/io/checkpoint.h"
+#include "ethead/model/speech_features.h"
 #include "ethead/train/trainer.h"
 
 namespace ethead::tools {
 
 int BenchMain(int argc, char** argv) {
-  std::string config_file, checkpoint, device = "auto";
-  std::vector<std::string> sets;
+  std::string checkpoint, device = "auto";
   double seconds = 10.0;
   int64_t utterances = 256, ddpm_steps = 0;
   bool bf16 = false, no_graphs = false, no_overlap = false;
@@ -38,8 +38,7 @@ int BenchMain(int argc, char** argv) {
       "the JSON says so). The samplers are the paper's, without infer's border blend (one "
       "more denoiser call per window).");
   args.AddString("checkpoint", &checkpoint, "a trained run (its config and weights)");
-  args.AddString("config", &config_file, "run configuration (default configs: paper sizes)");
-  args.AddRepeated("set", &sets, "override one config value");
+  ConfigArgs<train::RunConfig> run_config(args, "run configuration (default configs: paper sizes)");
   args.AddString("device", &device, "auto (default) | cpu | cuda[:N]");
   args.AddDouble("seconds", &seconds, "utterance length (default 10)");
   args.AddInt("utterances", &utterances, "utterances of the batched run (default 256)");
@@ -50,14 +49,14 @@ int BenchMain(int argc, char** argv) {
                "with graphs, run the face and head windows one after the other");
   if (!args.Parse(argc, argv)) return 0;
   const c10::Device dev = ParseDevice(device);
-  train::TalkingHeadConfig cfg;
-  std::unique_ptr<train::TalkingHeadModel> model;
+  model::TalkingHeadConfig cfg;
+  std::unique_ptr<model::TalkingHeadModel> model;
   if (!checkpoint.empty()) {
-    model = std::make_unique<train::TalkingHeadModel>(
-        train::TalkingHeadModel::Load(train::ResolveCheckpoint(checkpoint), dev));
+    model = std::make_unique<model::TalkingHeadModel>(
+        model::TalkingHeadModel::Load(io::ResolveCheckpoint(checkpoint), dev));
     cfg = model->config();
   } else {
-    cfg = ResolveConfig<train::RunConfig>(config_file, sets).model;
+    cfg = run_config.Resolve().model;
   }
   Json out = {{"device", dev.str()},
               {"torch", CollectSystemInfo().torch_version},
@@ -68,7 +67,7 @@ int BenchMain(int argc, char** argv) {
               {"overlap_windows", dev.is_cuda() && !no_graphs && !no_overlap}};
   // Speech features (backbones need their weights; parameter-free sources run anywhere).
   {
-    const data::SpeechFeaturizer feat(cfg.features, device);
+    const model::SpeechFeaturizer feat(cfg.features, device);
     if (!model) cfg.SetFeatureDims(feat.content_dim(), feat.emotion_dim());
     std::vector<float> audio(static_cast<size_t>(seconds * 16000));
     auto gen = at::detail::createCPUGenerator(1);
@@ -81,15 +80,15 @@ int BenchMain(int argc, char** argv) {
                        {"seconds_per_audio_second", t / seconds}};
   }
   if (!model) {
-    data::MotionStats stats{at::zeros({cfg.face.motion_dim}),
-                            at::ones({cfg.face.motion_dim}),
-                            at::zeros({6}),
-                            at::ones({6}),
-                            at::zeros({cfg.face.content_dim}),
-                            at::ones({cfg.face.content_dim}),
-                            at::zeros({cfg.face.emotion_dim}),
-                            at::ones({cfg.face.emotion_dim})};
-    model = std::make_unique<train::TalkingHeadModel>(cfg, stats);
+    model::MotionStats stats{at::zeros({cfg.face_dim()}),
+                             at::ones({cfg.face_dim()}),
+                             at::zeros({6}),
+                             at::ones({6}),
+                             at::zeros({cfg.face.content_dim}),
+                             at::ones({cfg.face.content_dim}),
+                             at::zeros({cfg.face.emotion_dim}),
+                             at::ones({cfg.face.emotion_dim})};
+    model = std::make_unique<model::TalkingHeadModel>(cfg, stats);
     model->To(dev);
   }
   model->generator()->eval();
@@ -116,18 +115,18 @@ int BenchMain(int argc, char** argv) {
     // the shapes, not all the steps.
     diffusion::SamplerConfig warm;
     warm.kind = "ddim";
-    warm.steps = 2;
+    warm.sampling_steps = 2;
     const double t = TimeSeconds(
         dev, [&] { run(s); }, /*iters=*/1, /*warmups=*/1, [&] { run(warm); });
     return static_cast<double>(frames * b) / (t * scale);
   };
   diffusion::SamplerConfig ddpm;
   double scale = 1.0;
-  if (ddpm_steps > 0 && ddpm_steps < cfg.schedule.num_steps) {
+  if (ddpm_steps > 0 && ddpm_steps < cfg.schedule.num_timesteps) {
     // DDIM over N steps costs what N DDPM steps cost (one call per step and generator).
     ddpm.kind = "ddim";
-    ddpm.steps = ddpm_steps;
-    scale = static_cast<double>(cfg.schedule.num_steps) / ddpm_steps;
+    ddpm.sampling_steps = ddpm_steps;
+    scale = static_cast<double>(cfg.schedule.num_timesteps) / ddpm_steps;
     out["ddpm_scaled_from_steps"] = ddpm_steps;
   }
   ResetPeakCudaMemory(dev);
@@ -137,7 +136,7 @@ int BenchMain(int argc, char** argv) {
   for (int64_t n : {50, 10}) {
     diffusion::SamplerConfig d;
     d.kind = "ddim";
-    d.steps = n;
+    d.sampling_steps = n;
     out["ddim" + std::to_string(n) + "_fps_batch1"] = fps(d, 1, 1.0);
   }
   if (dev.is_cuda()) out["peak_gpu_mib"] = PeakCudaMemoryMiB(dev);

@@ -2,19 +2,16 @@
 // audio file in a folder tree, written as .npz.
 #include "ethead/backbones/embed.h"
 
-#include <cstdio>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include "commands.h"
-#include "ethead/audio/decode.h"
 #include "ethead/audio/features.h"
 #include "ethead/core/args.h"
-#include "ethead/core/error.h"
-#include "ethead/core/logging.h"
-#include "ethead/core/progress.h"
+#include "ethead/core/jobs.h"
 #include "ethead/io/npy.h"
+#include "ethead/model/speech_features.h"
 
 namespace ethead::tools {
 
@@ -50,30 +47,17 @@ int EmbedMain(int argc, char** argv) {
 
   const backbones::Embedder embedder(o);
   const auto jobs = audio::PlanAudioJobs(input, output);
-  std::vector<std::string> failures;
-  Progress progress("embed", static_cast<int64_t>(jobs.size()), "files");
-  for (const auto& job : jobs) {
-    try {
-      WithContext("'" + job.input + "'", [&] {
-        const std::vector<float> signal = audio::LoadAudio(job.input, 16000);
-        io::TensorMap result = embedder.Embed(signal.data(), static_cast<int64_t>(signal.size()));
-        const auto parent = std::filesystem::path(job.output).parent_path();
-        if (!parent.empty()) std::filesystem::create_directories(parent);
-        io::WriteNpz(job.output, result);
-      });
-    } catch (const Error& e) {
-      spdlog::warn("skipped: {}", e.what());
-      failures.push_back(e.what());
-    }
-    progress.Advance();
-  }
-  progress.Finish();
-  spdlog::info("{} of {} file(s) written to '{}'", jobs.size() - failures.size(), jobs.size(),
-               output);
-  if (failures.empty()) return 0;
-  std::fprintf(stderr, "ethead embed: %zu of %zu file(s) failed:\n", failures.size(), jobs.size());
-  for (const auto& f : failures) std::fprintf(stderr, "  %s\n", f.c_str());
-  return 1;
+  JobRunner runner("ethead embed", static_cast<int64_t>(jobs.size()));
+  for (const auto& job : jobs)
+    runner.Run(job, [&] {
+      const std::vector<float> signal = model::LoadUtterance(job.input);
+      const io::TensorMap result =
+          embedder.Embed(signal.data(), static_cast<int64_t>(signal.size()));
+      const auto parent = std::filesystem::path(job.output).parent_path();
+      if (!parent.empty()) std::filesystem::create_directories(parent);
+      io::WriteNpz(job.output, result);
+    });
+  return runner.Finish(output);
 }
 
 }  // namespace ethead::tools

@@ -3,8 +3,8 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "ethead/core/args.h"
 #include "ethead/core/config.h"
+#include "ethead/core/config_args.h"
 #include "ethead/core/device.h"
 #include "ethead/data/protocols.h"
 #include "ethead/flame/flame_model.h"
@@ -16,9 +16,7 @@
 namespace ethead::tools {
 
 int EvalMain(int argc, char** argv) {
-  std::string flame_path, regions_path, gt, pred, output, markdown, config_file, device = "cpu";
-  std::vector<std::string> sets;
-  bool per_emotion = false, signed_fdd = false;
+  std::string flame_path, regions_path, gt, pred, output, markdown, device = "cpu";
   ArgParser args("ethead eval",
                  "ethead eval --flame model.npz --regions regions.npz --gt <folder> "
                  "--pred <folder> --output report.json [--markdown report.md] [options]",
@@ -34,20 +32,16 @@ int EvalMain(int argc, char** argv) {
   args.AddString("pred", &pred, "folder of predicted sequence .npz files", true);
   args.AddString("output", &output, "JSON report to write", true);
   args.AddString("markdown", &markdown, "also write the Markdown table here");
-  args.AddFlag("per-emotion", &per_emotion, "add one row per emotion (RAVDESS / MEAD names)");
-  args.AddFlag("signed-fdd", &signed_fdd, "CodeTalker's signed FDD instead of |D_gt - D_pred|");
-  args.AddString("config", &config_file, "metrics config JSON (see MetricsConfig)");
-  args.AddRepeated("set", &sets, "override a config key, e.g. --set beat_average_over=gt");
+  ConfigArgs<metrics::MetricsConfig> cfg(args, "metrics config JSON (see MetricsConfig)");
+  cfg.Flag("per-emotion", "per_emotion", true, "add one row per emotion (RAVDESS / MEAD names)");
+  cfg.Flag("signed-fdd", "fdd_signed", true, "CodeTalker's signed FDD instead of |D_gt - D_pred|");
   args.AddString("device", &device, "auto, cpu or cuda[:N] for the skinning (default cpu)");
   args.SetEpilog(
       "examples:\n"
       "  ethead eval --flame model.npz --regions regions.npz --gt data/test --pred out/test \\\n"
       "      --output report.json --markdown report.md --per-emotion\n");
   if (!args.Parse(argc, argv)) return 0;
-  metrics::MetricsConfig defaults;
-  defaults.per_emotion = per_emotion;
-  defaults.fdd_signed = signed_fdd;
-  const auto config = ResolveConfig<metrics::MetricsConfig>(config_file, sets, defaults);
+  const auto config = cfg.Resolve();
   const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
   const flame::FlameRegions regions = flame::FlameRegions::Load(regions_path, model.num_vertices());
   const metrics::Regions r{regions.Get("lips"), regions.Union({"eye_region", "forehead"})};

@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "commands.h"
-#include "ethead/core/args.h"
+#include "ethead/core/config_args.h"
 #include "ethead/core/error.h"
 #include "ethead/data/motion_dataset.h"
 #include "ethead/train/trainer.h"
@@ -18,8 +18,7 @@ int PrepMain(int argc, char** argv) {
                  "(`prep 3d` is the one preparation step so far.)\n");
     return argc >= 1 && (std::string(argv[0]) == "--help" || std::string(argv[0]) == "-h") ? 0 : 2;
   }
-  std::string config_file, data, output, device = "auto";
-  std::vector<std::string> sets;
+  std::string data, output, device = "auto";
   ArgParser args("ethead prep 3d",
                  "prep 3d --config <run config> --data <folder> --output <cache folder> "
                  "[--device auto|cpu|cuda[:N]] [--set key=value ...]",
@@ -28,14 +27,13 @@ int PrepMain(int argc, char** argv) {
                  "sources) for every clip of --data, once, as <cache>/<clip>.npz (content, "
                  "emotion at 25 fps) plus <cache>/features.json. `ethead train --cache` then "
                  "skips the backbones (the frozen-backbone mode).");
-  args.AddString("config", &config_file, "run configuration (configs/talking_head.json)");
-  args.AddRepeated("set", &sets, "override one config value");
+  ConfigArgs<train::RunConfig> cfg(args, "run configuration (configs/talking_head.json)");
   args.AddString("data", &data, "clips folder", /*required=*/true);
   args.AddString("output", &output, "cache folder", /*required=*/true);
   args.AddString("device", &device, "where the backbones run");
   if (!args.Parse(argc - 1, argv + 1)) return 0;
-  const auto config = ResolveConfig<train::RunConfig>(config_file, sets);
-  const data::SpeechFeaturizer featurizer(config.model.features, device);
+  const auto config = cfg.Resolve();
+  const model::SpeechFeaturizer featurizer(config.model.features, device);
   const int64_t n = data::WriteFeatureCache(data, output, featurizer);
   std::printf("%lld clip(s): features in '%s'\n", static_cast<long long>(n), output.c_str());
   return 0;

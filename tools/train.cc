@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "commands.h"
-#include "ethead/core/args.h"
+#include "ethead/core/config_args.h"
 #include "ethead/core/logging.h"
 #include "ethead/train/distributed.h"
 #include "ethead/train/trainer.h"
@@ -12,8 +12,6 @@
 namespace ethead::tools {
 
 int TrainMain(int argc, char** argv) {
-  std::string config_file;
-  std::vector<std::string> sets;
   train::TrainOptions o;
   bool distributed = false;
   ArgParser args(
@@ -28,8 +26,7 @@ int TrainMain(int argc, char** argv) {
       "A killed run continues exactly where its last checkpoint left it with --resume. "
       "With --distributed, start one process per device with RANK, WORLD_SIZE, LOCAL_RANK, "
       "MASTER_ADDR and MASTER_PORT set (torchrun sets them); train.batch is the global batch.");
-  args.AddString("config", &config_file, "run configuration (configs/talking_head.json)");
-  args.AddRepeated("set", &sets, "override one config value, e.g. train.steps=2000");
+  ConfigArgs<train::RunConfig> cfg(args, "run configuration (configs/talking_head.json)");
   args.AddString("data", &o.data, "training clips folder", /*required=*/true);
   args.AddString("val", &o.val, "validation clips folder (metrics every train.validate_every)");
   args.AddString("output", &o.output, "run folder", /*required=*/true);
@@ -46,8 +43,8 @@ int TrainMain(int argc, char** argv) {
       "  torchrun --nproc-per-node 2 --no-python ethead train --distributed ...\n");
   if (!args.Parse(argc, argv)) return 0;
   // A resumed run without --config continues with the run's own config.
-  if (o.resume && config_file.empty()) config_file = o.output + "/config.json";
-  const auto config = ResolveConfig<train::RunConfig>(config_file, sets);
+  if (o.resume) cfg.SetDefaultFile(o.output + "/config.json");
+  const auto config = cfg.Resolve();
   if (distributed) {
     const auto env = train::DistributedEnv::FromEnvironment();
     o.rank = env.rank;

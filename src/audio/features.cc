@@ -14,9 +14,6 @@ namespace fs = std::filesystem;
 void FeatureConfig::Validate() const {
   mel.Validate();
   f0.Validate();
-  ETHEAD_CHECK(f0.hop_length == mel.hop_length, "f0.hop_length = ", f0.hop_length,
-               " must equal mel.hop_length = ", mel.hop_length,
-               ": F0, voicing and saliency share the Mel frame grid");
   ETHEAD_CHECK(mel.center,
                "mel.center = false: the features need center = true so that frame "
                "t of the Mel spectrogram and of F0 are both centred at t * hop");
@@ -26,10 +23,19 @@ void FeatureConfig::Validate() const {
     ETHEAD_CHECK(!saliency.stats_file->empty(), "saliency.stats_file: empty path (use null)");
 }
 
+namespace {
+// F0, voicing and saliency share the Mel frame grid: F0's hop is mel's.
+F0Config OnMelGrid(F0Config f0, const MelConfig& mel) {
+  f0.hop_length = mel.hop_length;
+  return f0;
+}
+}  // namespace
+
 FeatureExtractor::FeatureExtractor(const FeatureConfig& config)
     : config_((config.Validate(), config)),
       mel_(config.mel),
-      f0_(config.f0, config.mel.sample_rate) {
+      f0_(OnMelGrid(config.f0, config.mel), config.mel.sample_rate) {
+  config_.f0.hop_length = config_.mel.hop_length;
   if (config_.saliency.stats_file) speaker_stats_ = LoadLogF0Stats(*config_.saliency.stats_file);
 }
 
@@ -52,10 +58,10 @@ Features FeatureExtractor::ComputeFile(const std::string& path) const {
   return WithContext("computing features of '" + path + "'", [&] { return Compute(signal); });
 }
 
-std::vector<AudioJob> PlanAudioJobs(const std::string& input, const std::string& output) {
+std::vector<FileJob> PlanAudioJobs(const std::string& input, const std::string& output) {
   std::error_code ec;
   ETHEAD_CHECK(fs::exists(input, ec), "input '", input, "' does not exist");
-  std::vector<AudioJob> jobs;
+  std::vector<FileJob> jobs;
   if (!fs::is_directory(input, ec)) {
     std::string out = output;
     if (fs::is_directory(output, ec) || (!output.empty() && output.back() == '/'))
@@ -82,26 +88,9 @@ std::vector<AudioJob> PlanAudioJobs(const std::string& input, const std::string&
   }
   ETHEAD_CHECK(!ec, "listing folder '", input, "': ", ec.message());
   std::sort(jobs.begin(), jobs.end(),
-            [](const AudioJob& a, const AudioJob& b) { return a.input < b.input; });
+            [](const FileJob& a, const FileJob& b) { return a.input < b.input; });
   ETHEAD_CHECK(!jobs.empty(), "folder '", input, "' holds no audio files");
   return jobs;
-}
-
-std::vector<FeatureFailure> RunFeatureJobs(const FeatureExtractor& extractor,
-                                           const std::vector<AudioJob>& jobs) {
-  std::vector<FeatureFailure> failures;
-  Progress progress("features", static_cast<int64_t>(jobs.size()), "files");
-  for (const AudioJob& job : jobs) {
-    try {
-      WriteFeaturesNpz(job.output, extractor.ComputeFile(job.input));
-    } catch (const std::exception& e) {
-      spdlog::error("{}", e.what());
-      failures.push_back({job.input, e.what()});
-    }
-    progress.Advance();
-  }
-  progress.Finish();
-  return failures;
 }
 
 }  // namespace ethead::audio

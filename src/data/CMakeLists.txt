@@ -6,8 +6,8 @@ if(ETHEAD_WITH_ESPEAK)
   list(APPEND _data_private_deps ethead::espeak_ng)
 endif()
 ethead_add_component(data
-  SOURCES ${_data_sources} motion_dataset.cc speech_features.cc
-  PUBLIC_DEPS ethead::core ethead::io ethead::audio ethead::flame ethead::backbones
+  SOURCES ${_data_sources} motion_dataset.cc
+  PUBLIC_DEPS ethead::core ethead::io ethead::audio ethead::flame ethead::backbones ethead::model
   PRIVATE_DEPS ${_data_private_deps})
 if(ETHEAD_WITH_ESPEAK)
   target_compile_definitions(ethead_data PUBLIC ETHEAD_WITH_ESPEAK=1)

@@ -71,7 +71,8 @@ at::Tensor HeadMotion(const MotionClip& clip) {
   return flame::MatrixToSixD(flame::AxisAngleToMatrix(clip.neck));
 }
 
-std::vector<MotionClip> LoadClips(const std::string& root, const SpeechFeaturizer& featurizer,
+std::vector<MotionClip> LoadClips(const std::string& root,
+                                  const model::SpeechFeaturizer& featurizer,
                                   const LoadOptions& options) {
   const auto files = ListClips(root);
   if (!options.cache.empty()) {
@@ -117,7 +118,7 @@ std::vector<MotionClip> LoadClips(const std::string& root, const SpeechFeaturize
         c.content = io::NpzGet(m, "content", path).to(at::kFloat);
         c.emotion_features = io::NpzGet(m, "emotion", path).to(at::kFloat);
       } else {
-        SpeechFeatureFrames sf = featurizer.Compute(signal.data(), n);
+        model::SpeechFeatureFrames sf = featurizer.Compute(signal.data(), n);
         c.content = std::move(sf.content);
         c.emotion_features = std::move(sf.emotion);
       }
@@ -137,14 +138,14 @@ std::vector<MotionClip> LoadClips(const std::string& root, const SpeechFeaturize
 }
 
 int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
-                          const SpeechFeaturizer& featurizer) {
+                          const model::SpeechFeaturizer& featurizer) {
   const auto files = ListClips(root);
   fs::create_directories(cache);
   Progress progress("prep 3d", static_cast<int64_t>(files.size()), "clips");
   for (const auto& f : files) {
     WithContext("clip '" + f.audio + "'", [&] {
       const std::vector<float> signal = audio::LoadAudio(f.audio, 16000);
-      SpeechFeatureFrames sf =
+      model::SpeechFeatureFrames sf =
           featurizer.Compute(signal.data(), static_cast<int64_t>(signal.size()));
       const fs::path out = fs::path(cache) / (f.name + ".npz");
       fs::create_directories(out.parent_path());
@@ -161,7 +162,7 @@ int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
 
 // --- statistics ------------------------------------------------------------
 
-MotionStats MotionStats::Compute(const std::vector<MotionClip>& clips, int64_t jaw_dims) {
+model::MotionStats ComputeMotionStats(const std::vector<MotionClip>& clips, int64_t jaw_dims) {
   ETHEAD_CHECK(!clips.empty(), "motion statistics: no clips");
   std::vector<at::Tensor> face, head, content, emotion;
   for (const auto& c : clips) {
@@ -175,7 +176,7 @@ MotionStats MotionStats::Compute(const std::vector<MotionClip>& clips, int64_t j
     *mean = x.mean(0).to(at::kFloat);
     *std = x.std(0, /*unbiased=*/false).clamp_min(kStdFloor).to(at::kFloat);
   };
-  MotionStats s;
+  model::MotionStats s;
   moments(face, &s.face_mean, &s.face_std);
   moments(head, &s.head_mean, &s.head_std);
   moments(content, &s.content_mean, &s.content_std);
@@ -183,70 +184,23 @@ MotionStats MotionStats::Compute(const std::vector<MotionClip>& clips, int64_t j
   return s;
 }
 
-void MotionStats::NormaliseFeatures(std::vector<MotionClip>& clips) const {
+void NormaliseFeatures(const model::MotionStats& stats, std::vector<MotionClip>& clips) {
   for (auto& c : clips) {
-    c.content = NormaliseContent(c.content);
-    c.emotion_features = NormaliseEmotion(c.emotion_features);
+    c.content = stats.NormaliseContent(c.content);
+    c.emotion_features = stats.NormaliseEmotion(c.emotion_features);
   }
-}
-
-void MotionStats::Save(io::TensorMap& out) const {
-  out["stats.face_mean"] = face_mean.cpu();
-  out["stats.face_std"] = face_std.cpu();
-  out["stats.head_mean"] = head_mean.cpu();
-  out["stats.head_std"] = head_std.cpu();
-  out["stats.content_mean"] = content_mean.cpu();
-  out["stats.content_std"] = content_std.cpu();
-  out["stats.emotion_mean"] = emotion_mean.cpu();
-  out["stats.emotion_std"] = emotion_std.cpu();
-}
-
-MotionStats MotionStats::Load(const io::TensorMap& in, const std::string& origin) {
-  MotionStats s;
-  s.face_mean = io::NpzGet(in, "stats.face_mean", origin);
-  s.face_std = io::NpzGet(in, "stats.face_std", origin);
-  s.head_mean = io::NpzGet(in, "stats.head_mean", origin);
-  s.head_std = io::NpzGet(in, "stats.head_std", origin);
-  s.content_mean = io::NpzGet(in, "stats.content_mean", origin);
-  s.content_std = io::NpzGet(in, "stats.content_std", origin);
-  s.emotion_mean = io::NpzGet(in, "stats.emotion_mean", origin);
-  s.emotion_std = io::NpzGet(in, "stats.emotion_std", origin);
-  return s;
-}
-
-at::Tensor MotionStats::NormaliseContent(const at::Tensor& x) const {
-  return (x - content_mean) / content_std;
-}
-at::Tensor MotionStats::NormaliseEmotion(const at::Tensor& x) const {
-  return (x - emotion_mean) / emotion_std;
-}
-at::Tensor MotionStats::NormaliseFace(const at::Tensor& x) const {
-  return (x - face_mean) / face_std;
-}
-at::Tensor MotionStats::DenormaliseFace(const at::Tensor& x) const {
-  return x * face_std + face_mean;
-}
-at::Tensor MotionStats::NormaliseHead(const at::Tensor& x) const {
-  return (x - head_mean) / head_std;
-}
-at::Tensor MotionStats::DenormaliseHead(const at::Tensor& x) const {
-  return x * head_std + head_mean;
-}
-MotionStats MotionStats::To(const c10::Device& d) const {
-  return {face_mean.to(d),    face_std.to(d),    head_mean.to(d),    head_std.to(d),
-          content_mean.to(d), content_std.to(d), emotion_mean.to(d), emotion_std.to(d)};
 }
 
 // --- windows ---------------------------------------------------------------
 
-WindowSampler::WindowSampler(const std::vector<MotionClip>& clips, const MotionStats& stats,
-                             int64_t jaw_dims, int64_t window, int64_t prefix, int64_t num_steps,
-                             uint64_t seed, int64_t rank, int64_t world)
+WindowSampler::WindowSampler(const std::vector<MotionClip>& clips, const model::MotionStats& stats,
+                             int64_t jaw_dims, int64_t window, int64_t prefix,
+                             int64_t num_timesteps, uint64_t seed, int64_t rank, int64_t world)
     : clips_(clips),
       jaw_dims_(jaw_dims),
       window_(window),
       prefix_(prefix),
-      num_steps_(num_steps),
+      num_timesteps_(num_timesteps),
       rank_(rank),
       world_(world),
       seed_(seed) {
@@ -276,7 +230,7 @@ WindowBatch WindowSampler::Next(int64_t batch) {
   const int64_t n = static_cast<int64_t>(clips_.size());
   const int64_t tw = window_, tp = prefix_, l = tp + tw;
   std::vector<at::Tensor> face, head, content, emotion, shape, first, padding, exp, jaw, neck,
-      audio, fnoise, hnoise, steps;
+      audio, fnoise, hnoise, timesteps;
   WindowBatch b;
   for (int64_t k = 0; k < batch; ++k) {
     const int64_t g = drawn_ + rank_ + k * world_;  // global draw index
@@ -332,8 +286,8 @@ WindowBatch WindowSampler::Next(int64_t batch) {
     at::Generator gen = at::detail::createCPUGenerator(engine());
     fnoise.push_back(at::randn({tw, fm.size(1)}, gen, at::kFloat));
     hnoise.push_back(at::randn({tw, hm.size(1)}, gen, at::kFloat));
-    steps.push_back(at::scalar_tensor(std::uniform_int_distribution<int64_t>(1, num_steps_)(engine),
-                                      at::kLong));
+    timesteps.push_back(at::scalar_tensor(
+        std::uniform_int_distribution<int64_t>(1, num_timesteps_)(engine), at::kLong));
     b.names.push_back(c.name);
   }
   drawn_ += batch * world_;
@@ -350,7 +304,7 @@ WindowBatch WindowSampler::Next(int64_t batch) {
   if (!audio.empty()) b.audio = at::stack(audio);
   b.face_noise = at::stack(fnoise);
   b.head_noise = at::stack(hnoise);
-  b.steps = at::stack(steps);
+  b.timesteps = at::stack(timesteps);
   return b;
 }
 

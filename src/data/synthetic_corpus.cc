@@ -32,7 +32,7 @@ namespace ethead::data {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr int kF0Hop = 160;  // 10 ms at 16 kHz
+constexpr int kF0Hop = audio::kDefaultHopLength;  // the front end's frame grid
 constexpr double kF0Rate = static_cast<double>(kCorpusSampleRate) / kF0Hop;
 constexpr int kEspeakVolume = 50;  // espeak-ng clips internally above ~100; gain is ours
 

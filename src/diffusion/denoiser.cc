@@ -9,16 +9,17 @@
 namespace ethead::diffusion {
 
 void DenoiserConfig::Validate() const {
-  for (auto [name, v] : std::vector<std::pair<const char*, int64_t>>{{"motion_dim", motion_dim},
-                                                                     {"content_dim", content_dim},
-                                                                     {"emotion_dim", emotion_dim},
-                                                                     {"shape_dim", shape_dim},
-                                                                     {"width", width},
-                                                                     {"layers", layers},
-                                                                     {"heads", heads},
-                                                                     {"ff_mult", ff_mult},
-                                                                     {"window", window},
-                                                                     {"num_steps", num_steps}})
+  for (auto [name, v] :
+       std::vector<std::pair<const char*, int64_t>>{{"motion_dim", motion_dim},
+                                                    {"content_dim", content_dim},
+                                                    {"emotion_dim", emotion_dim},
+                                                    {"shape_dim", shape_dim},
+                                                    {"width", width},
+                                                    {"layers", layers},
+                                                    {"heads", heads},
+                                                    {"ff_mult", ff_mult},
+                                                    {"window", window},
+                                                    {"num_timesteps", num_timesteps}})
     ETHEAD_CHECK(v > 0, "config key '", name, "' must be positive, got ", v);
   ETHEAD_CHECK(prefix >= 0, "config key 'prefix' must be >= 0, got ", prefix);
   ETHEAD_CHECK(cond_motion_dim >= 0 && enhancement_dim >= 0,
@@ -39,7 +40,7 @@ void DenoiserImpl::reset() {
   content_proj = register_module("content_proj", torch::nn::Linear(config.content_dim, e));
   if (config.cond_motion_dim > 0)
     cond_proj = register_module("cond_proj", torch::nn::Linear(config.cond_motion_dim, e));
-  time_embed = register_module("time_embed", nn::TimestepEmbedding(config.num_steps, e));
+  time_embed = register_module("time_embed", nn::TimestepEmbedding(config.num_timesteps, e));
   pos_embed = register_parameter("pos_embed", at::randn({1, l, e}) * 0.02);
   start_motion =
       register_parameter("start_motion", at::randn({1, config.prefix, config.motion_dim}));
@@ -76,7 +77,7 @@ void CheckFrames(const at::Tensor& t, const char* name, int64_t b, int64_t l, in
 }  // namespace
 
 at::Tensor DenoiserImpl::forward(const DenoiserInputs& in) {
-  return Denoise(in.motion, in.steps, Condition(in));
+  return Denoise(in.motion, in.timesteps, Condition(in));
 }
 
 DenoiserCondition DenoiserImpl::Condition(const DenoiserInputs& in) {
@@ -112,14 +113,14 @@ DenoiserCondition DenoiserImpl::Condition(const DenoiserInputs& in) {
   return c;
 }
 
-at::Tensor DenoiserImpl::Denoise(const at::Tensor& motion, const at::Tensor& steps,
+at::Tensor DenoiserImpl::Denoise(const at::Tensor& motion, const at::Tensor& timesteps,
                                  const DenoiserCondition& c) {
   ETHEAD_CHECK(c.frame.defined(), "denoiser: an empty condition");
   const int64_t b = c.frame.size(0), l = config.frames();
   CheckFrames(motion, "motion", b, l, config.motion_dim);
-  ETHEAD_CHECK(steps.defined() && steps.dim() == 1 && steps.size(0) == b,
-               "denoiser: 'steps' must be (", b, ")");
-  const at::Tensor h = motion_proj(motion) + time_embed(steps).unsqueeze(1) + c.frame;
+  ETHEAD_CHECK(timesteps.defined() && timesteps.dim() == 1 && timesteps.size(0) == b,
+               "denoiser: 'timesteps' must be (", b, ")");
+  const at::Tensor h = motion_proj(motion) + time_embed(timesteps).unsqueeze(1) + c.frame;
   const at::Tensor out =
       decoder->ForwardWithCross(h, c.cross, /*tgt_mask=*/at::Tensor(), c.padding);
   return head(emotion_norm->Modulate(out, {c.emotion_scale, c.emotion_shift}));

@@ -77,7 +77,7 @@ struct TalkingHeadGeneratorImpl::Bf16Copies {
   }
 };
 
-// Captured steps, keyed by (generator, batch, padding mask or none, the
+// Captured denoiser steps, keyed by (generator, batch, padding mask or none, the
 // network's precision, autocast, device), each with the weight addresses it
 // was captured with: a graph reads its weights where they were, so moved or
 // replaced weights make it stale and it is captured again (weights changed in
@@ -92,9 +92,9 @@ struct TalkingHeadGeneratorImpl::GraphCache {
   std::map<Key, Entry> entries;
 
   // `net`'s graph (`which`: 0 face, 1 head) for windows conditioned like `c`,
-  // captured on first use or when stale, with `steps` uploaded.
+  // captured on first use or when stale, with `sampler_steps` uploaded.
   detail::GraphedStep& Get(int which, Denoiser& net, const DenoiserCondition& c,
-                           const at::Tensor& x_T, const std::vector<SamplerStep>& steps) {
+                           const at::Tensor& x_T, const std::vector<SamplerStep>& sampler_steps) {
     const Key key{which,
                   x_T.size(0),
                   c.padding.defined(),
@@ -108,7 +108,7 @@ struct TalkingHeadGeneratorImpl::GraphCache {
       e.step = std::make_unique<detail::GraphedStep>(net, c);
       e.weights = std::move(weights);
     }
-    e.step->SetSteps(steps);
+    e.step->SetSteps(sampler_steps);
     return *e.step;
   }
 #endif
@@ -132,9 +132,9 @@ void TalkingHeadGeneratorImpl::reset() {
   ETHEAD_CHECK(head_config.cond_motion_dim == face_config.motion_dim,
                "generator: the head generator's cond_motion_dim (", head_config.cond_motion_dim,
                ") must equal the face motion_dim (", face_config.motion_dim, ")");
-  ETHEAD_CHECK(face_config.num_steps == schedule_config.num_steps &&
-                   head_config.num_steps == schedule_config.num_steps,
-               "generator: denoisers and schedule disagree on the number of steps");
+  ETHEAD_CHECK(face_config.num_timesteps == schedule_config.num_timesteps &&
+                   head_config.num_timesteps == schedule_config.num_timesteps,
+               "generator: denoisers and schedule disagree on the number of sampler_steps");
   schedule = NoiseSchedule(schedule_config);
   face = register_module("face", Denoiser(face_config));
   head = register_module("head", Denoiser(head_config));
@@ -143,13 +143,13 @@ void TalkingHeadGeneratorImpl::reset() {
 }
 
 at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
-                                                  const std::vector<SamplerStep>& steps,
+                                                  const std::vector<SamplerStep>& sampler_steps,
                                                   const at::Tensor& prefix_motion,
                                                   const DenoiserCondition& c, const at::Tensor& x_T,
                                                   const NoiseFn& noise) {
   const int64_t b = x_T.size(0), tp = net->config.prefix, tw = net->config.window;
   at::Tensor x = x_T;
-  for (const auto& s : steps) {
+  for (const auto& s : sampler_steps) {
     const at::Tensor motion = at::cat({prefix_motion, x}, 1);
     const at::Tensor t = at::full({b}, s.t, x.options().dtype(at::kLong));
     at::Tensor x0 = detail::DenoiseInOwnPrecision(net, motion, t, c).narrow(1, tp, tw);
@@ -158,35 +158,33 @@ at::Tensor TalkingHeadGeneratorImpl::SampleWindow(Denoiser& net,
   return x;
 }
 
-at::Tensor TalkingHeadGeneratorImpl::SampleWindowGraphed(int which, Denoiser& net,
-                                                         const std::vector<SamplerStep>& steps,
-                                                         const at::Tensor& prefix_motion,
-                                                         const DenoiserCondition& condition,
-                                                         const at::Tensor& x_T,
-                                                         const NoiseFn& noise) {
+at::Tensor TalkingHeadGeneratorImpl::SampleWindowGraphed(
+    int which, Denoiser& net, const std::vector<SamplerStep>& sampler_steps,
+    const at::Tensor& prefix_motion, const DenoiserCondition& condition, const at::Tensor& x_T,
+    const NoiseFn& noise) {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  return graphs_->Get(which, net, condition, x_T, steps)
-      .Run(prefix_motion, condition, x_T, steps, noise);
+  return graphs_->Get(which, net, condition, x_T, sampler_steps)
+      .Run(prefix_motion, condition, x_T, sampler_steps, noise);
 #else
   (void)which;
-  return SampleWindow(net, steps, prefix_motion, condition, x_T, noise);
+  return SampleWindow(net, sampler_steps, prefix_motion, condition, x_T, noise);
 #endif
 }
 
 std::pair<at::Tensor, at::Tensor> TalkingHeadGeneratorImpl::SampleHeadAndNextFaceGraphed(
-    const std::vector<SamplerStep>& steps, Denoiser& head_net, const at::Tensor& head_prefix,
-    const DenoiserCondition& head_c, const at::Tensor& head_T, Denoiser& face_net,
-    const at::Tensor& face_prefix, const DenoiserCondition& face_c, const at::Tensor& face_T,
-    const NoiseFn& noise) {
+    const std::vector<SamplerStep>& sampler_steps, Denoiser& head_net,
+    const at::Tensor& head_prefix, const DenoiserCondition& head_c, const at::Tensor& head_T,
+    Denoiser& face_net, const at::Tensor& face_prefix, const DenoiserCondition& face_c,
+    const at::Tensor& face_T, const NoiseFn& noise) {
 #if defined(ETHEAD_WITH_CUDA) && TORCH_VERSION_MAJOR >= 2
-  detail::GraphedWindow h{&graphs_->Get(1, head_net, head_c, head_T, steps), head_prefix, head_T,
-                          head_c};
-  detail::GraphedWindow f{&graphs_->Get(0, face_net, face_c, face_T, steps), face_prefix, face_T,
-                          face_c};
-  return detail::RunConcurrently(h, f, steps, noise);
+  detail::GraphedWindow h{&graphs_->Get(1, head_net, head_c, head_T, sampler_steps), head_prefix,
+                          head_T, head_c};
+  detail::GraphedWindow f{&graphs_->Get(0, face_net, face_c, face_T, sampler_steps), face_prefix,
+                          face_T, face_c};
+  return detail::RunConcurrently(h, f, sampler_steps, noise);
 #else
-  return {SampleWindow(head_net, steps, head_prefix, head_c, head_T, noise),
-          SampleWindow(face_net, steps, face_prefix, face_c, face_T, noise)};
+  return {SampleWindow(head_net, sampler_steps, head_prefix, head_c, head_T, noise),
+          SampleWindow(face_net, sampler_steps, face_prefix, face_c, face_T, noise)};
 #endif
 }
 
@@ -207,7 +205,7 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   const int64_t b = sp.content.size(0), n = sp.content.size(1);
   const int64_t tw = face_config.window, tp = face_config.prefix;
   const auto dev = sp.content.device();
-  const auto steps = MakeSamplerSteps(schedule, sampler);
+  const auto sampler_steps = MakeSamplerSteps(schedule, sampler);
   const int64_t windows = (n + tw - 1) / tw;
 
   // Noise from a private copy of the device's generator (or of the CPU's,
@@ -243,7 +241,7 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   // Graphs capture inference only: no autograd, no dropout.
   const bool graphed = options.cuda_graphs && detail::CudaGraphsAvailable(sp.content) &&
                        !at::GradMode::is_enabled() && !is_training();
-  // The networks the steps run: the denoisers, or their bf16 copies. A
+  // The networks the sampler steps run: the denoisers, or their bf16 copies. A
   // window's conditioning comes from the denoiser itself, once per window, in
   // the precision of the network that runs its steps.
   Denoiser face_run = options.bf16 ? bf16_->Get(0, face) : face;
@@ -255,8 +253,8 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   auto sample_window = [&](int which, const at::Tensor& prefix_motion, const DenoiserCondition& c,
                            const at::Tensor& x_T) {
     Denoiser& net = which == 0 ? face_run : head_run;
-    return graphed ? SampleWindowGraphed(which, net, steps, prefix_motion, c, x_T, randn)
-                   : SampleWindow(net, steps, prefix_motion, c, x_T, randn);
+    return graphed ? SampleWindowGraphed(which, net, sampler_steps, prefix_motion, c, x_T, randn)
+                   : SampleWindow(net, sampler_steps, prefix_motion, c, x_T, randn);
   };
 
   // (B, windows · T_w) bool on the device, true = a real frame: frames past an
@@ -322,7 +320,7 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   auto blended = [&](Denoiser& net, const at::Tensor& prefix, const DenoiserCondition& c,
                      const at::Tensor& x) {
     if (blend == 0 || tp == 0) return x;
-    const at::Tensor t = at::full({b}, steps.back().t, x.options().dtype(at::kLong));
+    const at::Tensor t = at::full({b}, sampler_steps.back().t, x.options().dtype(at::kLong));
     const at::Tensor p_hat =
         detail::DenoiseInOwnPrecision(net, at::cat({prefix, x}, 1), t, c).narrow(1, tp - 1, 1);
     return x + (prefix.narrow(1, tp - 1, 1) - p_hat) * blend_weights;
@@ -351,8 +349,8 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
       h = sample_window(1, head_prefix, head_c, head_T);
     } else if (graphed && options.overlap_windows) {
       std::tie(h, next_f) =
-          SampleHeadAndNextFaceGraphed(steps, head_run, head_prefix, head_c, head_T, face_run,
-                                       next_face_prefix, next_face_c, face_T, randn);
+          SampleHeadAndNextFaceGraphed(sampler_steps, head_run, head_prefix, head_c, head_T,
+                                       face_run, next_face_prefix, next_face_c, face_T, randn);
     } else {
       h = sample_window(1, head_prefix, head_c, head_T);
       next_f = sample_window(0, next_face_prefix, next_face_c, face_T);

@@ -133,8 +133,8 @@ GraphedStep::GraphedStep(Denoiser net, const DenoiserCondition& like) : impl_(ne
   g.x = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
   g.noise = at::zeros({g.b, g.tw, cfg.motion_dim}, opts);
   g.index = at::zeros({1}, opts.dtype(at::kLong));
-  g.t_table = at::ones({cfg.num_steps}, opts.dtype(at::kLong));
-  g.coef_table = at::zeros({cfg.num_steps, 3}, opts);
+  g.t_table = at::ones({cfg.num_timesteps}, opts.dtype(at::kLong));
+  g.coef_table = at::zeros({cfg.num_timesteps, 3}, opts);
 
   // Warm up on a side stream (cuBLAS handles and workspaces, kernel choice),
   // then capture there: the legacy default stream cannot be captured. With

@@ -10,7 +10,7 @@
 namespace ethead::diffusion {
 
 void ScheduleConfig::Validate() const {
-  ETHEAD_CHECK(num_steps >= 1, "config key 'num_steps' must be >= 1, got ", num_steps);
+  ETHEAD_CHECK(num_timesteps >= 1, "config key 'num_timesteps' must be >= 1, got ", num_timesteps);
   ETHEAD_CHECK(kind == "cosine" || kind == "linear",
                "config key 'kind' must be cosine or linear, got '", kind, "'");
   ETHEAD_CHECK(cosine_s > 0, "config key 'cosine_s' must be positive, got ", cosine_s);
@@ -22,14 +22,15 @@ void ScheduleConfig::Validate() const {
 void SamplerConfig::Validate() const {
   ETHEAD_CHECK(kind == "ddpm" || kind == "ddim", "config key 'kind' must be ddpm or ddim, got '",
                kind, "'");
-  ETHEAD_CHECK(steps >= 0, "config key 'steps' must be >= 0, got ", steps);
+  ETHEAD_CHECK(sampling_steps >= 0, "config key 'sampling_steps' must be >= 0, got ",
+               sampling_steps);
   ETHEAD_CHECK(eta >= 0 && eta <= 1, "config key 'eta' must be in [0, 1], got ", eta);
   ETHEAD_CHECK(border_blend >= 0, "config key 'border_blend' must be >= 0, got ", border_blend);
 }
 
 NoiseSchedule::NoiseSchedule(const ScheduleConfig& config) : config_(config) {
   config_.Validate();
-  const int64_t T = config_.num_steps;
+  const int64_t T = config_.num_timesteps;
   betas_.assign(T + 1, 0.0);
   if (config_.kind == "cosine") {
     const double s = config_.cosine_s;
@@ -80,19 +81,20 @@ at::Tensor NoiseSchedule::AddNoise(const at::Tensor& x0, const at::Tensor& noise
   return c.select(1, 0).view(shape) * x0 + c.select(1, 1).view(shape) * noise;
 }
 
-at::Tensor NoiseSchedule::SampleSteps(int64_t batch, const at::Device& device) const {
-  return at::randint(1, config_.num_steps + 1, {batch},
+at::Tensor NoiseSchedule::SampleTimesteps(int64_t batch, const at::Device& device) const {
+  return at::randint(1, config_.num_timesteps + 1, {batch},
                      at::TensorOptions().dtype(at::kLong).device(device));
 }
 
 std::vector<SamplerStep> MakeSamplerSteps(const NoiseSchedule& schedule,
                                           const SamplerConfig& config) {
   config.Validate();
-  const int64_t T = schedule.num_steps();
+  const int64_t T = schedule.num_timesteps();
   std::vector<SamplerStep> steps;
   if (config.kind == "ddpm") {
-    ETHEAD_CHECK(config.steps == 0 || config.steps == T, "the DDPM sampler runs all ", T,
-                 " steps; for fewer use ddim (got steps = ", config.steps, ")");
+    ETHEAD_CHECK(config.sampling_steps == 0 || config.sampling_steps == T,
+                 "the DDPM sampler runs all ", T,
+                 " steps; for fewer use ddim (got steps = ", config.sampling_steps, ")");
     for (int64_t t = T; t >= 1; --t) {
       SamplerStep s;
       s.t = t;
@@ -106,7 +108,7 @@ std::vector<SamplerStep> MakeSamplerSteps(const NoiseSchedule& schedule,
     }
     return steps;
   }
-  const int64_t n = config.steps == 0 ? T : config.steps;
+  const int64_t n = config.sampling_steps == 0 ? T : config.sampling_steps;
   ETHEAD_CHECK(n >= 1 && n <= T, "DDIM steps must be in [1, ", T, "], got ", n);
   std::vector<int64_t> ts;
   for (int64_t k = 0; k < n; ++k)

@@ -56,13 +56,15 @@ FlameSequence ReadFlameSequence(const std::string& path) {
   return s;
 }
 
-void WriteFlameSequence(const std::string& path, const FlameSequence& seq) {
+void WriteFlameSequence(const std::string& path, const FlameSequence& seq,
+                        const at::Tensor& vertices) {
   io::TensorMap m;
   m["exp"] = seq.exp.to(at::kFloat);
   m["jaw"] = seq.jaw.to(at::kFloat);
   m["neck"] = seq.neck.to(at::kFloat);
   m["shape"] = seq.shape.to(at::kFloat).reshape({-1});
   m["fps"] = at::scalar_tensor(seq.fps, at::kDouble);
+  if (vertices.defined()) m["vertices"] = vertices.to(at::kFloat);
   io::WriteNpz(path, m);
 }
 

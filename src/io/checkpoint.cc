@@ -1,6 +1,9 @@
 #include "ethead/io/checkpoint.h"
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
+#include <regex>
 
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
@@ -28,6 +31,40 @@ Checkpoint LoadCheckpoint(const std::string& dir, bool with_optimizer) {
     c.state = LoadJsonFile(dir + "/state.json");
     return c;
   });
+}
+
+std::string CheckpointDirName(int64_t step) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "step_%08lld", static_cast<long long>(step));
+  return buf;
+}
+
+std::vector<std::pair<int64_t, std::string>> ListCheckpoints(const std::string& run) {
+  namespace fs = std::filesystem;
+  std::vector<std::pair<int64_t, std::string>> out;
+  const fs::path dir = fs::path(run) / "checkpoints";
+  if (!fs::is_directory(dir)) return out;
+  static const std::regex re("step_([0-9]+)");
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::smatch m;
+    const std::string name = e.path().filename().string();
+    if (e.is_directory() && std::regex_match(name, m, re) &&
+        fs::exists(e.path() / "model.safetensors"))
+      out.emplace_back(std::stoll(m[1]), e.path().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::string ResolveCheckpoint(const std::string& path) {
+  namespace fs = std::filesystem;
+  ETHEAD_CHECK(fs::exists(path), "checkpoint '", path, "' does not exist");
+  if (fs::exists(fs::path(path) / "model.safetensors")) return path;
+  const auto list = ListCheckpoints(path);
+  ETHEAD_CHECK(!list.empty(), "'", path,
+               "' is neither a checkpoint folder (model.safetensors) nor a run folder with "
+               "checkpoints/step_<N>");
+  return list.back().second;
 }
 
 }  // namespace ethead::io

@@ -1,3 +1,4 @@
 ethead_add_component(pipeline
   SOURCES talking_head.cc
-  PUBLIC_DEPS ethead::train)
+  PUBLIC_DEPS ethead::model
+  PRIVATE_DEPS ethead::audio ethead::backbones)

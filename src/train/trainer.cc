@@ -48,7 +48,7 @@ void TrainLoopConfig::Validate() const {
 diffusion::SamplerConfig TrainLoopConfig::DefaultValSampler() {
   diffusion::SamplerConfig s;
   s.kind = "ddim";
-  s.steps = 50;
+  s.sampling_steps = 50;
   return s;
 }
 
@@ -72,39 +72,6 @@ at::Tensor Unhex(const std::string& s) {
   uint8_t* p = t.data_ptr<uint8_t>();
   for (size_t i = 0; i + 1 < s.size(); i += 2) p[i / 2] = std::stoi(s.substr(i, 2), nullptr, 16);
   return t;
-}
-
-std::string StepDirName(int64_t step) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "step_%08lld", static_cast<long long>(step));
-  return buf;
-}
-
-// Checkpoint folders of a run, oldest first.
-std::vector<std::pair<int64_t, fs::path>> ListCheckpoints(const fs::path& run) {
-  std::vector<std::pair<int64_t, fs::path>> out;
-  const fs::path dir = run / "checkpoints";
-  if (!fs::is_directory(dir)) return out;
-  static const std::regex re("step_([0-9]+)");
-  for (const auto& e : fs::directory_iterator(dir)) {
-    std::smatch m;
-    const std::string name = e.path().filename().string();
-    if (e.is_directory() && std::regex_match(name, m, re) &&
-        fs::exists(e.path() / "model.safetensors"))
-      out.emplace_back(std::stoll(m[1]), e.path());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-// Pads per-clip (T_i, C) tensors to (B, N, C) by repeating the last frame.
-at::Tensor PadStack(const std::vector<at::Tensor>& xs, int64_t n) {
-  std::vector<at::Tensor> out;
-  for (const auto& x : xs) {
-    const int64_t t = x.size(0);
-    out.push_back(t == n ? x : at::cat({x, x.narrow(0, t - 1, 1).expand({n - t, x.size(1)})}, 0));
-  }
-  return at::stack(out);
 }
 
 metrics::Regions MetricRegions(const flame::FlameRegions& r) {
@@ -134,17 +101,7 @@ Json MetricsRecord(const metrics::MetricsReport& r) {
 
 }  // namespace
 
-std::string ResolveCheckpoint(const std::string& path) {
-  ETHEAD_CHECK(fs::exists(path), "checkpoint '", path, "' does not exist");
-  if (fs::exists(fs::path(path) / "model.safetensors")) return path;
-  const auto list = ListCheckpoints(path);
-  ETHEAD_CHECK(!list.empty(), "'", path,
-               "' is neither a checkpoint folder (model.safetensors) nor a run folder with "
-               "checkpoints/step_<N>");
-  return list.back().second.string();
-}
-
-metrics::MetricsReport EvaluateModel(TalkingHeadModel& model,
+metrics::MetricsReport EvaluateModel(model::TalkingHeadModel& model,
                                      const std::vector<data::MotionClip>& clips,
                                      const diffusion::SamplerConfig& sampler, uint64_t seed,
                                      int64_t batch, const flame::FlameModel& flame_model,
@@ -154,33 +111,19 @@ metrics::MetricsReport EvaluateModel(TalkingHeadModel& model,
   auto& gen = model.generator();
   const bool was_training = gen->is_training();
   gen->eval();
-  const c10::Device device = model.stats().face_mean.device();
   const metrics::FlameSkinner skin(flame_model);
   metrics::Evaluator ev(config, MetricRegions(regions));
   for (size_t i = 0; i < clips.size(); i += batch) {
     const size_t j = std::min(clips.size(), i + static_cast<size_t>(batch));
-    std::vector<at::Tensor> content, emotion, shape;
-    std::vector<int64_t> lengths;
-    int64_t n = 0;
-    for (size_t k = i; k < j; ++k) n = std::max(n, clips[k].frames());
+    std::vector<model::UtteranceInputs> inputs;
+    for (size_t k = i; k < j; ++k)
+      inputs.push_back({clips[k].content, clips[k].emotion_features, clips[k].shape});
+    diffusion::SampleOptions so;
+    so.seed = seed + i;
+    const auto seqs = model.SampleSequences(inputs, sampler, so);
     for (size_t k = i; k < j; ++k) {
-      content.push_back(clips[k].content);
-      emotion.push_back(clips[k].emotion_features);
-      shape.push_back(clips[k].shape);
-      lengths.push_back(clips[k].frames());
-    }
-    diffusion::SpeechFeatures sp;
-    sp.content = PadStack(content, n).to(device);
-    sp.emotion = PadStack(emotion, n).to(device);
-    sp.shape = at::stack(shape).to(device);
-    sp.lengths = at::tensor(lengths, at::kLong);
-    const auto out = gen->Sample(sp, sampler, seed + i);
-    const FlameMotion m = model.ToFlame(out.face, out.head);
-    const at::Tensor exp = m.exp.cpu(), jaw = m.jaw.cpu(), neck = m.neck.cpu();
-    for (size_t k = i; k < j; ++k) {
-      const int64_t t = clips[k].frames(), b = static_cast<int64_t>(k - i);
-      ev.Add(Sample(skin, clips[k], exp[b].narrow(0, 0, t), jaw[b].narrow(0, 0, t),
-                    neck[b].narrow(0, 0, t)));
+      const auto& s = seqs[k - i];
+      ev.Add(Sample(skin, clips[k], s.exp, s.jaw, s.neck));
     }
   }
   if (was_training) gen->train();
@@ -236,11 +179,11 @@ class Run {
   bool lead_ = true;  // rank 0: logs and checkpoints
   c10::Device device_{c10::kCPU};
   fs::path run_;
-  std::unique_ptr<data::SpeechFeaturizer> featurizer_;
+  std::unique_ptr<model::SpeechFeaturizer> featurizer_;
   // Fine-tuning: the featurizer's backbones with their checkpoint prefixes.
   std::vector<std::pair<backbones::Embedder*, std::string>> tuned_;
   std::vector<data::MotionClip> train_, val_;
-  std::unique_ptr<TalkingHeadModel> model_;
+  std::unique_ptr<model::TalkingHeadModel> model_;
   flame::FlameModel flame_cpu_, flame_dev_;
   flame::FlameRegions regions_;
   std::unique_ptr<AdamW> optim_;
@@ -277,10 +220,10 @@ void Run::Prepare() {
 
   std::string resume_from;
   if (opt_.resume) {
-    const auto list = ListCheckpoints(run_);
+    const auto list = io::ListCheckpoints(run_.string());
     ETHEAD_CHECK(!list.empty(), "--resume: run folder '", run_.string(),
                  "' has no checkpoint (checkpoints/step_<N>)");
-    resume_from = list.back().second.string();
+    resume_from = list.back().second;
     // A writer killed mid-checkpoint leaves only its temporary folder.
     if (lead_)
       for (const auto& e : fs::directory_iterator(run_ / "checkpoints"))
@@ -303,13 +246,13 @@ void Run::Prepare() {
         (run_ / "config.json").string());
     cfg_.model = old.model;
   } else {
-    ETHEAD_CHECK(ListCheckpoints(run_).empty(), "run folder '", run_.string(),
+    ETHEAD_CHECK(io::ListCheckpoints(run_.string()).empty(), "run folder '", run_.string(),
                  "' already holds checkpoints: pass --resume to continue it, or choose another "
                  "--output");
   }
   if (lead_) fs::create_directories(run_);
 
-  featurizer_ = std::make_unique<data::SpeechFeaturizer>(cfg_.model.features, cfg_.train.device);
+  featurizer_ = std::make_unique<model::SpeechFeaturizer>(cfg_.model.features, cfg_.train.device);
   cfg_.model.SetFeatureDims(featurizer_->content_dim(), featurizer_->emotion_dim());
   cfg_.model.Validate();
 
@@ -321,8 +264,10 @@ void Run::Prepare() {
                  cfg_.model.features.content, " + ", cfg_.model.features.emotion);
     ETHEAD_CHECK(opt_.cache.empty() && opt_.val_cache.empty(),
                  "train.backbones \"finetune\" computes the features in the loop: drop --cache");
-    if (auto* e = featurizer_->content_backbone()) tuned_.emplace_back(e, kContentBackbonePrefix);
-    if (auto* e = featurizer_->emotion_backbone()) tuned_.emplace_back(e, kEmotionBackbonePrefix);
+    if (auto* e = featurizer_->content_backbone())
+      tuned_.emplace_back(e, model::kContentBackbonePrefix);
+    if (auto* e = featurizer_->emotion_backbone())
+      tuned_.emplace_back(e, model::kEmotionBackbonePrefix);
     for (auto& [e, prefix] : tuned_) e->SetFineTuning(cfg_.train.emotion2vec_blocks);
   }
   data::LoadOptions lo;
@@ -346,11 +291,11 @@ void Run::Prepare() {
   flame_dev_ = flame_cpu_.To(device_);
   regions_ = cfg_.model.flame.LoadRegions(flame_cpu_.num_vertices());
 
-  data::MotionStats stats = data::MotionStats::Compute(train_, cfg_.model.jaw_dims);
-  stats.NormaliseFeatures(train_);
-  stats.NormaliseFeatures(val_);
+  model::MotionStats stats = data::ComputeMotionStats(train_, cfg_.model.jaw_dims);
+  data::NormaliseFeatures(stats, train_);
+  data::NormaliseFeatures(stats, val_);
   SeedEverything(static_cast<uint64_t>(cfg_.train.seed));  // initial weights from the run's seed
-  model_ = std::make_unique<TalkingHeadModel>(cfg_.model, stats);
+  model_ = std::make_unique<model::TalkingHeadModel>(cfg_.model, stats);
   model_->To(device_);
   model_->generator()->train();
   for (const auto& p : model_->generator()->named_parameters())
@@ -361,8 +306,9 @@ void Run::Prepare() {
   ETHEAD_CHECK(cfg_.train.batch % opt_.world == 0, "train.batch ", cfg_.train.batch,
                " does not split over ", opt_.world, " processes");
   sampler_ = std::make_unique<data::WindowSampler>(
-      train_, stats, cfg_.model.jaw_dims, cfg_.model.face.window, cfg_.model.face.prefix,
-      cfg_.model.schedule.num_steps, static_cast<uint64_t>(cfg_.train.seed), opt_.rank, opt_.world);
+      train_, stats, cfg_.model.jaw_dims, cfg_.model.window, cfg_.model.prefix,
+      cfg_.model.schedule.num_timesteps, static_cast<uint64_t>(cfg_.train.seed), opt_.rank,
+      opt_.world);
 
   if (!resume_from.empty()) {
     Restore(resume_from);
@@ -375,11 +321,11 @@ void Run::Prepare() {
 
 diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   const auto& mc = cfg_.model;
-  const int64_t tp = mc.face.prefix, tw = mc.face.window;
+  const int64_t tp = mc.prefix, tw = mc.window;
   auto dev = [&](const at::Tensor& t) { return t.to(device_, /*non_blocking=*/true); };
   const at::Tensor face = dev(cpu.face), head = dev(cpu.head);
   const at::Tensor shape = dev(cpu.shape), padding = dev(cpu.padding);
-  const at::Tensor steps = dev(cpu.steps), first = dev(cpu.first).view({-1, 1, 1});
+  const at::Tensor timesteps = dev(cpu.timesteps), first = dev(cpu.first).view({-1, 1, 1});
   const int64_t b = face.size(0);
   at::Tensor content = dev(cpu.content), emotion = dev(cpu.emotion);
   if (!tuned_.empty()) {
@@ -389,7 +335,7 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
     ETHEAD_CHECK(cpu.audio.defined(), "fine-tuning: the window batch carries no audio");
     Autocast ac(cfg_.train.bf16 && device_.is_cuda());
     const at::Tensor audio = dev(cpu.audio);
-    const data::MotionStats& st = model_->stats();
+    const model::MotionStats& st = model_->stats();
     if (auto* e = featurizer_->content_backbone())
       content = st.NormaliseContent(e->Forward(audio, tp + tw).to(at::kFloat));
     if (auto* e = featurizer_->emotion_backbone()) {
@@ -407,10 +353,10 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
                     at::Tensor* x0_window, at::Tensor* prefix) {
     *prefix = at::where(first, net->StartMotion(b), motion.narrow(1, 0, tp));
     *x0_window = motion.narrow(1, tp, tw);
-    const at::Tensor x_t = schedule.AddNoise(*x0_window, dev(noise), steps);
+    const at::Tensor x_t = schedule.AddNoise(*x0_window, dev(noise), timesteps);
     diffusion::DenoiserInputs in;
     in.motion = at::cat({*prefix, x_t}, 1);
-    in.steps = steps;
+    in.timesteps = timesteps;
     in.shape = shape;
     in.content = at::cat({at::where(first, net->StartContent(b), content.narrow(1, 0, tp)),
                           content.narrow(1, tp, tw)},
@@ -440,7 +386,7 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   head_pred = head_pred.to(at::kFloat);
 
   // Vertices at zero head pose, metres, through the differentiable LBS.
-  const FlameMotion pm = model_->ToFlame(face_pred, head_pred);
+  const model::FlameMotion pm = model_->ToFlame(face_pred, head_pred);
   flame::FlameParams pp, gp;
   pp.shape = gp.shape = shape;
   pp.expression = pm.exp;
@@ -488,10 +434,10 @@ void Run::SaveCheckpoint(int64_t step) {
               {"cpu_rng", Hex(at::detail::getDefaultCPUGenerator().get_state())}};
   if (device_.is_cuda())
     ck.state["cuda_rng"] = Hex(at::globalContext().defaultGenerator(device_).get_state());
-  const fs::path dir = run_ / "checkpoints" / StepDirName(step);
+  const fs::path dir = run_ / "checkpoints" / io::CheckpointDirName(step);
   io::SaveCheckpoint(dir.string(), ck);
   last_checkpoint_ = dir.string();
-  auto list = ListCheckpoints(run_);
+  auto list = io::ListCheckpoints(run_.string());
   while (static_cast<int64_t>(list.size()) > cfg_.train.keep_checkpoints) {
     // Renamed first, so a kill during the removal leaves no partial checkpoint.
     fs::path doomed = list.front().second;
@@ -554,12 +500,12 @@ void Run::Validate(int64_t step) {
     // The validation clips' features come from the backbones as tuned so far.
     at::NoGradGuard no_grad;
     for (auto& c : val_) {
-      data::SpeechFeatureFrames f =
+      model::SpeechFeatureFrames f =
           featurizer_->Compute(c.audio.data_ptr<float>(), c.audio.numel());
       c.content = f.content;
       c.emotion_features = f.emotion;
     }
-    model_->stats().To(c10::Device(c10::kCPU)).NormaliseFeatures(val_);
+    data::NormaliseFeatures(model_->stats().To(c10::Device(c10::kCPU)), val_);
   }
   const auto report =
       EvaluateModel(*model_, val_, cfg_.train.val_sampler, static_cast<uint64_t>(cfg_.train.seed),

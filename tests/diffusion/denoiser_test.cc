@@ -25,7 +25,7 @@ DenoiserConfig Tiny() {
   c.heads = 2;
   c.window = 6;
   c.prefix = 2;
-  c.num_steps = 50;
+  c.num_timesteps = 50;
   c.dropout = 0.0;
   return c;
 }
@@ -34,7 +34,7 @@ DenoiserInputs Inputs(const DenoiserConfig& c, int64_t b) {
   const int64_t l = c.frames();
   DenoiserInputs in;
   in.motion = at::randn({b, l, c.motion_dim});
-  in.steps = at::randint(1, c.num_steps + 1, {b}, at::kLong);
+  in.timesteps = at::randint(1, c.num_timesteps + 1, {b}, at::kLong);
   in.shape = at::randn({b, c.shape_dim});
   in.content = at::randn({b, l, c.content_dim});
   in.emotion = at::randn({b, l, c.emotion_dim});
@@ -171,8 +171,8 @@ TEST(Denoiser, Bf16CopyOfTheWholeNetwork) {
   const DenoiserCondition cond = d->Condition(in);
   const DenoiserCondition cond16 = detail::CastCondition(cond, at::kBFloat16);
   EXPECT_EQ(cond16.cross[0].scalar_type(), at::kBFloat16);
-  const at::Tensor ref = d->Denoise(in.motion, in.steps, cond);
-  const at::Tensor out = detail::DenoiseInOwnPrecision(copy, in.motion, in.steps, cond16);
+  const at::Tensor ref = d->Denoise(in.motion, in.timesteps, cond);
+  const at::Tensor out = detail::DenoiseInOwnPrecision(copy, in.motion, in.timesteps, cond16);
   EXPECT_EQ(out.scalar_type(), at::kFloat);
   const double err = (out - ref).abs().max().item<double>();
   EXPECT_LT(err, 0.05 * ref.abs().max().item<double>());

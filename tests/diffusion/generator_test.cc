@@ -36,7 +36,7 @@ DenoiserConfig Tiny(int64_t motion, int64_t cond) {
   c.heads = 2;
   c.window = 5;
   c.prefix = 2;
-  c.num_steps = 20;
+  c.num_timesteps = 20;
   c.dropout = 0;
   return c;
 }
@@ -44,7 +44,7 @@ DenoiserConfig Tiny(int64_t motion, int64_t cond) {
 // The tiny face (7) and head (6, conditioned on the face) pair, 20 steps, in eval mode.
 TalkingHeadGenerator TinyGenerator() {
   ScheduleConfig sc;
-  sc.num_steps = 20;
+  sc.num_timesteps = 20;
   TalkingHeadGenerator g(Tiny(7, 0), Tiny(6, 7), sc);
   g->eval();
   return g;
@@ -61,7 +61,7 @@ SpeechFeatures OneUtterance(int64_t n) {
 SamplerConfig Ddim4() {
   SamplerConfig s;
   s.kind = "ddim";
-  s.steps = 4;
+  s.sampling_steps = 4;
   return s;
 }
 
@@ -76,7 +76,7 @@ TEST(Generator, AnyLengthDeterministicPerSeed) {
     sp.lengths = at::tensor({n, std::max<int64_t>(1, n - 3)}, at::kLong);
     SamplerConfig ddpm, ddim;
     ddim.kind = "ddim";
-    ddim.steps = 4;
+    ddim.sampling_steps = 4;
     auto a = g->Sample(sp, ddpm, 7), b = g->Sample(sp, ddpm, 7), c = g->Sample(sp, ddpm, 8);
     EXPECT_EQ(a.face.sizes(), (at::IntArrayRef{2, n, 7}));
     EXPECT_EQ(a.head.sizes(), (at::IntArrayRef{2, n, 6}));
@@ -176,12 +176,12 @@ TEST(Generator, Bf16CopiesFollowTheWeights) {
 
 TEST(Generator, RejectsInconsistentConfigs) {
   ScheduleConfig sc;
-  sc.num_steps = 20;
+  sc.num_timesteps = 20;
   EXPECT_THROW(TalkingHeadGenerator(Tiny(7, 0), Tiny(6, 5), sc), Error);  // cond != face dim
   DenoiserConfig h = Tiny(6, 7);
   h.window = 6;
   EXPECT_THROW(TalkingHeadGenerator(Tiny(7, 0), h, sc), Error);
-  sc.num_steps = 30;
+  sc.num_timesteps = 30;
   EXPECT_THROW(TalkingHeadGenerator(Tiny(7, 0), Tiny(6, 7), sc), Error);
 }
 

@@ -24,7 +24,7 @@ TEST(Schedule, CosineMatchesReferenceFormula) {
       << log;
   io::TensorMap ref = io::ReadNpz(dir / "ref.npz");
   NoiseSchedule sched;  // the paper's default: cosine, 500 steps
-  EXPECT_EQ(sched.num_steps(), 500);
+  EXPECT_EQ(sched.num_timesteps(), 500);
   EXPECT_TRUE(at::allclose(sched.betas(), ref.at("betas"), 1e-12, 1e-12));
   EXPECT_TRUE(at::allclose(sched.alpha_bars(), ref.at("alpha_bars"), 1e-10, 1e-12));
   for (int64_t t = 0; t <= 500; ++t)
@@ -44,7 +44,7 @@ TEST(Schedule, CosineMatchesReferenceFormula) {
 
   SamplerConfig dc;
   dc.kind = "ddim";
-  dc.steps = 10;
+  dc.sampling_steps = 10;
   auto ddim = MakeSamplerSteps(sched, dc);
   ASSERT_EQ(ddim.size(), 10u);
   EXPECT_EQ(ddim[0].t, 500);
@@ -82,14 +82,14 @@ TEST(Schedule, OracleDenoiserRecoversTheSample) {
   for (const char* kind : {"ddpm", "ddim"}) {
     SamplerConfig c;
     c.kind = kind;
-    c.steps = std::string(kind) == "ddim" ? 25 : 0;
+    c.sampling_steps = std::string(kind) == "ddim" ? 25 : 0;
     at::Tensor x = at::randn_like(x0);
     for (const auto& s : MakeSamplerSteps(sched, c)) x = ApplyStep(s, x, x0, at::randn_like(x0));
     EXPECT_TRUE(at::allclose(x, x0, 1e-5, 1e-5)) << kind;
   }
 }
 
-TEST(Schedule, AddNoiseGathersPerSampleSteps) {
+TEST(Schedule, AddNoiseGathersPerSampleTimesteps) {
   torch::manual_seed(11);
   NoiseSchedule sched;
   at::Tensor x0 = at::randn({4, 6, 3}), eps = at::randn({4, 6, 3});
@@ -100,19 +100,19 @@ TEST(Schedule, AddNoiseGathersPerSampleSteps) {
     EXPECT_TRUE(
         at::allclose(xt[i], std::sqrt(ab) * x0[i] + std::sqrt(1 - ab) * eps[i], 1e-5, 1e-6));
   }
-  at::Tensor s = sched.SampleSteps(10000, at::kCPU);
+  at::Tensor s = sched.SampleTimesteps(10000, at::kCPU);
   EXPECT_EQ(s.min().item<int64_t>(), 1);
   EXPECT_EQ(s.max().item<int64_t>(), 500);
 }
 
 TEST(Schedule, ConfigErrors) {
   EXPECT_THROW(ResolveConfig<ScheduleConfig>("", {"kind=quadratic"}), Error);
-  EXPECT_THROW(ResolveConfig<ScheduleConfig>("", {"num_steps=0"}), Error);
+  EXPECT_THROW(ResolveConfig<ScheduleConfig>("", {"num_timesteps=0"}), Error);
   SamplerConfig c;
-  c.steps = 50;  // DDPM with fewer steps is not DDPM
+  c.sampling_steps = 50;  // DDPM with fewer steps is not DDPM
   EXPECT_THROW(MakeSamplerSteps(NoiseSchedule(), c), Error);
   c.kind = "ddim";
-  c.steps = 501;
+  c.sampling_steps = 501;
   EXPECT_THROW(MakeSamplerSteps(NoiseSchedule(), c), Error);
 }
 

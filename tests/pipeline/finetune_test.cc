@@ -59,11 +59,11 @@ TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
   o.output = dir.Path("run");
   c.train.val_clips = 2;
   c.train.validate_every = 4;
-  c.train.val_sampler.steps = 2;
+  c.train.val_sampler.sampling_steps = 2;
   const TrainResult r = Train(c, o);
   EXPECT_EQ(r.final_step, 4);
   EXPECT_TRUE(r.last_val.contains("metrics")) << r.last_val.dump();
-  const auto ck = io::LoadCheckpoint(ResolveCheckpoint(dir.Path("run")));
+  const auto ck = io::LoadCheckpoint(io::ResolveCheckpoint(dir.Path("run")));
   auto changed = [&](const io::TensorMap& before, const std::string& prefix,
                      const std::string& name) {
     const auto it = ck.model.find(prefix + name);
@@ -104,13 +104,13 @@ TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
   Train(half, h);
   h.resume = true;
   EXPECT_EQ(Train(c, h).start_step, 2);
-  const auto resumed = io::LoadCheckpoint(ResolveCheckpoint(dir.Path("half")));
+  const auto resumed = io::LoadCheckpoint(io::ResolveCheckpoint(dir.Path("half")));
   ASSERT_EQ(resumed.model.size(), ck.model.size());
   for (const auto& [k, v] : ck.model) EXPECT_TRUE(at::equal(v, resumed.model.at(k))) << k;
 
   // Inference uses the tuned backbones: without them (the published weights)
   // the same checkpoint, seed and sampler give another result.
-  const std::string tuned = ResolveCheckpoint(dir.Path("run"));
+  const std::string tuned = io::ResolveCheckpoint(dir.Path("run"));
   const std::string plain = dir.Path("plain");
   std::filesystem::copy(tuned, plain);
   io::TensorMap generators;
@@ -120,7 +120,7 @@ TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
   pipeline::InferenceOptions io;
   io.device = "cpu";
   io.sampler.kind = "ddim";
-  io.sampler.steps = 3;
+  io.sampler.sampling_steps = 3;
   std::vector<float> audio(24000);
   for (size_t i = 0; i < audio.size(); ++i)
     audio[i] = 0.3f * static_cast<float>(std::sin(0.05 * i) * std::sin(0.0004 * i));

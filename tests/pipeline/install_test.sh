@@ -10,6 +10,23 @@ cmake --install "$build" --prefix "$tmp/prefix" > "$tmp/install.log"
 cmake -S "$src/docs/examples" -B "$tmp/example" -G Ninja -DCMAKE_BUILD_TYPE=Release \
     -DCMAKE_PREFIX_PATH="$tmp/prefix" > "$tmp/configure.log"
 cmake --build "$tmp/example" > "$tmp/build.log"
+# The inference API links the model layer, not the training code: neither
+# the example's libraries (ldd lists them transitively) nor the installed
+# ethead::pipeline target may name train, data or metrics.
+if ldd "$tmp/example/generate" | grep -E 'libethead_(train|data|metrics)'; then
+  echo "install_test: the inference example links training code" >&2
+  exit 1
+fi
+ldd "$tmp/example/generate" | grep -q 'libethead_model' || {
+  echo "install_test: the example does not link ethead::model" >&2
+  exit 1
+}
+targets=$(find "$tmp/prefix" -name 'etheadTargets.cmake')
+if sed -n '/set_target_properties(ethead::pipeline/,/^)/p' "$targets" |
+    grep -E 'ethead::(train|data|metrics)'; then
+  echo "install_test: ethead::pipeline's interface names training code" >&2
+  exit 1
+fi
 "$py" "$src/tests/train/make_clips.py" "$tmp/data" 4 9 1.4 2.0
 "$tmp/prefix/bin/ethead" train --config "$src/tests/common/tiny_run.json" --data "$tmp/data" \
     --output "$tmp/run" --quiet --set train.steps=2 --set train.batch=2 \

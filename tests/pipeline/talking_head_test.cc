@@ -45,7 +45,7 @@ class PipelineTest : public ::testing::Test {
     InferenceOptions o;
     o.device = "cpu";
     o.sampler.kind = "ddim";
-    o.sampler.steps = 4;
+    o.sampler.sampling_steps = 4;
     return o;
   }
   static std::vector<float> Tone(double seconds, double rate) {
@@ -95,7 +95,7 @@ TEST_F(PipelineTest, BatchedEqualsOneByOneWithDdim) {
 }
 
 // Features of two utterances (40 and 29 frames, padded to 40) for the sampler tests.
-diffusion::SpeechFeatures RandomSpeech(const train::TalkingHeadConfig& cfg, const c10::Device& d) {
+diffusion::SpeechFeatures RandomSpeech(const model::TalkingHeadConfig& cfg, const c10::Device& d) {
   auto gen = at::detail::createCPUGenerator(5);
   diffusion::SpeechFeatures sp;
   sp.content = at::randn({2, 40, cfg.face.content_dim}, gen).to(d);
@@ -128,8 +128,8 @@ double MaxDiffOnRealFrames(const diffusion::GeneratedMotion& a, const diffusion:
 // DDIM once more with the offset blend at window borders.
 void CheckAgainstEagerReference(const std::string& run, const std::string& device) {
   const c10::Device d(device);
-  const std::string ck = train::ResolveCheckpoint(run);
-  auto model = train::TalkingHeadModel::Load(ck, d);
+  const std::string ck = io::ResolveCheckpoint(run);
+  auto model = model::TalkingHeadModel::Load(ck, d);
   const auto sp = RandomSpeech(model.config(), d);
   struct Case {
     std::string sampler;
@@ -148,7 +148,7 @@ void CheckAgainstEagerReference(const std::string& run, const std::string& devic
              "--border-blend 3"}}) {
     diffusion::SamplerConfig s;
     s.kind = c.sampler;
-    s.steps = c.steps;
+    s.sampling_steps = c.steps;
     s.border_blend = c.border_blend;
     diffusion::SampleOptions so;
     so.seed = 3;
@@ -161,7 +161,7 @@ void CheckAgainstEagerReference(const std::string& run, const std::string& devic
         diffusion::SamplerConfig plain = s;
         plain.border_blend = 0;
         const auto p = model.generator()->Sample(sp, plain, so);
-        const int64_t tw = model.config().face.window;
+        const int64_t tw = model.config().window;
         EXPECT_GT((p.face.narrow(1, tw, 1) - out.face.narrow(1, tw, 1)).abs().max().item<double>(),
                   1e-4);
       }
@@ -199,14 +199,14 @@ TEST_F(PipelineTest, CudaGeneratorMatchesEagerPyTorchReference) {
 TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
   if (!CudaAvailable()) GTEST_SKIP() << "no CUDA device";
   const c10::Device d("cuda");
-  auto model = train::TalkingHeadModel::Load(train::ResolveCheckpoint(dir_->Path("run")), d);
+  auto model = model::TalkingHeadModel::Load(io::ResolveCheckpoint(dir_->Path("run")), d);
   const auto sp = RandomSpeech(model.config(), d);
   c10::InferenceMode guard;
   for (bool bf16 : {false, true}) {
     for (const char* kind : {"ddpm", "ddim"}) {
       diffusion::SamplerConfig s;
       s.kind = kind;
-      s.steps = s.kind == "ddim" ? 10 : 0;
+      s.sampling_steps = s.kind == "ddim" ? 10 : 0;
       diffusion::SampleOptions graphs, eager;
       graphs.seed = eager.seed = 9;
       graphs.bf16 = eager.bf16 = bf16;
@@ -230,7 +230,7 @@ TEST_F(PipelineTest, CudaGraphsEqualTheEagerLoop) {
   // validations) reach the graphs, the bf16 copy's included.
   diffusion::SamplerConfig s;
   s.kind = "ddim";
-  s.steps = 10;
+  s.sampling_steps = 10;
   diffusion::SampleOptions graphs, eager;
   eager.cuda_graphs = false;
   for (bool bf16 : {false, true}) {
@@ -256,7 +256,7 @@ TEST_F(PipelineTest, CpuAndCudaAgree) {
   for (const char* kind : {"ddpm", "ddim"}) {
     InferenceOptions o = Ddim();
     o.sampler.kind = kind;
-    o.sampler.steps = o.sampler.kind == "ddim" ? 25 : 0;
+    o.sampler.sampling_steps = o.sampler.kind == "ddim" ? 25 : 0;
     o.host_noise = true;
     o.batch = 2;
     TalkingHead cpu(dir_->Path("run"), o);
@@ -301,7 +301,7 @@ TEST_F(PipelineTest, ErrorsNameTheProblem) {
   EXPECT_NE(message([&] { TalkingHead(dir_->Path("data"), Ddim()); }).find("checkpoint"),
             std::string::npos);
   // A checkpoint whose config.json no longer matches its weights.
-  const std::string ck = train::ResolveCheckpoint(dir_->Path("run"));
+  const std::string ck = io::ResolveCheckpoint(dir_->Path("run"));
   TempDir other;
   std::filesystem::copy(ck, other.Path("ck"), std::filesystem::copy_options::recursive);
   Json j = LoadJsonFile(other.Path("ck/config.json"));

@@ -59,20 +59,20 @@ std::vector<Json> ReadLog(const std::string& path) {
 }
 
 TEST_F(TrainTest, ClipsLoadWithFeaturesOfTheirLength) {
-  data::SpeechFeatureConfig fc;
+  model::SpeechFeatureConfig fc;
   fc.content = "mel";
   fc.emotion = "prosody";
-  const data::SpeechFeaturizer feat(fc, "cpu");
+  const model::SpeechFeaturizer feat(fc, "cpu");
   const auto clips = data::LoadClips(dir_->Path("train"), feat);
   ASSERT_EQ(clips.size(), 12u);
   for (const auto& c : clips) {
     EXPECT_EQ(c.content.size(0), c.frames()) << c.name;
-    EXPECT_EQ(c.content.size(1), data::MelContentDim());
-    EXPECT_EQ(c.emotion_features.size(1), data::kProsodyDim);
+    EXPECT_EQ(c.content.size(1), model::MelContentDim(model::SpeechFeatureConfig{}));
+    EXPECT_EQ(c.emotion_features.size(1), model::kProsodyDim);
     EXPECT_FALSE(c.emotion.empty()) << c.name;  // RAVDESS names carry the emotion
   }
   // Statistics: the mean and (population) std of the face channels.
-  const auto stats = data::MotionStats::Compute(clips, 1);
+  const auto stats = data::ComputeMotionStats(clips, 1);
   std::vector<at::Tensor> jaw;
   for (const auto& c : clips) jaw.push_back(c.jaw.select(1, 0));
   const at::Tensor all = at::cat(jaw).to(at::kDouble);
@@ -82,12 +82,12 @@ TEST_F(TrainTest, ClipsLoadWithFeaturesOfTheirLength) {
 }
 
 TEST_F(TrainTest, WindowsCarryPrefixPaddingAndShardWithoutOverlap) {
-  data::SpeechFeatureConfig fc;
+  model::SpeechFeatureConfig fc;
   fc.content = "mel";
   fc.emotion = "prosody";
-  const data::SpeechFeaturizer feat(fc, "cpu");
+  const model::SpeechFeaturizer feat(fc, "cpu");
   const auto clips = data::LoadClips(dir_->Path("train"), feat);
-  const auto stats = data::MotionStats::Compute(clips, 1);
+  const auto stats = data::ComputeMotionStats(clips, 1);
   data::WindowSampler one(clips, stats, 1, 32, 4, 500, 7);
   data::WindowSampler r0(clips, stats, 1, 32, 4, 500, 7, 0, 2),
       r1(clips, stats, 1, 32, 4, 500, 7, 1, 2);
@@ -99,7 +99,7 @@ TEST_F(TrainTest, WindowsCarryPrefixPaddingAndShardWithoutOverlap) {
       EXPECT_EQ(all.names[2 * k + 1], b.names[k]);
       EXPECT_TRUE(at::equal(all.face[2 * k], a.face[k]));
       EXPECT_TRUE(at::equal(all.face_noise[2 * k + 1], b.face_noise[k]));
-      EXPECT_EQ(all.steps[2 * k].item<int64_t>(), a.steps[k].item<int64_t>());
+      EXPECT_EQ(all.timesteps[2 * k].item<int64_t>(), a.timesteps[k].item<int64_t>());
     }
     // The L slots' motion is the normalised ground truth of the same frames
     // (a first window's prefix aside).
@@ -116,7 +116,8 @@ TEST_F(TrainTest, WindowsCarryPrefixPaddingAndShardWithoutOverlap) {
         EXPECT_EQ(all.face[k].narrow(0, 0, 4).abs().sum().item<double>(), 0.0);
       EXPECT_FALSE(all.padding[k].narrow(0, 0, 4).any().item<bool>());
     }
-    EXPECT_TRUE(all.steps.min().item<int64_t>() >= 1 && all.steps.max().item<int64_t>() <= 500);
+    EXPECT_TRUE(all.timesteps.min().item<int64_t>() >= 1 &&
+                all.timesteps.max().item<int64_t>() <= 500);
   }
   // Clips of 1.5-3 s (38-75 frames) give first windows and padded windows.
   data::WindowSampler s(clips, stats, 1, 32, 4, 500, 1);
@@ -140,7 +141,7 @@ TEST_F(TrainTest, ShortRunLowersTheLossAndResumesBitForBit) {
   c.train.steps = 40;
   c.train.checkpoint_every = 20;
   c.train.validate_every = 40;
-  c.train.val_sampler.steps = 5;
+  c.train.val_sampler.sampling_steps = 5;
   const TrainResult full = Train(c, o);
   EXPECT_EQ(full.final_step, 40);
   const auto log = ReadLog(dir_->Path("run_a/log.jsonl"));
@@ -168,8 +169,8 @@ TEST_F(TrainTest, ShortRunLowersTheLossAndResumesBitForBit) {
   const TrainResult resumed = Train(c, o);
   EXPECT_EQ(resumed.start_step, 20);
   EXPECT_EQ(resumed.final_step, 40);
-  const auto a = io::LoadCheckpoint(ResolveCheckpoint(dir_->Path("run_a")));
-  const auto b = io::LoadCheckpoint(ResolveCheckpoint(dir_->Path("run_b")));
+  const auto a = io::LoadCheckpoint(io::ResolveCheckpoint(dir_->Path("run_a")));
+  const auto b = io::LoadCheckpoint(io::ResolveCheckpoint(dir_->Path("run_b")));
   ASSERT_EQ(a.model.size(), b.model.size());
   for (const auto& [k, v] : a.model) EXPECT_TRUE(at::equal(v, b.model.at(k))) << k;
   for (const auto& [k, v] : a.optimizer) EXPECT_TRUE(at::equal(v, b.optimizer.at(k))) << k;
@@ -192,14 +193,14 @@ TEST_F(TrainTest, CheckpointRoundTripsTheModel) {
   o.data = dir_->Path("train");
   o.output = dir_->Path("run_c");
   Train(c, o);
-  const std::string ck = ResolveCheckpoint(o.output);
+  const std::string ck = io::ResolveCheckpoint(o.output);
   EXPECT_NE(ck.find("step_00000002"), std::string::npos);
   TalkingHeadModel m = TalkingHeadModel::Load(ck, c10::Device(c10::kCPU));
   const io::TensorMap saved = io::LoadCheckpoint(ck, false).model;
   const io::TensorMap now = m.Tensors();
   ASSERT_EQ(saved.size(), now.size());
   for (const auto& [k, v] : saved) EXPECT_TRUE(at::equal(v, now.at(k))) << k;
-  EXPECT_THROW(ResolveCheckpoint(dir_->Path("train")), Error);
+  EXPECT_THROW(io::ResolveCheckpoint(dir_->Path("train")), Error);
   EXPECT_THROW(TalkingHeadModel::Load(dir_->Path("missing"), c10::Device(c10::kCPU)), Error);
 }
 

@@ -92,7 +92,7 @@ class Denoiser(nn.Module):
         self.content_proj = nn.Linear(c["content_dim"], e)
         if c["cond_motion_dim"] > 0:
             self.cond_proj = nn.Linear(c["cond_motion_dim"], e)
-        self.time_embed = TimestepEmbedding(c["num_steps"], e)
+        self.time_embed = TimestepEmbedding(c["num_timesteps"], e)
         self.pos_embed = nn.Parameter(torch.zeros(1, length, e))
         self.start_motion = nn.Parameter(torch.zeros(1, c["prefix"], c["motion_dim"]))
         self.start_content = nn.Parameter(torch.zeros(1, c["prefix"], c["content_dim"]))
@@ -122,7 +122,7 @@ class Denoiser(nn.Module):
 
 def alpha_bars(sc):
     """ᾱ_0..ᾱ_T of the schedule (cosine: Nichol & Dhariwal, β clipped to [1e-4, 0.999])."""
-    T = sc["num_steps"]
+    T = sc["num_timesteps"]
     if sc["kind"] == "cosine":
         s = sc["cosine_s"]
         f = [math.cos((t / T + s) / (1 + s) * math.pi / 2) ** 2 for t in range(T + 1)]
@@ -140,7 +140,7 @@ def alpha_bars(sc):
 
 def sampler_steps(sc, kind, n):
     """(t, c_xt, c_x0, c_noise) per step: x_prev = c_xt x_t + c_x0 x̂₀ + c_noise z."""
-    T = sc["num_steps"]
+    T = sc["num_timesteps"]
     betas, ab = alpha_bars(sc)
     out = []
     if kind == "ddpm":  # the posterior q(x_{t-1} | x_t, x̂₀) of Ho et al.
@@ -179,7 +179,14 @@ class Generators:
             cfg = json.load(f)["model"]
         tensors = load_safetensors(f"{checkpoint}/model.safetensors")
         self.schedule = cfg["schedule"]
-        self.face, self.head = Denoiser(cfg["face"]), Denoiser(cfg["head"])
+        # The model config states the window, prefix and timesteps once and
+        # derives the denoisers' motion widths (model::TalkingHeadConfig).
+        face_dim = 50 + cfg["jaw_dims"]
+        shared = {"window": cfg["window"], "prefix": cfg["prefix"], "shape_dim": 100,
+                  "num_timesteps": cfg["schedule"]["num_timesteps"]}
+        face = dict(cfg["face"], **shared, motion_dim=face_dim, cond_motion_dim=0)
+        head = dict(cfg["head"], **shared, motion_dim=6, cond_motion_dim=face_dim)
+        self.face, self.head = Denoiser(face), Denoiser(head)
         for name, net in (("face", self.face), ("head", self.head)):
             state = {k[len(name) + 1:]: v for k, v in tensors.items() if k.startswith(name + ".")}
             net.load_state_dict(state, strict=True)
@@ -320,7 +327,7 @@ def bench(args):
     out = {"implementation": "eager PyTorch (tools/bench/eager_reference.py)",
            "device": str(dev), "torch": torch.__version__, "seconds": args.seconds,
            "bf16": args.bf16}
-    T = g.schedule["num_steps"]
+    T = g.schedule["num_timesteps"]
     if args.ddpm_steps and args.ddpm_steps < T:
         ddpm, scale = sampler_steps(g.schedule, "ddim", args.ddpm_steps), T / args.ddpm_steps
         out["ddpm_scaled_from_steps"] = args.ddpm_steps

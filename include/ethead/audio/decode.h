@@ -13,6 +13,9 @@
 
 namespace ethead::audio {
 
+// The rate the front end, the speech backbones and the models work at (Hz).
+inline constexpr int kSpeechRate = 16000;
+
 // What the file held before conversion.
 struct AudioFileInfo {
   int64_t frames = 0;   // samples per channel
@@ -25,7 +28,7 @@ struct AudioFileInfo {
 // [-1, 1]. Throws ethead::Error naming the file for a missing or unreadable
 // file, a format libsndfile does not know, an empty signal and NaN/Inf
 // samples. `info` (optional) receives the file's own properties.
-std::vector<float> LoadAudio(const std::string& path, int target_rate = 16000,
+std::vector<float> LoadAudio(const std::string& path, int target_rate = kSpeechRate,
                              AudioFileInfo* info = nullptr);
 
 // Resamples a mono signal (N,) from `in_rate` to `out_rate` with libsoxr HQ;

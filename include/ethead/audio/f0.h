@@ -14,6 +14,8 @@
 #include <memory>
 #include <vector>
 
+#include "ethead/audio/mel.h"
+
 namespace ethead::audio {
 
 // The JSON object `f0` of configs/features.json. The costs and thresholds are
@@ -21,7 +23,9 @@ namespace ethead::audio {
 struct F0Config {
   double min_hz = 60.0;   // pitch floor; also sets the window (periods_per_window / min_hz)
   double max_hz = 600.0;  // pitch ceiling
-  int hop_length = 160;   // samples between frames (10 ms at 16 kHz)
+  // Samples between frames. Not a JSON key: inside FeatureConfig it is
+  // mel.hop_length (one frame grid); standalone trackers set it here.
+  int hop_length = kDefaultHopLength;
   double periods_per_window = 3.0;
   int max_candidates = 15;          // per frame, the unvoiced candidate included
   double silence_threshold = 0.03;  // of the global peak: quieter frames lean unvoiced
@@ -37,7 +41,6 @@ struct F0Config {
   void Fields(V& v) {
     v("min_hz", min_hz);
     v("max_hz", max_hz);
-    v("hop_length", hop_length);
     v("periods_per_window", periods_per_window);
     v("max_candidates", max_candidates);
     v("silence_threshold", silence_threshold);

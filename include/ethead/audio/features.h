@@ -1,8 +1,8 @@
 // The audio front end as one facade: decode and resample a file, then compute
 // the log-Mel spectrogram, F0, voicing probability and emotion saliency
-// profile on one frame grid, and write them as an .npz. Also the batch driver
-// behind `ethead features`: one file, or every audio file of a folder tree
-// mirrored into an output tree, with progress and a list of failures.
+// profile on one frame grid, and write them as an .npz. Also the job plan of
+// the batch commands (`ethead features`, `embed`, `infer`): one file, or every
+// audio file of a folder tree mirrored into an output tree (core/jobs.h runs it).
 #ifndef ETHEAD_AUDIO_FEATURES_H_
 #define ETHEAD_AUDIO_FEATURES_H_
 
@@ -13,6 +13,7 @@
 #include "ethead/audio/f0.h"
 #include "ethead/audio/mel.h"
 #include "ethead/audio/saliency.h"
+#include "ethead/core/jobs.h"
 
 namespace ethead::audio {
 
@@ -37,8 +38,8 @@ struct FeatureConfig {
     v("f0", f0);
     v("saliency", saliency);
   }
-  // Checks both parts, and that F0 and Mel share one frame grid
-  // (f0.hop_length == mel.hop_length, mel.center true).
+  // Checks both parts, and that F0 and Mel share one frame grid (F0 runs at
+  // mel.hop_length, and mel.center must be true).
   void Validate() const;
 };
 
@@ -73,25 +74,10 @@ class FeatureExtractor {
 // float32 and frame_rate () float64 to `path`, atomically.
 void WriteFeaturesNpz(const std::string& path, const Features& features);
 
-// One input audio file and the .npz it becomes (features, embeddings, FLAME
-// sequences: `ethead features`, `embed` and `infer` plan their outputs alike).
-struct AudioJob {
-  std::string input, output;
-};
-
 // `input` a file: one job to `output` (a .npz path, or a folder that gets
 // <stem>.npz). `input` a folder: every audio file below it (by extension,
 // recursively, sorted) to the same relative path under `output` with .npz.
-std::vector<AudioJob> PlanAudioJobs(const std::string& input, const std::string& output);
-
-struct FeatureFailure {
-  std::string input, message;
-};
-
-// Runs the jobs with progress; a failing file is logged, recorded and
-// skipped. Returns the failures (empty when everything succeeded).
-std::vector<FeatureFailure> RunFeatureJobs(const FeatureExtractor& extractor,
-                                           const std::vector<AudioJob>& jobs);
+std::vector<FileJob> PlanAudioJobs(const std::string& input, const std::string& output);
 
 }  // namespace ethead::audio
 

@@ -25,13 +25,17 @@ struct FeatureMatrix {
   float& operator()(int64_t r, int64_t c) { return data[r * cols + c]; }
 };
 
+// The front end's frame grid: 10 ms at 16 kHz. Mel, F0, voicing and saliency
+// share it (FeatureConfig takes F0's hop from mel.hop_length).
+inline constexpr int kDefaultHopLength = 160;
+
 // The JSON object `mel` of configs/features.json; names and defaults as
 // torchaudio.transforms.MelSpectrogram's arguments.
 struct MelConfig {
   int sample_rate = 16000;
   int n_fft = 512;
   int win_length = 400;  // <= n_fft; the window is centred in the n_fft frame
-  int hop_length = 160;
+  int hop_length = kDefaultHopLength;
   std::string window = "hann";       // hann | hamming | blackman | rectangular (periodic)
   bool center = true;                // pad n_fft/2 on both sides: frame t centred at t*hop
   std::string pad_mode = "reflect";  // reflect | constant | replicate | circular

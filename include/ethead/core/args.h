@@ -25,6 +25,10 @@ class ArgParser {
   void AddDouble(const std::string& name, double* out, const std::string& help);
   // May be given several times; each occurrence appends.
   void AddRepeated(const std::string& name, std::vector<std::string>* out, const std::string& help);
+  // An option whose value (none when `metavar` is empty: a flag) goes to
+  // `set` as it comes; for bindings such as core/config_args.h.
+  void AddCallback(const std::string& name, const std::string& metavar, const std::string& help,
+                   std::function<void(const std::string&)> set);
   void SetEpilog(std::string text) { epilog_ = std::move(text); }
 
   // Returns false when --help was asked for (the help text is on stdout).

@@ -196,8 +196,17 @@ Json ToJson(const T& config) {
 // unknown keys and wrong types throw, naming `path`-prefixed keys. Calls
 // Validate() of every struct (nested ones too) that has one.
 template <typename T>
-T FromJson(const Json& j, const std::string& path = "", T base = T{}) {
+T FromJson(const Json& j, const std::string& path, T base) {
   detail::ValueFromJson(j, path, &base);  // validates nested structs on the way
+  return base;
+}
+// Without a `base`, the struct's defaults. (Not a default argument `T base =
+// T{}`: GCC 12 then reports the temporary's std::string members as
+// -Wmaybe-uninitialized at every call, a false positive of its SSO analysis.)
+template <typename T>
+T FromJson(const Json& j, const std::string& path = "") {
+  T base;
+  detail::ValueFromJson(j, path, &base);
   return base;
 }
 
@@ -205,12 +214,17 @@ T FromJson(const Json& j, const std::string& path = "", T base = T{}) {
 // (if `file` is non-empty; optionally the sub-object `section` of it), then the
 // --set overrides, then validation.
 template <typename T>
-T ResolveConfig(const std::string& file, const std::vector<std::string>& sets, T defaults = T{}) {
+T ResolveConfig(const std::string& file, const std::vector<std::string>& sets, const T& defaults) {
   Json j = ToJson(defaults);
   if (!file.empty()) MergeJson(j, LoadJsonFile(file), "'" + file + "'");
   for (const auto& s : sets) ApplyOverride(j, s);
   return WithContext(file.empty() ? "config" : "config '" + file + "'",
                      [&] { return FromJson<T>(j, "", defaults); });
+}
+template <typename T>
+T ResolveConfig(const std::string& file, const std::vector<std::string>& sets) {
+  const T defaults{};
+  return ResolveConfig<T>(file, sets, defaults);
 }
 
 }  // namespace ethead

@@ -19,8 +19,9 @@
 #include <vector>
 
 #include "ethead/core/config.h"
-#include "ethead/data/speech_features.h"
 #include "ethead/io/npy.h"
+#include "ethead/model/motion_stats.h"
+#include "ethead/model/speech_features.h"
 
 namespace ethead::data {
 
@@ -61,39 +62,21 @@ struct LoadOptions {
 // frames (± 1 is tolerated and cut or repeated to the audio's length; more is
 // an error naming the file). Features come from `cache` when given (its
 // features.json must equal `featurizer`'s config) or are computed.
-std::vector<MotionClip> LoadClips(const std::string& root, const SpeechFeaturizer& featurizer,
+std::vector<MotionClip> LoadClips(const std::string& root,
+                                  const model::SpeechFeaturizer& featurizer,
                                   const LoadOptions& options = {});
 
 // Writes the speech features of every clip of `root` to `cache`
 // (<cache>/<name>.npz with content (T, C), emotion (T, C)) and
 // <cache>/features.json; behind `ethead prep 3d`. Returns the clips written.
 int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
-                          const SpeechFeaturizer& featurizer);
+                          const model::SpeechFeaturizer& featurizer);
 
-// Per-channel mean and standard deviation of the training motion, stored with
-// the checkpoint; the network sees (x − mean) / std.
-// The speech features are standardised the same way (per channel, over the
-// training frames), so that sources of any scale (log-Mel, WavLM) enter the
-// network at unit scale.
-struct MotionStats {
-  at::Tensor face_mean, face_std;        // (50 + J,)
-  at::Tensor head_mean, head_std;        // (6,)
-  at::Tensor content_mean, content_std;  // (content_dim,)
-  at::Tensor emotion_mean, emotion_std;  // (emotion_dim,)
-  static MotionStats Compute(const std::vector<MotionClip>& clips, int64_t jaw_dims);
-  // Standardises the features of `clips` in place.
-  void NormaliseFeatures(std::vector<MotionClip>& clips) const;
-  // Tensors under "stats.face_mean" ... for the checkpoint.
-  void Save(io::TensorMap& out) const;
-  static MotionStats Load(const io::TensorMap& in, const std::string& origin);
-  at::Tensor NormaliseFace(const at::Tensor& x) const;
-  at::Tensor DenormaliseFace(const at::Tensor& x) const;
-  at::Tensor NormaliseHead(const at::Tensor& x) const;
-  at::Tensor DenormaliseHead(const at::Tensor& x) const;
-  at::Tensor NormaliseContent(const at::Tensor& x) const;
-  at::Tensor NormaliseEmotion(const at::Tensor& x) const;
-  MotionStats To(const c10::Device& device) const;
-};
+// The statistics of `clips` (model/motion_stats.h): per channel over every
+// training frame, the standard deviation floored at 1e-4 (a constant channel).
+model::MotionStats ComputeMotionStats(const std::vector<MotionClip>& clips, int64_t jaw_dims);
+// Standardises the speech features of `clips` in place.
+void NormaliseFeatures(const model::MotionStats& stats, std::vector<MotionClip>& clips);
 
 // A batch of training windows: prefix (T_p frames) then window (T_w).
 struct WindowBatch {
@@ -110,7 +93,7 @@ struct WindowBatch {
   // The diffusion draws of each window: q(x_t | x_0) noise and the step.
   at::Tensor face_noise;  // (B, T_w, face_dim)
   at::Tensor head_noise;  // (B, T_w, 6)
-  at::Tensor steps;       // (B,) int64 in [1, num_steps]
+  at::Tensor timesteps;   // (B,) int64 in [1, num_timesteps]
   std::vector<std::string> names;
 };
 
@@ -123,9 +106,9 @@ struct WindowBatch {
 // exactly the windows one process would draw with a `world`-times larger batch.
 class WindowSampler {
  public:
-  WindowSampler(const std::vector<MotionClip>& clips, const MotionStats& stats, int64_t jaw_dims,
-                int64_t window, int64_t prefix, int64_t num_steps, uint64_t seed, int64_t rank = 0,
-                int64_t world = 1);
+  WindowSampler(const std::vector<MotionClip>& clips, const model::MotionStats& stats,
+                int64_t jaw_dims, int64_t window, int64_t prefix, int64_t num_timesteps,
+                uint64_t seed, int64_t rank = 0, int64_t world = 1);
   // `batch` windows for this rank: positions rank, rank + world, ... of the
   // global stream (an epoch ends when its order runs out; the next begins).
   WindowBatch Next(int64_t batch);
@@ -137,7 +120,7 @@ class WindowSampler {
   const std::vector<int64_t>& Order(int64_t epoch);
   const std::vector<MotionClip>& clips_;
   std::vector<at::Tensor> face_, head_;  // normalised per clip
-  int64_t jaw_dims_, window_, prefix_, num_steps_, rank_, world_;
+  int64_t jaw_dims_, window_, prefix_, num_timesteps_, rank_, world_;
   uint64_t seed_;
   std::vector<int64_t> order_;
   int64_t order_epoch_ = -1;

@@ -23,6 +23,11 @@
 
 namespace ethead::diffusion {
 
+// The JSON form holds the architecture and the input widths the trained
+// network was built for; the window, the prefix, the number of diffusion
+// timesteps, the motion widths and the shape width are the talking-head
+// model's (model::TalkingHeadConfig::FaceDenoiser / HeadDenoiser set them),
+// so they are stated once there and are not JSON keys here.
 struct DenoiserConfig {
   int64_t motion_dim = 51;      // face: 50 expression + jaw pitch; head: 6 (6D rotation)
   int64_t cond_motion_dim = 0;  // head generator: the face motion it is conditioned on
@@ -35,26 +40,20 @@ struct DenoiserConfig {
   int64_t heads = 8;
   int64_t ff_mult = 4;
   double dropout = 0.1;
-  int64_t window = 32;      // T_w
-  int64_t prefix = 4;       // T_p
-  int64_t num_steps = 500;  // diffusion steps (the timestep table has num_steps + 1 rows)
+  int64_t window = 32;          // T_w
+  int64_t prefix = 4;           // T_p
+  int64_t num_timesteps = 500;  // diffusion timesteps T (the timestep table has T + 1 rows)
 
   template <typename V>
   void Fields(V& v) {
-    v("motion_dim", motion_dim);
-    v("cond_motion_dim", cond_motion_dim);
     v("content_dim", content_dim);
     v("emotion_dim", emotion_dim);
     v("enhancement_dim", enhancement_dim);
-    v("shape_dim", shape_dim);
     v("width", width);
     v("layers", layers);
     v("heads", heads);
     v("ff_mult", ff_mult);
     v("dropout", dropout);
-    v("window", window);
-    v("prefix", prefix);
-    v("num_steps", num_steps);
   }
   void Validate() const;
   int64_t frames() const { return prefix + window; }
@@ -63,7 +62,7 @@ struct DenoiserConfig {
 // All per-frame tensors span L = prefix + window frames.
 struct DenoiserInputs {
   at::Tensor motion;       // (B, L, motion_dim): clean prefix frames, then noisy frames x_t
-  at::Tensor steps;        // (B,) int64 diffusion step in [1, num_steps]
+  at::Tensor timesteps;    // (B,) int64 diffusion timestep in [1, num_timesteps]
   at::Tensor shape;        // (B, shape_dim)
   at::Tensor content;      // (B, L, content_dim)
   at::Tensor emotion;      // (B, L, emotion_dim)
@@ -89,14 +88,14 @@ class DenoiserImpl : public torch::nn::Cloneable<DenoiserImpl> {
   explicit DenoiserImpl(DenoiserConfig config);
   void reset() override;
 
-  // Predicted clean motion (B, L, motion_dim); Denoise(in.motion, in.steps,
+  // Predicted clean motion (B, L, motion_dim); Denoise(in.motion, in.timesteps,
   // Condition(in)).
   at::Tensor forward(const DenoiserInputs& in);
-  // `in`'s conditioning (motion and steps unused); in training, with fresh
+  // `in`'s conditioning (motion and timesteps unused); in training, with fresh
   // dropout of the cross-attention at every call.
   DenoiserCondition Condition(const DenoiserInputs& in);
-  // motion (B, L, motion_dim), steps (B,) -> predicted clean motion.
-  at::Tensor Denoise(const at::Tensor& motion, const at::Tensor& steps,
+  // motion (B, L, motion_dim), timesteps (B,) -> predicted clean motion.
+  at::Tensor Denoise(const at::Tensor& motion, const at::Tensor& timesteps,
                      const DenoiserCondition& condition);
 
   // The learned start prefix of a first window: motion (B, prefix, motion_dim)

@@ -39,19 +39,9 @@ struct GeneratedMotion {
 at::Tensor WindowSlice(const at::Tensor& x, int64_t start, int64_t prefix, int64_t window,
                        const at::Tensor& start_prefix);
 
-// How Sample draws its noise and runs the denoiser.
-struct SampleOptions {
-  // Seeds a private copy of the device's generator (the global one is left
-  // alone); as in DiffPoseTalk, one initial noise is reused for every window.
-  uint64_t seed = 0;
-  // With one seed per row, row b's initial noise comes from its own seed, so a
-  // deterministic sampler (DDIM, η = 0) gives every utterance the same result
-  // whatever else shares its batch; DDPM's per-step noise still comes from `seed`.
-  std::vector<uint64_t> row_seeds;
-  // Draw every noise tensor with the CPU generator and copy it to the device:
-  // a seed then gives the same noise on the CPU and on CUDA (for comparing
-  // devices; each draw costs a host-to-device copy).
-  bool host_noise = false;
+// How Sample runs the denoiser: settings that change speed, not the model
+// (the pipeline's InferenceOptions::execution; JSON keys as named).
+struct ExecutionOptions {
   // On CUDA (LibTorch 2.x builds), replay each denoiser step as a captured
   // CUDA graph: one launch per step instead of a few hundred kernels. The
   // graphs are kept per batch size and re-captured when the parameters move.
@@ -65,6 +55,28 @@ struct SampleOptions {
   // in fp32 and rounded; the sampler's state x_t and its update stay fp32.
   // Meant for CUDA; it runs on the CPU too.
   bool bf16 = false;
+  // Draw every noise tensor with the CPU generator and copy it to the device:
+  // a seed then gives the same noise on the CPU and on CUDA (for comparing
+  // devices; each draw costs a host-to-device copy).
+  bool host_noise = false;
+  template <typename V>
+  void Fields(V& v) {
+    v("cuda_graphs", cuda_graphs);
+    v("overlap_windows", overlap_windows);
+    v("bf16", bf16);
+    v("host_noise", host_noise);
+  }
+};
+
+// How one Sample call draws its noise, and runs.
+struct SampleOptions : ExecutionOptions {
+  // Seeds a private copy of the device's generator (the global one is left
+  // alone); as in DiffPoseTalk, one initial noise is reused for every window.
+  uint64_t seed = 0;
+  // With one seed per row, row b's initial noise comes from its own seed, so a
+  // deterministic sampler (DDIM, η = 0) gives every utterance the same result
+  // whatever else shares its batch; DDPM's per-step noise still comes from `seed`.
+  std::vector<uint64_t> row_seeds;
 };
 
 class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGeneratorImpl> {
@@ -90,11 +102,12 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
   // One reverse process of `net` over one window: x_T (B, T_w, D) to the
   // clean window (B, T_w, D), conditioned on `prefix_motion` (B, T_p, D) and
   // the window's `condition` (Condition of its inputs, in net's precision).
-  at::Tensor SampleWindow(Denoiser& net, const std::vector<SamplerStep>& steps,
+  at::Tensor SampleWindow(Denoiser& net, const std::vector<SamplerStep>& sampler_steps,
                           const at::Tensor& prefix_motion, const DenoiserCondition& condition,
                           const at::Tensor& x_T, const NoiseFn& noise);
   // The same through a captured CUDA graph of `net`'s step (`which`: 0 face, 1 head).
-  at::Tensor SampleWindowGraphed(int which, Denoiser& net, const std::vector<SamplerStep>& steps,
+  at::Tensor SampleWindowGraphed(int which, Denoiser& net,
+                                 const std::vector<SamplerStep>& sampler_steps,
                                  const at::Tensor& prefix_motion,
                                  const DenoiserCondition& condition, const at::Tensor& x_T,
                                  const NoiseFn& noise);
@@ -103,10 +116,10 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
   // streams; returns (head, face), equal to running them one after the other.
   // The nets are the denoisers or their bf16 copies.
   std::pair<at::Tensor, at::Tensor> SampleHeadAndNextFaceGraphed(
-      const std::vector<SamplerStep>& steps, Denoiser& head_net, const at::Tensor& head_prefix,
-      const DenoiserCondition& head_c, const at::Tensor& head_T, Denoiser& face_net,
-      const at::Tensor& face_prefix, const DenoiserCondition& face_c, const at::Tensor& face_T,
-      const NoiseFn& noise);
+      const std::vector<SamplerStep>& sampler_steps, Denoiser& head_net,
+      const at::Tensor& head_prefix, const DenoiserCondition& head_c, const at::Tensor& head_T,
+      Denoiser& face_net, const at::Tensor& face_prefix, const DenoiserCondition& face_c,
+      const at::Tensor& face_T, const NoiseFn& noise);
 
   struct GraphCache;  // CUDA graphs of the denoiser steps (generator.cc)
   std::shared_ptr<GraphCache> graphs_;

@@ -20,13 +20,13 @@
 namespace ethead::diffusion {
 
 struct ScheduleConfig {
-  int64_t num_steps = 500;
+  int64_t num_timesteps = 500;
   std::string kind = "cosine";  // "cosine" or "linear" (beta_1 .. beta_T)
   double cosine_s = 0.008;
   double beta_1 = 1e-4, beta_T = 0.02;  // linear schedule only
   template <typename V>
   void Fields(V& v) {
-    v("num_steps", num_steps);
+    v("num_timesteps", num_timesteps);
     v("kind", kind);
     v("cosine_s", cosine_s);
     v("beta_1", beta_1);
@@ -39,7 +39,7 @@ class NoiseSchedule {
  public:
   explicit NoiseSchedule(const ScheduleConfig& config = {});
 
-  int64_t num_steps() const { return config_.num_steps; }
+  int64_t num_timesteps() const { return config_.num_timesteps; }
   const ScheduleConfig& config() const { return config_; }
   // Index 0..T (0 is the padded clean step).
   double beta(int64_t t) const { return betas_[t]; }
@@ -57,7 +57,7 @@ class NoiseSchedule {
   at::Tensor AddNoise(const at::Tensor& x0, const at::Tensor& noise, const at::Tensor& t) const;
 
   // Uniform training steps in [1, T]: (batch,) int64 on `device`.
-  at::Tensor SampleSteps(int64_t batch, const at::Device& device) const;
+  at::Tensor SampleTimesteps(int64_t batch, const at::Device& device) const;
 
  private:
   ScheduleConfig config_;
@@ -76,9 +76,9 @@ struct SamplerStep {
 };
 
 struct SamplerConfig {
-  std::string kind = "ddpm";  // "ddpm" (all T steps, the paper) or "ddim"
-  int64_t steps = 0;          // DDIM steps; 0 = all T
-  double eta = 0.0;           // DDIM stochasticity (0 = deterministic)
+  std::string kind = "ddpm";   // "ddpm" (all T steps, the paper) or "ddim"
+  int64_t sampling_steps = 0;  // network evaluations of DDIM; 0 = all T timesteps
+  double eta = 0.0;            // DDIM stochasticity (0 = deterministic)
   // Window borders (generator.cc): each window after the first is moved over
   // its first `border_blend` frames, fully at the first and linearly less,
   // by how far the network's own estimate of the last prefix frame is from
@@ -88,7 +88,7 @@ struct SamplerConfig {
   template <typename V>
   void Fields(V& v) {
     v("kind", kind);
-    v("steps", steps);
+    v("sampling_steps", sampling_steps);
     v("eta", eta);
     v("border_blend", border_blend);
   }

@@ -26,7 +26,10 @@ struct FlameSequence {
 // (missing, wrong shape, non-finite values, fps <= 0). `shape` may be stored
 // as [100] or [1,100]; `vertices`, if present, is ignored.
 FlameSequence ReadFlameSequence(const std::string& path);
-void WriteFlameSequence(const std::string& path, const FlameSequence& seq);
+// Writes `seq` (float32 arrays, fps float64) atomically; with `vertices`
+// (T, V, 3) also a float32 `vertices` member.
+void WriteFlameSequence(const std::string& path, const FlameSequence& seq,
+                        const at::Tensor& vertices = {});
 
 // Skinning of T frames in chunks of `chunk_frames` on the model's device,
 // under InferenceMode: exp (T, E), jaw (T, 3), neck (T, 3) or undefined for

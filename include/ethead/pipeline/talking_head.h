@@ -3,8 +3,9 @@
 // to 16 kHz; the speech features are computed once per utterance; the two
 // generators sample every 32-frame window conditioned on the last 4 frames
 // before it, with windows of many utterances batched into one denoiser call
-// (different lengths masked); the output has exactly round(duration × 25)
-// frames.
+// (different lengths masked) through model::TalkingHeadModel::SampleSequences;
+// the output has exactly round(duration × 25) frames. Links the model layer
+// only (no training code).
 //
 //   ethead::pipeline::TalkingHead head("runs/tiny", {});
 //   auto out = head.GenerateFile("speech.wav");   // out.sequence.exp (T, 50) ...
@@ -24,35 +25,32 @@
 #include "ethead/core/config.h"
 #include "ethead/diffusion/schedule.h"
 #include "ethead/flame/sequence.h"
-#include "ethead/train/talking_head_model.h"
+#include "ethead/model/talking_head_model.h"
 
 namespace ethead::pipeline {
 
 struct InferenceOptions {
   std::string device = "auto";       // auto | cpu | cuda[:N]
-  diffusion::SamplerConfig sampler;  // DDPM 500 steps (the paper) or DDIM N; border blend 4
+  diffusion::SamplerConfig sampler;  // DDPM over all steps (the paper) or DDIM; border blend 4
   uint64_t seed = 0;                 // the noise of utterance i is seeded with seed + i
-  std::string precision = "fp32";    // "fp32" | "bf16" (bf16 denoisers on CUDA; CPU: fp32)
   bool vertices = false;             // also skin the meshes (T, 5023, 3)
   int64_t batch = 16;                // utterances sampled together
-  bool cuda_graphs = true;           // replay the denoiser steps as CUDA graphs (CUDA only)
-  bool host_noise = false;           // draw the noise on the CPU (same noise on every device)
+  // CUDA graphs, bf16 denoisers (CUDA only: the CPU stays fp32), host noise.
+  diffusion::ExecutionOptions execution;
   template <typename V>
   void Fields(V& v) {
     v("device", device);
     v("sampler", sampler);
     v("seed", seed);
-    v("precision", precision);
     v("vertices", vertices);
     v("batch", batch);
-    v("cuda_graphs", cuda_graphs);
-    v("host_noise", host_noise);
+    v("execution", execution);
   }
   void Validate() const;
 };
 
 struct Utterance {
-  std::vector<float> samples;  // 16 kHz mono
+  std::vector<float> samples;  // 16 kHz mono, at least model::kMinSamples
   at::Tensor shape;            // (100,) the subject's FLAME shape; undefined = zero (mean head)
 };
 
@@ -60,6 +58,12 @@ struct InferenceResult {
   flame::FlameSequence sequence;  // exp (T, 50), jaw (T, 3), neck (T, 3), shape (100), 25 fps
   at::Tensor vertices;            // (T, V, 3) metres, with head pose; when options.vertices
 };
+
+// The subject's shape from a ground-truth sequence beside an audio file
+// (<clip>.npz with `shape` (100,)), as the field evaluates held-out clips with
+// the test subject's template; undefined (the mean head) when there is none
+// or it cannot be read (logged).
+at::Tensor ShapeBesideAudio(const std::string& audio_path);
 
 class TalkingHead {
  public:
@@ -70,13 +74,13 @@ class TalkingHead {
   // `n` samples at `sample_rate` (resampled to 16 kHz when different).
   InferenceResult Generate(const float* samples, int64_t n, double sample_rate,
                            const at::Tensor& shape = {});
-  // Decodes any file libsndfile reads; errors name the file.
+  // Decodes any file libsndfile reads (model::LoadUtterance); errors name the file.
   InferenceResult GenerateFile(const std::string& path, const at::Tensor& shape = {});
   // Several utterances, batched `options.batch` at a time (sorted by length to
   // keep padding small); results in input order. Utterance i uses seed + i.
   std::vector<InferenceResult> GenerateBatch(const std::vector<Utterance>& utterances);
 
-  const train::TalkingHeadConfig& config() const;
+  const model::TalkingHeadConfig& config() const;
   const InferenceOptions& options() const;
   const std::string& checkpoint() const;         // the resolved checkpoint folder
   const flame::FlameModel& flame_model() const;  // the run's FLAME model (for meshes, previews)

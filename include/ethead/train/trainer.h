@@ -21,11 +21,12 @@
 #include <string>
 
 #include "ethead/core/config.h"
+#include "ethead/data/motion_dataset.h"
 #include "ethead/diffusion/losses.h"
 #include "ethead/diffusion/schedule.h"
 #include "ethead/metrics/evaluator.h"
+#include "ethead/model/talking_head_model.h"
 #include "ethead/train/optimizer.h"
-#include "ethead/train/talking_head_model.h"
 
 namespace ethead::train {
 
@@ -79,7 +80,7 @@ struct TrainLoopConfig {
 
 // configs/talking_head.json: {"model": ..., "losses": ..., "train": ..., "metrics": ...}.
 struct RunConfig {
-  TalkingHeadConfig model;
+  model::TalkingHeadConfig model;
   diffusion::LossWeights losses;
   TrainLoopConfig train;
   metrics::MetricsConfig metrics;
@@ -116,15 +117,10 @@ struct TrainResult {
 
 TrainResult Train(const RunConfig& config, const TrainOptions& options);
 
-// The newest checkpoint of a run folder (<run>/checkpoints/step_<N> with the
-// largest N), or `path` itself when it is a checkpoint folder. Throws naming
-// `path` when there is none.
-std::string ResolveCheckpoint(const std::string& path);
-
 // Scores a model's samples of `clips` with the paper's metrics: every clip
 // generated whole (sliding windows), cut to its length, FLAME vertices at
 // zero head pose. `flame` and `regions` are the run's FLAME source.
-metrics::MetricsReport EvaluateModel(TalkingHeadModel& model,
+metrics::MetricsReport EvaluateModel(model::TalkingHeadModel& model,
                                      const std::vector<data::MotionClip>& clips,
                                      const diffusion::SamplerConfig& sampler, uint64_t seed,
                                      int64_t batch, const flame::FlameModel& flame,

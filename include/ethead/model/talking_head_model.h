@@ -4,23 +4,27 @@
 // network's normalised motion into FLAME parameters and is what a checkpoint
 // folder holds (model.safetensors: generator parameters and buffers under
 // their module names plus "stats.*"; config.json: TalkingHeadConfig under
-// "model"). Training writes it; inference (the pipeline) reads it.
-#ifndef ETHEAD_TRAIN_TALKING_HEAD_MODEL_H_
-#define ETHEAD_TRAIN_TALKING_HEAD_MODEL_H_
+// "model"). Training writes it; inference (the pipeline) reads it; both
+// sample it through SampleSequences, the one batched sampling path.
+#ifndef ETHEAD_MODEL_TALKING_HEAD_MODEL_H_
+#define ETHEAD_MODEL_TALKING_HEAD_MODEL_H_
 
 #include <ATen/core/Tensor.h>
 
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "ethead/core/config.h"
-#include "ethead/data/motion_dataset.h"
-#include "ethead/data/speech_features.h"
 #include "ethead/diffusion/generator.h"
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/regions.h"
+#include "ethead/flame/sequence.h"
 #include "ethead/io/npy.h"
+#include "ethead/model/motion_stats.h"
+#include "ethead/model/speech_features.h"
 
-namespace ethead::train {
+namespace ethead::model {
 
 // Where the FLAME model and its vertex regions come from: .npz files
 // (tools/convert_flame.py), or "synthetic" for the project's synthetic model
@@ -41,28 +45,35 @@ struct FlameSource {
 };
 
 struct TalkingHeadConfig {
-  data::SpeechFeatureConfig features;
+  SpeechFeatureConfig features;
   FlameSource flame;
   int64_t jaw_dims = 1;  // 1: jaw pitch (paper), 3: full axis-angle
-  diffusion::DenoiserConfig face = FaceDefaults();
-  diffusion::DenoiserConfig head = HeadDefaults();
-  diffusion::ScheduleConfig schedule;
+  int64_t window = 32;   // T_w: frames each generator samples per window
+  int64_t prefix = 4;    // T_p: frames of the previous window each window continues
+  // The two denoisers' architectures (and input widths); their motion widths,
+  // window, prefix and timesteps come from this config: FaceDenoiser(),
+  // HeadDenoiser().
+  diffusion::DenoiserConfig face, head;
+  diffusion::ScheduleConfig schedule;  // num_timesteps: T of both generators
   template <typename V>
   void Fields(V& v) {
     v("features", features);
     v("flame", flame);
     v("jaw_dims", jaw_dims);
+    v("window", window);
+    v("prefix", prefix);
     v("face", face);
     v("head", head);
     v("schedule", schedule);
   }
-  // Cross-checks the parts: face.motion_dim = 50 + jaw_dims, head.motion_dim
-  // = 6, head.cond_motion_dim = face.motion_dim, equal windows and steps.
   void Validate() const;
   // Sets the denoisers' content_dim / emotion_dim to the feature widths.
   void SetFeatureDims(int64_t content_dim, int64_t emotion_dim);
-  static diffusion::DenoiserConfig FaceDefaults();
-  static diffusion::DenoiserConfig HeadDefaults();
+  // The face denoiser in full: motion 50 + jaw_dims, no motion condition.
+  diffusion::DenoiserConfig FaceDenoiser() const;
+  // The head denoiser in full: motion 6 (6D), conditioned on the face motion.
+  diffusion::DenoiserConfig HeadDenoiser() const;
+  int64_t face_dim() const;  // 50 + jaw_dims
 };
 
 // FLAME parameters of a batch of generated sequences.
@@ -78,9 +89,17 @@ struct FlameMotion {
 inline constexpr const char* kContentBackbonePrefix = "backbones.content.";
 inline constexpr const char* kEmotionBackbonePrefix = "backbones.emotion.";
 
+// One utterance's conditioning at the motion frame rate, as the network sees
+// it (standardised with the model's statistics, on any device).
+struct UtteranceInputs {
+  at::Tensor content;  // (T, content_dim)
+  at::Tensor emotion;  // (T, emotion_dim)
+  at::Tensor shape;    // (100,) the subject's FLAME shape
+};
+
 class TalkingHeadModel {
  public:
-  TalkingHeadModel(TalkingHeadConfig config, data::MotionStats stats);
+  TalkingHeadModel(TalkingHeadConfig config, MotionStats stats);
 
   // Reads a checkpoint folder (io/checkpoint.h) onto `device`; errors name the
   // folder and what does not fit.
@@ -95,8 +114,24 @@ class TalkingHeadModel {
   // head (B, N, 6).
   FlameMotion ToFlame(const at::Tensor& face, const at::Tensor& head) const;
 
+  // The speech features this model was trained on (config().features), on
+  // `device`, with a fine-tuned run's backbone weights in place of the
+  // published ones. Throws naming the checkpoint when the sources' widths
+  // differ from the model's.
+  std::unique_ptr<SpeechFeaturizer> MakeFeaturizer(const std::string& device) const;
+
+  // Samples one batch of utterances: their inputs padded to the longest by
+  // repeating the last frame (lengths masked), both generators sampled over
+  // every window on the model's device, converted to FLAME and cut to each
+  // utterance's length. Returns CPU sequences (exp (T_i, 50), jaw (T_i, 3),
+  // neck (T_i, 3), shape (100), fps of the model) in input order. Call it under
+  // InferenceMode; the generators must be in eval mode.
+  std::vector<flame::FlameSequence> SampleSequences(const std::vector<UtteranceInputs>& batch,
+                                                    const diffusion::SamplerConfig& sampler,
+                                                    const diffusion::SampleOptions& options);
+
   const TalkingHeadConfig& config() const { return config_; }
-  const data::MotionStats& stats() const { return stats_; }
+  const MotionStats& stats() const { return stats_; }
   // The fine-tuned backbones' tensors of a loaded checkpoint (kContentBackbonePrefix,
   // kEmotionBackbonePrefix names; CPU); empty for a frozen-backbone run.
   const io::TensorMap& backbone_tensors() const { return backbone_tensors_; }
@@ -105,11 +140,12 @@ class TalkingHeadModel {
 
  private:
   TalkingHeadConfig config_;
-  data::MotionStats stats_;
+  MotionStats stats_;
   diffusion::TalkingHeadGenerator generator_{nullptr};
   io::TensorMap backbone_tensors_;
+  std::string origin_;  // the checkpoint folder it was loaded from ("" if built)
 };
 
-}  // namespace ethead::train
+}  // namespace ethead::model
 
-#endif  // ETHEAD_TRAIN_TALKING_HEAD_MODEL_H_
+#endif  // ETHEAD_MODEL_TALKING_HEAD_MODEL_H_

@@ -16,21 +16,23 @@
 // The paper's sources need weights that are downloaded once and converted
 // (tools/convert_weights.py); "mel" and "prosody" need nothing and are what
 // the tiny configuration, the demo and CI train on (docs/talking-head.md).
-#ifndef ETHEAD_DATA_SPEECH_FEATURES_H_
-#define ETHEAD_DATA_SPEECH_FEATURES_H_
+#ifndef ETHEAD_MODEL_SPEECH_FEATURES_H_
+#define ETHEAD_MODEL_SPEECH_FEATURES_H_
 
 #include <ATen/core/Tensor.h>
 
 #include <memory>
 #include <string>
+#include <vector>
 
+#include "ethead/audio/features.h"
 #include "ethead/core/config.h"
 
 namespace ethead::backbones {
 class Embedder;
 }
 
-namespace ethead::data {
+namespace ethead::model {
 
 struct SpeechFeatureConfig {
   std::string content = "wavlm";        // "wavlm" | "mel"
@@ -40,6 +42,10 @@ struct SpeechFeatureConfig {
   std::string wavlm_layer = "last";     // hidden state: "last" or an index
   std::string emotion2vec_layer = "last";
   double fps = 25.0;
+  // The audio front end of the "mel" and "prosody" sources (the keys of
+  // configs/features.json). Its Mel frames must divide the motion frames
+  // evenly: mel_stack() of them make one motion frame.
+  audio::FeatureConfig front_end;
   template <typename V>
   void Fields(V& v) {
     v("content", content);
@@ -49,8 +55,12 @@ struct SpeechFeatureConfig {
     v("wavlm_layer", wavlm_layer);
     v("emotion2vec_layer", emotion2vec_layer);
     v("fps", fps);
+    v("front_end", front_end);
   }
   void Validate() const;
+  // Front-end frames per motion frame: sample_rate / hop_length / fps (4 at
+  // 16 kHz, a 160-sample hop and 25 fps).
+  int64_t mel_stack() const;
   bool uses_backbones() const { return content == "wavlm" || emotion == "emotion2vec"; }
 };
 
@@ -59,6 +69,17 @@ struct SpeechFeatureFrames {
   at::Tensor content;  // (T, content_dim)
   at::Tensor emotion;  // (T, emotion_dim)
 };
+
+// The fewest samples at 16 kHz an utterance may have: one receptive field of
+// WavLM's and emotion2vec's convolutional front end (25 ms).
+inline constexpr int64_t kMinSamples = 400;
+
+// Throws ethead::Error naming `origin` when the 16 kHz signal is empty, holds
+// a NaN/Inf sample or is shorter than kMinSamples.
+void CheckUtterance(const float* signal, int64_t n, const std::string& origin);
+// Decodes and resamples `path` to 16 kHz mono (audio::LoadAudio) and checks
+// it (CheckUtterance); errors name the file.
+std::vector<float> LoadUtterance(const std::string& path);
 
 class SpeechFeaturizer {
  public:
@@ -86,9 +107,9 @@ class SpeechFeaturizer {
 };
 
 // Feature widths of the parameter-free sources.
-int64_t MelContentDim();
+int64_t MelContentDim(const SpeechFeatureConfig& config);
 inline constexpr int64_t kProsodyDim = 19;
 
-}  // namespace ethead::data
+}  // namespace ethead::model
 
-#endif  // ETHEAD_DATA_SPEECH_FEATURES_H_
+#endif  // ETHEAD_MODEL_SPEECH_FEATURES_H_

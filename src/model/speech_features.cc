@@ -1,4 +1,4 @@
-#include "ethead/data/speech_features.h"
+#include "ethead/model/speech_features.h"
 
 #include <ATen/ATen.h>
 
@@ -6,22 +6,16 @@
 #include <mutex>
 #include <optional>
 
+#include "ethead/audio/decode.h"
 #include "ethead/audio/features.h"
 #include "ethead/backbones/align.h"
 #include "ethead/backbones/embed.h"
 #include "ethead/core/error.h"
 
-namespace ethead::data {
+namespace ethead::model {
 namespace {
 
-constexpr int64_t kMelStack = 4;  // 10 ms Mel frames per 40 ms motion frame
 constexpr int64_t kCoarseBands = 8;
-
-audio::FeatureConfig FrontEndConfig() {
-  audio::FeatureConfig c;  // configs/features.json defaults: 128 HTK Mel bands, 10 ms hop
-  c.Validate();
-  return c;
-}
 
 // Index of the 10 ms frame that motion frame `t` at `fps` maps to, plus `k`,
 // clamped into [0, rows).
@@ -31,6 +25,18 @@ int64_t MelRow(int64_t t, int64_t k, double fps, double mel_rate, int64_t rows) 
 }
 
 }  // namespace
+
+void CheckUtterance(const float* signal, int64_t n, const std::string& origin) {
+  audio::CheckSignal(signal, n, origin);
+  ETHEAD_CHECK(n >= kMinSamples, origin, ": too short (", n, " samples at 16 kHz; at least ",
+               kMinSamples, " (25 ms) needed)");
+}
+
+std::vector<float> LoadUtterance(const std::string& path) {
+  std::vector<float> samples = audio::LoadAudio(path, audio::kSpeechRate);
+  CheckUtterance(samples.data(), static_cast<int64_t>(samples.size()), "'" + path + "'");
+  return samples;
+}
 
 void SpeechFeatureConfig::Validate() const {
   ETHEAD_CHECK(content == "wavlm" || content == "mel",
@@ -44,12 +50,28 @@ void SpeechFeatureConfig::Validate() const {
                "emotion2vec_weights: emotion \"emotion2vec\" needs the converted emotion2vec "
                "weights (tools/convert_weights.py), or emotion \"prosody\"");
   ETHEAD_CHECK(fps > 0, "fps: must be positive, got ", fps);
+  front_end.Validate();
+  ETHEAD_CHECK(front_end.mel.sample_rate == audio::kSpeechRate,
+               "front_end.mel.sample_rate: ", "the models take ", audio::kSpeechRate,
+               " Hz audio, got ", front_end.mel.sample_rate);
+  const double stack = front_end.mel.sample_rate / (front_end.mel.hop_length * fps);
+  ETHEAD_CHECK(stack >= 1 && std::abs(stack - std::round(stack)) < 1e-9,
+               "front_end.mel.hop_length: ", front_end.mel.hop_length, " samples at ",
+               front_end.mel.sample_rate, " Hz give ", stack,
+               " front-end frames per motion frame at fps ", fps, "; it must be a whole number");
 }
 
-int64_t MelContentDim() { return kMelStack * FrontEndConfig().mel.n_mels; }
+int64_t SpeechFeatureConfig::mel_stack() const {
+  return std::llround(front_end.mel.sample_rate / (front_end.mel.hop_length * fps));
+}
+
+int64_t MelContentDim(const SpeechFeatureConfig& config) {
+  return config.mel_stack() * config.front_end.mel.n_mels;
+}
 
 struct SpeechFeaturizer::Impl {
   SpeechFeatureConfig config;
+  int64_t stack = 0;  // config.mel_stack()
   std::optional<audio::FeatureExtractor> front_end;
   std::unique_ptr<backbones::Embedder> wavlm, e2v;
   int64_t content_dim = 0, emotion_dim = 0;
@@ -57,12 +79,12 @@ struct SpeechFeaturizer::Impl {
 
   at::Tensor MelContent(const audio::Features& f, int64_t frames) const {
     const int64_t rows = f.mel.rows, bands = f.mel.cols;
-    at::Tensor out = at::empty({frames, kMelStack * bands}, at::kFloat);
+    at::Tensor out = at::empty({frames, stack * bands}, at::kFloat);
     float* o = out.data_ptr<float>();
     for (int64_t t = 0; t < frames; ++t)
-      for (int64_t k = 0; k < kMelStack; ++k) {
+      for (int64_t k = 0; k < stack; ++k) {
         const float* row = &f.mel.data[MelRow(t, k, config.fps, f.frame_rate, rows) * bands];
-        std::copy(row, row + bands, o + (t * kMelStack + k) * bands);
+        std::copy(row, row + bands, o + (t * stack + k) * bands);
       }
     return out;
   }
@@ -74,7 +96,7 @@ struct SpeechFeaturizer::Impl {
     for (int64_t t = 0; t < frames; ++t) {
       double lf = 0, voiced = 0, v = 0, s = 0, e = 0;
       std::vector<double> cb(kCoarseBands, 0.0);
-      for (int64_t k = 0; k < kMelStack; ++k) {
+      for (int64_t k = 0; k < stack; ++k) {
         const int64_t r = MelRow(t, k, config.fps, f.frame_rate, rows);
         if (f.f0[r] > 0) {
           lf += std::log2(f.f0[r] / 100.0);
@@ -88,11 +110,11 @@ struct SpeechFeaturizer::Impl {
         }
       }
       logf0[t] = voiced > 0 ? lf / voiced : 0.0;
-      voicing[t] = v / kMelStack;
-      saliency[t] = s / kMelStack;
-      energy[t] = e / (kMelStack * bands);
+      voicing[t] = v / stack;
+      saliency[t] = s / stack;
+      energy[t] = e / (stack * bands);
       for (int64_t c = 0; c < kCoarseBands; ++c)
-        coarse[t * kCoarseBands + c] = cb[c] / (kMelStack * bands / kCoarseBands);
+        coarse[t * kCoarseBands + c] = cb[c] / (stack * bands / kCoarseBands);
     }
     auto mean_std = [](const std::vector<double>& x, const std::vector<bool>* keep) {
       double n = 0, s = 0, ss = 0;
@@ -143,8 +165,9 @@ SpeechFeaturizer::SpeechFeaturizer(const SpeechFeatureConfig& config, const std:
     : impl_(std::make_unique<Impl>()) {
   config.Validate();
   impl_->config = config;
+  impl_->stack = config.mel_stack();
   if (config.content == "mel" || config.emotion == "prosody")
-    impl_->front_end.emplace(FrontEndConfig());
+    impl_->front_end.emplace(config.front_end);
   auto load = [&](const std::string& model, const std::string& weights, const std::string& layer) {
     backbones::EmbedOptions o;
     o.model = model;
@@ -160,11 +183,12 @@ SpeechFeaturizer::SpeechFeaturizer(const SpeechFeatureConfig& config, const std:
     impl_->e2v = load("emotion2vec", config.emotion2vec_weights, config.emotion2vec_layer);
   // Widths: the parameter-free sources are fixed; a backbone's is read off
   // one second of silence.
-  const std::vector<float> probe(16000, 0.0f);
-  impl_->content_dim =
-      impl_->wavlm ? impl_->Backbone(*impl_->wavlm, probe.data(), 16000).size(-1) : MelContentDim();
+  const std::vector<float> probe(audio::kSpeechRate, 0.0f);
+  const auto n = static_cast<int64_t>(probe.size());
+  impl_->content_dim = impl_->wavlm ? impl_->Backbone(*impl_->wavlm, probe.data(), n).size(-1)
+                                    : MelContentDim(config);
   impl_->emotion_dim =
-      impl_->e2v ? impl_->Backbone(*impl_->e2v, probe.data(), 16000).size(-1) : kProsodyDim;
+      impl_->e2v ? impl_->Backbone(*impl_->e2v, probe.data(), n).size(-1) : kProsodyDim;
 }
 
 SpeechFeaturizer::~SpeechFeaturizer() = default;
@@ -176,8 +200,8 @@ backbones::Embedder* SpeechFeaturizer::content_backbone() const { return impl_->
 backbones::Embedder* SpeechFeaturizer::emotion_backbone() const { return impl_->e2v.get(); }
 
 SpeechFeatureFrames SpeechFeaturizer::Compute(const float* signal, int64_t n) const {
-  ETHEAD_CHECK(n >= 400, "speech features: need at least 400 samples (25 ms), got ", n);
-  const int64_t frames = backbones::MotionFrames(n, 16000.0, impl_->config.fps);
+  CheckUtterance(signal, n, "speech features");
+  const int64_t frames = backbones::MotionFrames(n, audio::kSpeechRate, impl_->config.fps);
   ETHEAD_CHECK(frames >= 1, "speech features: clip too short for one motion frame");
   std::optional<audio::Features> f;
   if (impl_->front_end) f = impl_->front_end->Compute(std::vector<float>(signal, signal + n));
@@ -193,4 +217,4 @@ SpeechFeatureFrames SpeechFeaturizer::Compute(const float* signal, int64_t n) co
   return out;
 }
 
-}  // namespace ethead::data
+}  // namespace ethead::model

@@ -1,0 +1,210 @@
+#include "ethead/model/talking_head_model.h"
+
+#include <ATen/ATen.h>
+#include <c10/core/GradMode.h>
+
+#include "ethead/backbones/embed.h"
+#include "ethead/core/error.h"
+#include "ethead/flame/rotations.h"
+#include "ethead/flame/synthetic.h"
+#include "ethead/io/checkpoint.h"
+
+namespace ethead::model {
+
+void FlameSource::Validate() const {
+  ETHEAD_CHECK(!model.empty(), "model: a FLAME .npz path or \"synthetic\"");
+  ETHEAD_CHECK(!regions.empty(), "regions: a regions .npz path or \"synthetic\"");
+}
+
+flame::FlameModel FlameSource::LoadModel() const {
+  if (model == "synthetic")
+    return flame::FlameModel::FromArrays(
+        flame::MakeSyntheticFlame(static_cast<uint64_t>(synthetic_seed)).model,
+        "synthetic FLAME model");
+  return flame::FlameModel::Load(model);
+}
+
+flame::FlameRegions FlameSource::LoadRegions(int64_t num_vertices) const {
+  if (regions == "synthetic")
+    return flame::FlameRegions(
+        flame::MakeSyntheticFlame(static_cast<uint64_t>(synthetic_seed)).regions,
+        "synthetic FLAME regions", num_vertices);
+  return flame::FlameRegions::Load(regions, num_vertices);
+}
+
+int64_t TalkingHeadConfig::face_dim() const { return flame::kNumExpression + jaw_dims; }
+
+namespace {
+diffusion::DenoiserConfig InWindows(diffusion::DenoiserConfig c, const TalkingHeadConfig& m) {
+  c.window = m.window;
+  c.prefix = m.prefix;
+  c.num_timesteps = m.schedule.num_timesteps;
+  c.shape_dim = flame::kNumShape;
+  return c;
+}
+}  // namespace
+
+diffusion::DenoiserConfig TalkingHeadConfig::FaceDenoiser() const {
+  diffusion::DenoiserConfig c = InWindows(face, *this);
+  c.motion_dim = face_dim();
+  c.cond_motion_dim = 0;
+  return c;
+}
+
+diffusion::DenoiserConfig TalkingHeadConfig::HeadDenoiser() const {
+  diffusion::DenoiserConfig c = InWindows(head, *this);
+  c.motion_dim = 6;
+  c.cond_motion_dim = face_dim();
+  return c;
+}
+
+void TalkingHeadConfig::Validate() const {
+  ETHEAD_CHECK(jaw_dims == 1 || jaw_dims == 3, "jaw_dims: 1 (pitch) or 3, got ", jaw_dims);
+  ETHEAD_CHECK(window >= 1, "window: must be >= 1, got ", window);
+  ETHEAD_CHECK(prefix >= 0 && prefix <= window, "prefix: must be in [0, window = ", window,
+               "], got ", prefix);
+  FaceDenoiser().Validate();
+  HeadDenoiser().Validate();
+}
+
+void TalkingHeadConfig::SetFeatureDims(int64_t content_dim, int64_t emotion_dim) {
+  face.content_dim = head.content_dim = content_dim;
+  face.emotion_dim = head.emotion_dim = emotion_dim;
+}
+
+TalkingHeadModel::TalkingHeadModel(TalkingHeadConfig config, MotionStats stats)
+    : config_(std::move(config)), stats_(std::move(stats)) {
+  config_.Validate();
+  ETHEAD_CHECK(stats_.face_mean.defined() && stats_.face_mean.numel() == config_.face_dim(),
+               "motion statistics of ", stats_.face_mean.defined() ? stats_.face_mean.numel() : 0,
+               " face channels, the model has ", config_.face_dim());
+  generator_ = diffusion::TalkingHeadGenerator(config_.FaceDenoiser(), config_.HeadDenoiser(),
+                                               config_.schedule);
+}
+
+io::TensorMap TalkingHeadModel::Tensors() const {
+  io::TensorMap m;
+  for (const auto& p : generator_->named_parameters()) m[p.key()] = p.value().detach().cpu();
+  for (const auto& b : generator_->named_buffers()) m[b.key()] = b.value().detach().cpu();
+  stats_.Save(m);
+  return m;
+}
+
+void TalkingHeadModel::LoadTensors(const io::TensorMap& tensors, const std::string& origin) {
+  at::NoGradGuard no_grad;
+  auto copy = [&](const std::string& name, at::Tensor& dst) {
+    auto it = tensors.find(name);
+    ETHEAD_CHECK(it != tensors.end(), origin, ": no tensor '", name,
+                 "' (a checkpoint of another model?)");
+    ETHEAD_CHECK(it->second.sizes() == dst.sizes(), origin, ": '", name, "' has shape ",
+                 it->second.sizes(), ", the model built from its config.json expects ",
+                 dst.sizes());
+    dst.copy_(it->second);
+  };
+  for (auto& p : generator_->named_parameters()) copy(p.key(), p.value());
+  for (auto& b : generator_->named_buffers()) copy(b.key(), b.value());
+  const c10::Device device = stats_.face_mean.device();
+  stats_ = MotionStats::Load(tensors, origin).To(device);
+  ETHEAD_CHECK(stats_.face_mean.numel() == config_.face_dim(), origin,
+               ": statistics of another face motion size");
+}
+
+void TalkingHeadModel::To(const c10::Device& device) {
+  generator_->to(device);
+  stats_ = stats_.To(device);
+}
+
+TalkingHeadModel TalkingHeadModel::Load(const std::string& dir, const c10::Device& device) {
+  const io::Checkpoint ckpt = io::LoadCheckpoint(dir, /*with_optimizer=*/false);
+  ETHEAD_CHECK(ckpt.config.contains("model"), "checkpoint '", dir,
+               "': config.json has no \"model\" section (not a talking-head checkpoint)");
+  TalkingHeadConfig config = WithContext("checkpoint '" + dir + "' config.json", [&] {
+    return FromJson<TalkingHeadConfig>(ckpt.config["model"], "model");
+  });
+  TalkingHeadModel model(config, MotionStats::Load(ckpt.model, dir + "/model.safetensors"));
+  model.LoadTensors(ckpt.model, dir + "/model.safetensors");
+  for (const auto& [name, t] : ckpt.model)
+    if (name.rfind("backbones.", 0) == 0) model.backbone_tensors_[name] = t;
+  model.origin_ = dir;
+  model.To(device);
+  model.generator()->eval();
+  return model;
+}
+
+FlameMotion TalkingHeadModel::ToFlame(const at::Tensor& face, const at::Tensor& head) const {
+  const at::Tensor f = stats_.DenormaliseFace(face.to(at::kFloat));
+  const at::Tensor h = stats_.DenormaliseHead(head.to(at::kFloat));
+  FlameMotion m;
+  m.exp = f.narrow(-1, 0, flame::kNumExpression);
+  at::Tensor jaw = f.narrow(-1, flame::kNumExpression, config_.jaw_dims);
+  if (config_.jaw_dims == 1) jaw = at::cat({jaw, at::zeros_like(jaw), at::zeros_like(jaw)}, -1);
+  m.jaw = jaw;
+  m.neck = flame::MatrixToAxisAngle(flame::SixDToMatrix(h));
+  return m;
+}
+
+std::unique_ptr<SpeechFeaturizer> TalkingHeadModel::MakeFeaturizer(
+    const std::string& device) const {
+  auto featurizer = std::make_unique<SpeechFeaturizer>(config_.features, device);
+  const std::string origin = origin_.empty() ? "model" : "checkpoint '" + origin_ + "'";
+  // A fine-tuned run's backbones replace the published weights.
+  auto has = [&](const char* prefix) {
+    auto it = backbone_tensors_.lower_bound(prefix);
+    return it != backbone_tensors_.end() && it->first.rfind(prefix, 0) == 0;
+  };
+  const std::string weights = origin_ + "/model.safetensors";
+  if (auto* e = featurizer->content_backbone(); e && has(kContentBackbonePrefix))
+    e->LoadState(backbone_tensors_, kContentBackbonePrefix, weights);
+  if (auto* e = featurizer->emotion_backbone(); e && has(kEmotionBackbonePrefix))
+    e->LoadState(backbone_tensors_, kEmotionBackbonePrefix, weights);
+  ETHEAD_CHECK(featurizer->content_dim() == config_.face.content_dim &&
+                   featurizer->emotion_dim() == config_.face.emotion_dim,
+               origin, ": its features are ", config_.face.content_dim, " + ",
+               config_.face.emotion_dim, " wide, the configured sources give ",
+               featurizer->content_dim(), " + ", featurizer->emotion_dim());
+  return featurizer;
+}
+
+std::vector<flame::FlameSequence> TalkingHeadModel::SampleSequences(
+    const std::vector<UtteranceInputs>& batch, const diffusion::SamplerConfig& sampler,
+    const diffusion::SampleOptions& options) {
+  ETHEAD_CHECK(!batch.empty(), "SampleSequences: an empty batch");
+  const c10::Device device = stats_.face_mean.device();
+  int64_t n = 0;
+  for (const auto& u : batch) n = std::max(n, u.content.size(0));
+  // Shorter utterances repeat their last frame; `lengths` masks those frames.
+  auto pad = [n](const at::Tensor& x) {
+    const int64_t t = x.size(0);
+    return t == n ? x : at::cat({x, x.narrow(0, t - 1, 1).expand({n - t, x.size(1)})}, 0);
+  };
+  std::vector<at::Tensor> content, emotion, shape;
+  std::vector<int64_t> lengths;
+  for (const auto& u : batch) {
+    content.push_back(pad(u.content));
+    emotion.push_back(pad(u.emotion));
+    shape.push_back(u.shape);
+    lengths.push_back(u.content.size(0));
+  }
+  diffusion::SpeechFeatures sp;
+  sp.content = at::stack(content).to(device);
+  sp.emotion = at::stack(emotion).to(device);
+  sp.shape = at::stack(shape).to(device);
+  sp.lengths = at::tensor(lengths, at::kLong);
+  const diffusion::GeneratedMotion out = generator_->Sample(sp, sampler, options);
+  const FlameMotion m = ToFlame(out.face, out.head);
+  const at::Tensor exp = m.exp.cpu(), jaw = m.jaw.cpu(), neck = m.neck.cpu();
+  std::vector<flame::FlameSequence> result(batch.size());
+  for (size_t b = 0; b < batch.size(); ++b) {
+    const int64_t t = lengths[b];
+    const auto i = static_cast<int64_t>(b);
+    flame::FlameSequence& s = result[b];
+    s.exp = exp[i].narrow(0, 0, t).contiguous();
+    s.jaw = jaw[i].narrow(0, 0, t).contiguous();
+    s.neck = neck[i].narrow(0, 0, t).contiguous();
+    s.shape = batch[b].shape.cpu();
+    s.fps = config_.features.fps;
+  }
+  return result;
+}
+
+}  // namespace ethead::model
