@@ -197,6 +197,151 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   return Sample(sp, sampler, o);
 }
 
+namespace {
+
+// The noise of one Sample call, from a private copy of the device's generator
+// (or of the CPU's, with host_noise), seeded here: drawn on the device (no
+// copies in the loop), repeatable for a seed on one device type, and leaving
+// the global generator alone.
+class NoiseSource {
+ public:
+  NoiseSource(const SampleOptions& options, const c10::Device& device)
+      : device_(device),
+        opts_(at::TensorOptions()
+                  .dtype(at::kFloat)
+                  .device(options.host_noise ? c10::Device(c10::kCPU) : device)),
+        gen_(Seeded(options.seed)) {}
+  at::Tensor Draw(at::IntArrayRef shape) { return at::randn(shape, gen_, opts_).to(device_); }
+  // One x_T per generator (B, T_w, D), reused by every window (DiffPoseTalk):
+  // from the call's seed, or row b from row_seeds[b].
+  std::pair<at::Tensor, at::Tensor> InitialNoise(int64_t b, int64_t tw, int64_t face_dim,
+                                                 int64_t head_dim,
+                                                 const std::vector<uint64_t>& row_seeds) {
+    if (row_seeds.empty()) {
+      at::Tensor face_T = Draw({b, tw, face_dim});
+      return {face_T, Draw({b, tw, head_dim})};
+    }
+    ETHEAD_CHECK(static_cast<int64_t>(row_seeds.size()) == b, "generator: ", row_seeds.size(),
+                 " row seeds for a batch of ", b);
+    std::vector<at::Tensor> f, h;
+    for (uint64_t s : row_seeds) {
+      at::Generator g = Seeded(s);
+      f.push_back(at::randn({1, tw, face_dim}, g, opts_));
+      h.push_back(at::randn({1, tw, head_dim}, g, opts_));
+    }
+    return {at::cat(f).to(device_), at::cat(h).to(device_)};
+  }
+
+ private:
+  at::Generator Seeded(uint64_t seed) const {
+    at::Generator g = at::globalContext().defaultGenerator(opts_.device()).clone();
+    g.set_current_seed(seed);
+    return g;
+  }
+  c10::Device device_;
+  at::TensorOptions opts_;
+  at::Generator gen_;
+};
+
+// The denoiser inputs of every window of a batch (B utterances padded to N
+// frames): frames past an utterance's length (its own, or the batch's N) are
+// padding in every window, so an utterance gets the same result alone or in
+// a batch.
+class WindowInputs {
+ public:
+  WindowInputs(const SpeechFeatures& sp, int64_t windows, int64_t tw, int64_t tp, Denoiser& face,
+               Denoiser& head)
+      : sp_(sp), tw_(tw), tp_(tp), b_(sp.content.size(0)), face_(face), head_(head) {
+    const int64_t n = sp.content.size(1);
+    at::Tensor lengths = at::full({b_}, n, at::kLong);
+    if (sp.lengths.defined()) {
+      ETHEAD_CHECK(sp.lengths.dim() == 1 && sp.lengths.size(0) == b_,
+                   "generator: lengths must be (", b_, ")");
+      lengths = sp.lengths.to(at::kCPU, at::kLong);
+    }
+    // (B, windows · T_w) bool on the device, true = a real frame.
+    valid_ = (at::arange(windows * tw, at::kLong).unsqueeze(0) < lengths.unsqueeze(1))
+                 .to(sp.content.device());
+    shortest_ = lengths.min().item<int64_t>();  // on the host
+    first_emotion_ = sp.emotion.narrow(1, 0, 1).expand({-1, tp, -1});
+    if (sp.enhancement.defined()) first_enh_ = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
+  }
+
+  // Face window w.
+  DenoiserInputs Face(int64_t w) const {
+    const int64_t start = w * tw_;
+    DenoiserInputs in;
+    in.shape = sp_.shape;
+    in.emotion = WindowSlice(sp_.emotion, start, tp_, tw_, first_emotion_);
+    if (sp_.enhancement.defined())
+      in.enhancement = WindowSlice(sp_.enhancement, start, tp_, tw_, first_enh_);
+    // A window without padded frames in any row has no mask: the
+    // self-attention then runs unmasked (a faster kernel on CUDA).
+    if (shortest_ < start + tw_) {
+      in.padding = WindowSlice(valid_.unsqueeze(-1), start, tp_, tw_,
+                               at::ones({b_, tp_, 1}, valid_.options()))
+                       .squeeze(-1)
+                       .logical_not();
+    }
+    in.content = WindowSlice(sp_.content, start, tp_, tw_, face_->StartContent(b_));
+    return in;
+  }
+
+  // Head window w: the face's inputs with the head's start content and the
+  // face motion it follows (prefix, then the window `f`).
+  DenoiserInputs Head(int64_t w, DenoiserInputs in, const at::Tensor& face_prefix,
+                      const at::Tensor& f) const {
+    in.content = WindowSlice(sp_.content, w * tw_, tp_, tw_, head_->StartContent(b_));
+    in.cond_motion = at::cat({face_prefix, f}, 1);
+    return in;
+  }
+
+ private:
+  const SpeechFeatures& sp_;
+  int64_t tw_, tp_, b_;
+  Denoiser &face_, &head_;
+  at::Tensor valid_, first_emotion_, first_enh_;
+  int64_t shortest_ = 0;
+};
+
+// Border blending (SamplerConfig::border_blend = K > 0): the network also
+// predicts the prefix slots, and where its last prefix frame lands, p̂, is
+// where the window's first frames continue from. The real last frame p
+// differs by δ = p − p̂ (the excess jump at the border); frame k of the
+// window (k < K) is moved by δ·(1 − k/K), so the first frame continues from
+// p as the network continues from p̂ (an offset blend, as inertialization
+// in character animation). p̂ comes from one more denoiser call on the
+// finished window at the last sampler step's t (no noise drawn), on the
+// window's condition.
+class BorderBlend {
+ public:
+  BorderBlend(int64_t border_blend, int64_t tw, int64_t tp, int64_t last_t,
+              const c10::Device& device)
+      : blend_(std::min<int64_t>(border_blend, tw)), tp_(tp), last_t_(last_t) {
+    if (blend_ > 0)
+      weights_ = (1.0 - at::arange(tw, at::TensorOptions().dtype(at::kFloat)) /
+                            static_cast<double>(blend_))
+                     .clamp_min(0.0)
+                     .view({1, tw, 1})
+                     .to(device);
+  }
+  // The sampled window x (B, T_w, D) blended onto `prefix` (B, T_p, D).
+  at::Tensor operator()(Denoiser& net, const at::Tensor& prefix, const DenoiserCondition& c,
+                        const at::Tensor& x) const {
+    if (blend_ == 0 || tp_ == 0) return x;
+    const at::Tensor t = at::full({x.size(0)}, last_t_, x.options().dtype(at::kLong));
+    const at::Tensor p_hat =
+        detail::DenoiseInOwnPrecision(net, at::cat({prefix, x}, 1), t, c).narrow(1, tp_ - 1, 1);
+    return x + (prefix.narrow(1, tp_ - 1, 1) - p_hat) * weights_;
+  }
+
+ private:
+  int64_t blend_, tp_, last_t_;
+  at::Tensor weights_;
+};
+
+}  // namespace
+
 GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
                                                  const SamplerConfig& sampler,
                                                  const SampleOptions& options) {
@@ -208,36 +353,10 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   const auto sampler_steps = MakeSamplerSteps(schedule, sampler);
   const int64_t windows = (n + tw - 1) / tw;
 
-  // Noise from a private copy of the device's generator (or of the CPU's,
-  // with host_noise), seeded here: drawn on the device (no copies in the
-  // loop), repeatable for a seed on one device type, and leaving the global
-  // generator alone. One x_T per generator, reused by every window (DiffPoseTalk).
-  const auto noise_dev = options.host_noise ? c10::Device(c10::kCPU) : dev;
-  auto make_gen = [&](uint64_t s) {
-    at::Generator g = at::globalContext().defaultGenerator(noise_dev).clone();
-    g.set_current_seed(s);
-    return g;
-  };
-  at::Generator gen = make_gen(options.seed);
-  const auto noise_opts = at::TensorOptions().dtype(at::kFloat).device(noise_dev);
-  auto randn = [&](at::IntArrayRef shape) { return at::randn(shape, gen, noise_opts).to(dev); };
-  at::Tensor face_T, head_T;
-  const auto& row_seeds = options.row_seeds;
-  if (row_seeds.empty()) {
-    face_T = randn({b, tw, face_config.motion_dim});
-    head_T = randn({b, tw, head_config.motion_dim});
-  } else {
-    ETHEAD_CHECK(static_cast<int64_t>(row_seeds.size()) == b, "generator: ", row_seeds.size(),
-                 " row seeds for a batch of ", b);
-    std::vector<at::Tensor> f, h;
-    for (uint64_t s : row_seeds) {
-      at::Generator g = make_gen(s);
-      f.push_back(at::randn({1, tw, face_config.motion_dim}, g, noise_opts));
-      h.push_back(at::randn({1, tw, head_config.motion_dim}, g, noise_opts));
-    }
-    face_T = at::cat(f).to(dev);
-    head_T = at::cat(h).to(dev);
-  }
+  NoiseSource noise(options, dev);
+  const auto [face_T, head_T] =
+      noise.InitialNoise(b, tw, face_config.motion_dim, head_config.motion_dim, options.row_seeds);
+  const NoiseFn randn = [&noise](at::IntArrayRef shape) { return noise.Draw(shape); };
   // Graphs capture inference only: no autograd, no dropout.
   const bool graphed = options.cuda_graphs && detail::CudaGraphsAvailable(sp.content) &&
                        !at::GradMode::is_enabled() && !is_training();
@@ -256,75 +375,8 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     return graphed ? SampleWindowGraphed(which, net, sampler_steps, prefix_motion, c, x_T, randn)
                    : SampleWindow(net, sampler_steps, prefix_motion, c, x_T, randn);
   };
-
-  // (B, windows · T_w) bool on the device, true = a real frame: frames past an
-  // utterance's length (its own, or the batch's N) are padding in every
-  // window, so an utterance gets the same result alone or in a batch.
-  at::Tensor lengths = at::full({b}, n, at::kLong);
-  if (sp.lengths.defined()) {
-    ETHEAD_CHECK(sp.lengths.dim() == 1 && sp.lengths.size(0) == b, "generator: lengths must be (",
-                 b, ")");
-    lengths = sp.lengths.to(at::kCPU, at::kLong);
-  }
-  const at::Tensor valid =
-      (at::arange(windows * tw, at::kLong).unsqueeze(0) < lengths.unsqueeze(1)).to(dev);
-  const int64_t shortest = lengths.min().item<int64_t>();  // on the host
-  const at::Tensor first_emotion = sp.emotion.narrow(1, 0, 1).expand({-1, tp, -1});
-  at::Tensor first_enh;
-  if (sp.enhancement.defined()) first_enh = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
-
-  // Window w's inputs: the face's, and the head's, which are the face's with
-  // the head's start content and the face window it follows.
-  auto face_inputs = [&](int64_t w) {
-    const int64_t start = w * tw;
-    DenoiserInputs in;
-    in.shape = sp.shape;
-    in.emotion = WindowSlice(sp.emotion, start, tp, tw, first_emotion);
-    if (sp.enhancement.defined())
-      in.enhancement = WindowSlice(sp.enhancement, start, tp, tw, first_enh);
-    // A window without padded frames in any row has no mask: the
-    // self-attention then runs unmasked (a faster kernel on CUDA).
-    if (shortest < start + tw) {
-      in.padding =
-          WindowSlice(valid.unsqueeze(-1), start, tp, tw, at::ones({b, tp, 1}, valid.options()))
-              .squeeze(-1)
-              .logical_not();
-    }
-    in.content = WindowSlice(sp.content, start, tp, tw, face->StartContent(b));
-    return in;
-  };
-  auto head_inputs = [&](int64_t w, DenoiserInputs in, const at::Tensor& face_prefix,
-                         const at::Tensor& f) {
-    in.content = WindowSlice(sp.content, w * tw, tp, tw, head->StartContent(b));
-    in.cond_motion = at::cat({face_prefix, f}, 1);
-    return in;
-  };
-
-  // Border blending (SamplerConfig::border_blend = K > 0): the network also
-  // predicts the prefix slots, and where its last prefix frame lands, p̂, is
-  // where the window's first frames continue from. The real last frame p
-  // differs by δ = p − p̂ (the excess jump at the border); frame k of the
-  // window (k < K) is moved by δ·(1 − k/K), so the first frame continues from
-  // p as the network continues from p̂ (an offset blend, as inertialization
-  // in character animation). p̂ comes from one more denoiser
-  // call on the finished window at the last sampler step's t (no noise drawn),
-  // on the window's condition.
-  const int64_t blend = std::min<int64_t>(sampler.border_blend, tw);
-  at::Tensor blend_weights;
-  if (blend > 0)
-    blend_weights =
-        (1.0 - at::arange(tw, at::TensorOptions().dtype(at::kFloat)) / static_cast<double>(blend))
-            .clamp_min(0.0)
-            .view({1, tw, 1})
-            .to(dev);
-  auto blended = [&](Denoiser& net, const at::Tensor& prefix, const DenoiserCondition& c,
-                     const at::Tensor& x) {
-    if (blend == 0 || tp == 0) return x;
-    const at::Tensor t = at::full({b}, sampler_steps.back().t, x.options().dtype(at::kLong));
-    const at::Tensor p_hat =
-        detail::DenoiseInOwnPrecision(net, at::cat({prefix, x}, 1), t, c).narrow(1, tp - 1, 1);
-    return x + (prefix.narrow(1, tp - 1, 1) - p_hat) * blend_weights;
-  };
+  const WindowInputs inputs(sp, windows, tw, tp, face, head);
+  const BorderBlend blended(sampler.border_blend, tw, tp, sampler_steps.back().t, dev);
 
   // Face window w + 1 needs only face window w, so with graphs it runs
   // together with head window w (RunConcurrently); eagerly, one after the
@@ -333,16 +385,16 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
   // (Denoiser::Condition), for its sampling and its border blend.
   at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
   std::vector<at::Tensor> face_out, head_out;
-  DenoiserInputs face_in = face_inputs(0);
+  DenoiserInputs face_in = inputs.Face(0);
   at::Tensor f = sample_window(0, face_prefix, condition(face, face_in), face_T);
   for (int64_t w = 0; w < windows; ++w) {
-    const DenoiserCondition head_c = condition(head, head_inputs(w, face_in, face_prefix, f));
+    const DenoiserCondition head_c = condition(head, inputs.Head(w, face_in, face_prefix, f));
     const at::Tensor next_face_prefix = tp > 0 ? f.narrow(1, tw - tp, tp) : face_prefix;
     at::Tensor h, next_f;
     DenoiserInputs next_face_in;
     DenoiserCondition next_face_c;
     if (w + 1 < windows) {
-      next_face_in = face_inputs(w + 1);
+      next_face_in = inputs.Face(w + 1);
       next_face_c = condition(face, next_face_in);
     }
     if (w + 1 == windows) {

@@ -167,8 +167,26 @@ class Run {
   TrainResult Go();
 
  private:
+  // Prepare: the process and its device, the run folder (returns the
+  // checkpoint to resume from, or ""), the clips and their features, then
+  // the model, optimiser and window sampler.
   void Prepare();
+  void SetUpProcess();
+  std::string CheckRunFolder();
+  void LoadData();
+  void BuildModel();
+  // One training step's losses: the window's speech features, the two
+  // denoisers' predictions, the losses against the ground truth.
   diffusion::LossTerms Forward(const data::WindowBatch& b);
+  std::pair<at::Tensor, at::Tensor> WindowSpeech(const data::WindowBatch& cpu,
+                                                 const at::Tensor& first);
+  std::pair<at::Tensor, at::Tensor> Predict(const data::WindowBatch& cpu, const at::Tensor& face,
+                                            const at::Tensor& head, const at::Tensor& content,
+                                            const at::Tensor& emotion, const at::Tensor& first);
+  diffusion::LossTerms Losses(const data::WindowBatch& cpu, const at::Tensor& face,
+                              const at::Tensor& head, const at::Tensor& face_pred,
+                              const at::Tensor& head_pred, const at::Tensor& first);
+  at::Tensor Dev(const at::Tensor& t) const { return t.to(device_, /*non_blocking=*/true); }
   void SaveCheckpoint(int64_t step);
   void Restore(const std::string& dir);
   void Validate(int64_t step);
@@ -206,6 +224,20 @@ void Run::Log(Json record) {
 }
 
 void Run::Prepare() {
+  SetUpProcess();
+  const std::string resume_from = CheckRunFolder();
+  LoadData();
+  BuildModel();
+  if (!resume_from.empty()) {
+    Restore(resume_from);
+  } else if (lead_) {
+    io::WriteFileAtomic((run_ / "config.json").string(), ToJson(cfg_).dump(2) + "\n");
+    fs::remove(run_ / "log.jsonl");
+  }
+  if (dist_) dist_->Broadcast(params_);  // every rank starts from rank 0's weights
+}
+
+void Run::SetUpProcess() {
   device_ = ParseDevice(cfg_.train.device);
   run_ = opt_.output;
   lead_ = opt_.rank == 0;
@@ -217,7 +249,9 @@ void Run::Prepare() {
     device_ = Distributed::ProcessDevice(cfg_.train.device, env);
     dist_ = std::make_unique<Distributed>(env, device_);
   }
+}
 
+std::string Run::CheckRunFolder() {
   std::string resume_from;
   if (opt_.resume) {
     const auto list = io::ListCheckpoints(run_.string());
@@ -251,7 +285,10 @@ void Run::Prepare() {
                  "--output");
   }
   if (lead_) fs::create_directories(run_);
+  return resume_from;
+}
 
+void Run::LoadData() {
   featurizer_ = std::make_unique<model::SpeechFeaturizer>(cfg_.model.features, cfg_.train.device);
   cfg_.model.SetFeatureDims(featurizer_->content_dim(), featurizer_->emotion_dim());
   cfg_.model.Validate();
@@ -290,7 +327,9 @@ void Run::Prepare() {
   flame_cpu_ = cfg_.model.flame.LoadModel();
   flame_dev_ = flame_cpu_.To(device_);
   regions_ = cfg_.model.flame.LoadRegions(flame_cpu_.num_vertices());
+}
 
+void Run::BuildModel() {
   model::MotionStats stats = data::ComputeMotionStats(train_, cfg_.model.jaw_dims);
   data::NormaliseFeatures(stats, train_);
   data::NormaliseFeatures(stats, val_);
@@ -309,51 +348,59 @@ void Run::Prepare() {
       train_, stats, cfg_.model.jaw_dims, cfg_.model.window, cfg_.model.prefix,
       cfg_.model.schedule.num_timesteps, static_cast<uint64_t>(cfg_.train.seed), opt_.rank,
       opt_.world);
-
-  if (!resume_from.empty()) {
-    Restore(resume_from);
-  } else if (lead_) {
-    io::WriteFileAtomic((run_ / "config.json").string(), ToJson(cfg_).dump(2) + "\n");
-    fs::remove(run_ / "log.jsonl");
-  }
-  if (dist_) dist_->Broadcast(params_);  // every rank starts from rank 0's weights
 }
 
 diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
-  const auto& mc = cfg_.model;
-  const int64_t tp = mc.prefix, tw = mc.window;
-  auto dev = [&](const at::Tensor& t) { return t.to(device_, /*non_blocking=*/true); };
-  const at::Tensor face = dev(cpu.face), head = dev(cpu.head);
-  const at::Tensor shape = dev(cpu.shape), padding = dev(cpu.padding);
-  const at::Tensor timesteps = dev(cpu.timesteps), first = dev(cpu.first).view({-1, 1, 1});
-  const int64_t b = face.size(0);
-  at::Tensor content = dev(cpu.content), emotion = dev(cpu.emotion);
-  if (!tuned_.empty()) {
-    // Fine-tuning: the backbones see the audio of the window's L slots;
-    // standardised like the cached features. A first window's prefix slots
-    // repeat its first frame's emotion (the sampler's convention).
-    ETHEAD_CHECK(cpu.audio.defined(), "fine-tuning: the window batch carries no audio");
-    Autocast ac(cfg_.train.bf16 && device_.is_cuda());
-    const at::Tensor audio = dev(cpu.audio);
-    const model::MotionStats& st = model_->stats();
-    if (auto* e = featurizer_->content_backbone())
-      content = st.NormaliseContent(e->Forward(audio, tp + tw).to(at::kFloat));
-    if (auto* e = featurizer_->emotion_backbone()) {
-      emotion = st.NormaliseEmotion(e->Forward(audio, tp + tw).to(at::kFloat));
-      const at::Tensor in_prefix =
-          at::arange(tp + tw, first.options().dtype(at::kLong)).view({1, -1, 1}) < tp;
-      emotion = at::where(first.logical_and(in_prefix),
-                          emotion.narrow(1, tp, 1).expand({-1, tp + tw, -1}), emotion);
-    }
+  const at::Tensor face = Dev(cpu.face), head = Dev(cpu.head);
+  const at::Tensor first = Dev(cpu.first).view({-1, 1, 1});
+  const auto [content, emotion] = WindowSpeech(cpu, first);
+  at::Tensor face_pred, head_pred;
+  std::tie(face_pred, head_pred) = Predict(cpu, face, head, content, emotion, first);
+  return Losses(cpu, face, head, face_pred, head_pred, first);
+}
+
+std::pair<at::Tensor, at::Tensor> Run::WindowSpeech(const data::WindowBatch& cpu,
+                                                    const at::Tensor& first) {
+  const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
+  at::Tensor content = Dev(cpu.content), emotion = Dev(cpu.emotion);
+  if (tuned_.empty()) return {content, emotion};
+  // Fine-tuning: the backbones see the audio of the window's L slots;
+  // standardised like the cached features. A first window's prefix slots
+  // repeat its first frame's emotion (the sampler's convention).
+  ETHEAD_CHECK(cpu.audio.defined(), "fine-tuning: the window batch carries no audio");
+  Autocast ac(cfg_.train.bf16 && device_.is_cuda());
+  const at::Tensor audio = Dev(cpu.audio);
+  const model::MotionStats& st = model_->stats();
+  if (auto* e = featurizer_->content_backbone())
+    content = st.NormaliseContent(e->Forward(audio, tp + tw).to(at::kFloat));
+  if (auto* e = featurizer_->emotion_backbone()) {
+    emotion = st.NormaliseEmotion(e->Forward(audio, tp + tw).to(at::kFloat));
+    const at::Tensor in_prefix =
+        at::arange(tp + tw, first.options().dtype(at::kLong)).view({1, -1, 1}) < tp;
+    emotion = at::where(first.logical_and(in_prefix),
+                        emotion.narrow(1, tp, 1).expand({-1, tp + tw, -1}), emotion);
   }
+  return {content, emotion};
+}
+
+// The predictions span all L = T_p + T_w slots: the paper's losses run over
+// frames -T_p .. T_w - 1, so velocity and acceleration also tie the first
+// predicted frames to the prefix they continue (the window borders at
+// inference). Returns the face and head predictions (B, L, D), float32.
+std::pair<at::Tensor, at::Tensor> Run::Predict(const data::WindowBatch& cpu, const at::Tensor& face,
+                                               const at::Tensor& head, const at::Tensor& content,
+                                               const at::Tensor& emotion, const at::Tensor& first) {
+  const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
+  const at::Tensor shape = Dev(cpu.shape), padding = Dev(cpu.padding);
+  const at::Tensor timesteps = Dev(cpu.timesteps);
+  const int64_t b = face.size(0);
   auto& gen = model_->generator();
   const auto& schedule = gen->schedule;
-
   auto inputs = [&](diffusion::Denoiser& net, const at::Tensor& motion, const at::Tensor& noise,
                     at::Tensor* x0_window, at::Tensor* prefix) {
     *prefix = at::where(first, net->StartMotion(b), motion.narrow(1, 0, tp));
     *x0_window = motion.narrow(1, tp, tw);
-    const at::Tensor x_t = schedule.AddNoise(*x0_window, dev(noise), timesteps);
+    const at::Tensor x_t = schedule.AddNoise(*x0_window, Dev(noise), timesteps);
     diffusion::DenoiserInputs in;
     in.motion = at::cat({*prefix, x_t}, 1);
     in.timesteps = timesteps;
@@ -365,12 +412,6 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
     in.padding = padding;
     return in;
   };
-
-  // The predictions span all L = T_p + T_w slots: the paper's losses run over
-  // frames -T_p .. T_w - 1, so velocity and acceleration also tie the first
-  // predicted frames to the prefix they continue (the window borders at
-  // inference). A first window's prefix (the learned start) has no ground
-  // truth and is masked out, as are padded frames.
   at::Tensor face_x0, face_prefix, head_x0, head_prefix, face_pred, head_pred;
   {
     Autocast ac(cfg_.train.bf16 && device_.is_cuda());
@@ -382,9 +423,16 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
     hin.cond_motion = at::cat({face_prefix, cond}, 1);
     head_pred = gen->head(hin);
   }
-  face_pred = face_pred.to(at::kFloat);
-  head_pred = head_pred.to(at::kFloat);
+  return {face_pred.to(at::kFloat), head_pred.to(at::kFloat)};
+}
 
+// L_base, L_FM and L_HM of the predictions. A first window's prefix (the
+// learned start) has no ground truth and is masked out, as are padded frames.
+diffusion::LossTerms Run::Losses(const data::WindowBatch& cpu, const at::Tensor& face,
+                                 const at::Tensor& head, const at::Tensor& face_pred,
+                                 const at::Tensor& head_pred, const at::Tensor& first) {
+  const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
+  const at::Tensor shape = Dev(cpu.shape), padding = Dev(cpu.padding);
   // Vertices at zero head pose, metres, through the differentiable LBS.
   const model::FlameMotion pm = model_->ToFlame(face_pred, head_pred);
   flame::FlameParams pp, gp;
@@ -394,12 +442,12 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   at::Tensor gt_vertices;
   {
     at::NoGradGuard no_grad;
-    gp.expression = dev(cpu.exp);
-    gp.jaw_pose = dev(cpu.jaw);
+    gp.expression = Dev(cpu.exp);
+    gp.jaw_pose = Dev(cpu.jaw);
     gt_vertices = flame_dev_.Forward(gp).vertices;
   }
   const at::Tensor pred_vertices = flame_dev_.Forward(pp).vertices;
-  const at::Tensor r = flame::AxisAngleToMatrix(dev(cpu.neck));
+  const at::Tensor r = flame::AxisAngleToMatrix(Dev(cpu.neck));
   const at::Tensor r_hat = flame::SixDToMatrix(model_->stats().DenormaliseHead(head_pred));
   const at::Tensor slot = at::arange(tp + tw, padding.options().dtype(at::kLong)).unsqueeze(0);
   const at::Tensor mask =
