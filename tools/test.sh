@@ -1,7 +1,15 @@
 #!/usr/bin/env bash
-# Builds ethead and runs the whole test suite (CI runs exactly this).
+# Builds ethead and runs the whole test suite (CI runs exactly this). The
+# build must print no compiler warning: a fresh build in CI shows every one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/check_format.sh
-tools/build.sh "$@"
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+tools/build.sh "$@" 2>&1 | tee "$log"
+if grep -q "warning:" "$log"; then
+  echo "test.sh: the build printed compiler warnings:" >&2
+  grep "warning:" "$log" | sort | uniq -c >&2
+  exit 1
+fi
 ctest --test-dir "${BUILD_DIR:-build}" --output-on-failure --parallel "$(nproc)" --timeout 900
