@@ -39,7 +39,8 @@ std::vector<float> Tone(int64_t n) {
 TEST(Utterance, ChecksLengthAndFiniteness) {
   const std::vector<float> ok(kMinSamples, 0.1f);
   EXPECT_NO_THROW(CheckUtterance(ok.data(), kMinSamples, "clip"));
-  const std::string short_msg = ErrorOf([&] { CheckUtterance(ok.data(), kMinSamples - 1, "clip"); });
+  const std::string short_msg =
+      ErrorOf([&] { CheckUtterance(ok.data(), kMinSamples - 1, "clip"); });
   EXPECT_NE(short_msg.find("clip"), std::string::npos) << short_msg;
   EXPECT_NE(short_msg.find("too short"), std::string::npos) << short_msg;
   std::vector<float> bad(1000, 0.1f);
@@ -69,8 +70,8 @@ TEST(SpeechFeatures, TheMelStackFollowsTheFrontEndsHop) {
   ASSERT_DOUBLE_EQ(ref.frame_rate, 50.0);
   for (int64_t t = 0; t < 25; ++t)
     for (int64_t k = 0; k < 2; ++k) {
-      const int64_t row = std::clamp<int64_t>(std::llround(t * 50.0 / 25.0) - 1 + k, 0,
-                                              ref.mel.rows - 1);
+      const int64_t row =
+          std::clamp<int64_t>(std::llround(t * 50.0 / 25.0) - 1 + k, 0, ref.mel.rows - 1);
       for (int64_t b = 0; b < 40; ++b)
         ASSERT_EQ(out.content[t][k * 40 + b].item<float>(), ref.mel(row, b)) << t << " " << k;
     }
@@ -80,14 +81,16 @@ TEST(SpeechFeatures, TheMelStackFollowsTheFrontEndsHop) {
   c.front_end.mel.hop_length = 160;
   c.front_end.mel.sample_rate = 8000;
   c.front_end.f0.max_hz = 400;
-  EXPECT_NE(ErrorOf([&] { c.Validate(); }).find("front_end.mel.sample_rate"), std::string::npos);
+  c.front_end.mel.f_max = 4000;
+  const std::string rate_msg = ErrorOf([&] { c.Validate(); });
+  EXPECT_NE(rate_msg.find("front_end.mel.sample_rate"), std::string::npos) << rate_msg;
 }
 
 TEST(TalkingHeadConfig, WindowPrefixAndTimestepsAreStatedOnce) {
-  TalkingHeadConfig c = FromJson<TalkingHeadConfig>(
-      ParseJson(R"({"window": 16, "prefix": 2, "jaw_dims": 3,
+  TalkingHeadConfig c =
+      FromJson<TalkingHeadConfig>(ParseJson(R"({"window": 16, "prefix": 2, "jaw_dims": 3,
                     "schedule": {"num_timesteps": 100}})",
-                "test"));
+                                            "test"));
   for (const auto& d : {c.FaceDenoiser(), c.HeadDenoiser()}) {
     EXPECT_EQ(d.window, 16);
     EXPECT_EQ(d.prefix, 2);
@@ -101,12 +104,12 @@ TEST(TalkingHeadConfig, WindowPrefixAndTimestepsAreStatedOnce) {
   EXPECT_FALSE(j["face"].contains("window"));
   EXPECT_FALSE(j["head"].contains("num_timesteps"));
   EXPECT_FALSE(j["face"].contains("motion_dim"));
-  const std::string err = ErrorOf([] {
-    FromJson<TalkingHeadConfig>(ParseJson(R"({"face": {"window": 16}})", "test"));
-  });
+  const std::string err = ErrorOf(
+      [] { FromJson<TalkingHeadConfig>(ParseJson(R"({"face": {"window": 16}})", "test")); });
   EXPECT_NE(err.find("window"), std::string::npos) << err;
-  EXPECT_NE(ErrorOf([] { FromJson<TalkingHeadConfig>(ParseJson(R"({"prefix": 40})", "t")); })
-                .find("prefix"),
+  EXPECT_NE(ErrorOf([] {
+              FromJson<TalkingHeadConfig>(ParseJson(R"({"prefix": 40})", "t"));
+            }).find("prefix"),
             std::string::npos);
 }
 

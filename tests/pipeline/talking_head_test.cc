@@ -14,6 +14,7 @@
 #include "ethead/audio/decode.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
+#include "ethead/io/checkpoint.h"
 #include "ethead/io/npy.h"
 #include "ethead/train/trainer.h"
 
@@ -257,7 +258,7 @@ TEST_F(PipelineTest, CpuAndCudaAgree) {
     InferenceOptions o = Ddim();
     o.sampler.kind = kind;
     o.sampler.sampling_steps = o.sampler.kind == "ddim" ? 25 : 0;
-    o.host_noise = true;
+    o.execution.host_noise = true;
     o.batch = 2;
     TalkingHead cpu(dir_->Path("run"), o);
     o.device = "cuda";
@@ -317,9 +318,8 @@ TEST_F(PipelineTest, ErrorsNameTheProblem) {
   EXPECT_NE(message([&] { head.GenerateFile(dir_->Path("missing.wav")); }).find("missing.wav"),
             std::string::npos);
   InferenceOptions bad = Ddim();
-  bad.precision = "fp8";
-  EXPECT_NE(message([&] { TalkingHead(dir_->Path("run"), bad); }).find("precision"),
-            std::string::npos);
+  bad.batch = 0;
+  EXPECT_NE(message([&] { TalkingHead(dir_->Path("run"), bad); }).find("batch"), std::string::npos);
 }
 
 }  // namespace

@@ -195,13 +195,13 @@ TEST_F(TrainTest, CheckpointRoundTripsTheModel) {
   Train(c, o);
   const std::string ck = io::ResolveCheckpoint(o.output);
   EXPECT_NE(ck.find("step_00000002"), std::string::npos);
-  TalkingHeadModel m = TalkingHeadModel::Load(ck, c10::Device(c10::kCPU));
+  model::TalkingHeadModel m = model::TalkingHeadModel::Load(ck, c10::Device(c10::kCPU));
   const io::TensorMap saved = io::LoadCheckpoint(ck, false).model;
   const io::TensorMap now = m.Tensors();
   ASSERT_EQ(saved.size(), now.size());
   for (const auto& [k, v] : saved) EXPECT_TRUE(at::equal(v, now.at(k))) << k;
   EXPECT_THROW(io::ResolveCheckpoint(dir_->Path("train")), Error);
-  EXPECT_THROW(TalkingHeadModel::Load(dir_->Path("missing"), c10::Device(c10::kCPU)), Error);
+  EXPECT_THROW(model::TalkingHeadModel::Load(dir_->Path("missing"), c10::Device(c10::kCPU)), Error);
 }
 
 }  // namespace
