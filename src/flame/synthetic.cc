@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <functional>
+#include <map>
 #include <numeric>
 #include <random>
 #include <vector>
@@ -313,20 +314,38 @@ at::Tensor Nearest(const std::vector<int>& pool, const std::function<double(int)
   return at::tensor(idx, at::kLong);
 }
 
-}  // namespace
+// ------------------------------------------------------------------------
+// The steps of MakeSyntheticFlame, in the order it runs them.
 
-SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
+// Joints: root at the bottom of the neck, neck at its top, jaw near the
+// temporomandibular joints (the eye joints sit at the eyeball centres). The
+// skinning and the neck's pose correctives are placed relative to them.
+constexpr Vec kRootJoint = {0, -0.15, -0.03};
+constexpr Vec kNeckJoint = {0, -0.06, -0.025};
+constexpr Vec kJawJoint = {0, -0.005, 0.0};
+
+using SkinWeights = std::vector<std::array<double, 5>>;  // (V, joints)
+using Dirs = std::vector<Vec>;                           // one offset per vertex
+
+// The mesh: the head (with the mouth pocket) and both eyeballs, faces turned
+// outwards. The layout constants are chosen to give FLAME's face count, which
+// is checked here so that a changed constant cannot pass silently.
+Builder BuildMesh() {
   Builder b;
   b.BuildHead();
   b.BuildEye(0);
   b.BuildEye(1);
   b.Orient();
   ETHEAD_CHECK(b.f.size() == 9976, "synthetic FLAME: built ", b.f.size(), " faces, not 9976");
-  const std::vector<Vec>& v = b.v;
+  return b;
+}
 
-  // Joints: root at the bottom of the neck, neck at its top, jaw near the
-  // temporomandibular joints, eyes at the eyeball centres.
-  const Vec j_root = {0, -0.15, -0.03}, j_neck = {0, -0.06, -0.025}, j_jaw = {0, -0.005, 0.0};
+// J_regressor (5, V): the root, neck and jaw joints as min-norm affine
+// combinations of two rings of vertices around them (so that shape changes
+// move the joints with the surface, as in FLAME), and each eye joint as the
+// mean of its eyeball's vertices.
+std::vector<std::vector<double>> JointRegressor(const Builder& b) {
+  const std::vector<Vec>& v = b.v;
   std::vector<std::vector<double>> jreg(5, std::vector<double>(kVerts, 0.0));
   auto ring_candidates = [&](std::initializer_list<int> rings) {
     std::vector<int> out;
@@ -338,15 +357,22 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
     const auto w = AffineWeights(v, cand, target);
     for (size_t k = 0; k < cand.size(); ++k) jreg[j][cand[k]] += w[k];
   };
-  set_row(0, ring_candidates({58, 61}), j_root);
-  set_row(1, ring_candidates({46, 50}), j_neck);
-  set_row(2, ring_candidates({33, 37}), j_jaw);
+  set_row(0, ring_candidates({58, 61}), kRootJoint);
+  set_row(1, ring_candidates({46, 50}), kNeckJoint);
+  set_row(2, ring_candidates({33, 37}), kJawJoint);
   for (int side = 0; side < 2; ++side)
     for (int k = 0; k < kEyeVerts; ++k)
       jreg[3 + side][(side == 0 ? kLeftEye : kRightEye) + k] = 1.0 / kEyeVerts;
+  return jreg;
+}
 
-  // Skinning weights.
-  std::vector<std::array<double, 5>> weights(kVerts);
+// Skinning weights (V, 5): eyeballs rigidly on their eye joints; the head
+// blends root (below the neck joint), jaw (the lower face below the mouth
+// ring, fading towards the sides and the throat, and the lower half of the
+// mouth pocket) and neck (the rest), so that rotating the jaw opens the lips.
+SkinWeights SkinningWeights(const Builder& b) {
+  const std::vector<Vec>& v = b.v;
+  SkinWeights weights(kVerts);
   for (int i = 0; i < kVerts; ++i) {
     auto& w = weights[i];
     w = {0, 0, 0, 0, 0};
@@ -355,7 +381,7 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
       continue;
     }
     const double y = v[i][1];
-    const double w_root = Smooth((j_neck[1] - y) / 0.07);
+    const double w_root = Smooth((kNeckJoint[1] - y) / 0.07);
     double jaw = 0;
     if (i >= kBagStart) {
       jaw = b.w_jaw[i];
@@ -377,34 +403,40 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
     w[2] = jaw;
     w[1] = 1.0 - w_root - jaw;
   }
+  return weights;
+}
 
-  // Helpers for blend-shape fields: eyeballs move rigidly with the value of
-  // the field at their centre.
-  auto field_to_dirs = [&](const std::function<Vec(const Vec&, int)>& fn) {
+// z of the face's front at mid-height (ring 30, the front column): brows,
+// forehead and face regions are placed relative to it.
+double FaceZ(const Builder& b) { return b.v[Builder::Grid(30, 0)][2]; }
+
+// What the blend-shape directions are made of: displacement fields over the
+// built mesh, turned into one offset per vertex. Eyeballs move rigidly with
+// the field's value at their centre, so directions never deform them.
+struct FieldContext {
+  FieldContext(const Builder& builder, const SkinWeights& skin)
+      : b(builder), weights(skin), mc(builder.mouth_centre), face_z(FaceZ(builder)) {}
+
+  Dirs ToDirs(const std::function<Vec(const Vec&, int)>& fn) const {
     std::vector<Vec> d(kVerts);
     const Vec eye_d[2] = {fn(b.eye_centre[0], -1), fn(b.eye_centre[1], -1)};
     for (int i = 0; i < kVerts; ++i)
-      d[i] = b.component[i] == 0 ? fn(v[i], i) : eye_d[b.component[i] - 1];
+      d[i] = b.component[i] == 0 ? fn(b.v[i], i) : eye_d[b.component[i] - 1];
     return d;
-  };
-  const Vec mc = b.mouth_centre;
-  const Vec lip_sigma = {0.028, 0.008, 0.02};
-  auto jaw_w = [&](int i) { return i < 0 ? 0.0 : weights[i][2]; };
-  auto upper_lip = [&](const Vec& p, int i) { return (1 - jaw_w(i)) * Gauss3(p, mc, lip_sigma); };
-  auto lower_lip = [&](const Vec& p, int i) { return jaw_w(i) * Gauss3(p, mc, lip_sigma); };
-  const double face_z = v[Builder::Grid(30, 0)][2];
-  auto brow = [&](const Vec& p, double side_sign, Vec sigma) {
+  }
+  // Jaw weight of vertex i (0 for the eye centres, i = -1): separates the
+  // lips, the upper moving with the head and the lower with the jaw.
+  double JawWeight(int i) const { return i < 0 ? 0.0 : weights[i][2]; }
+  double UpperLip(const Vec& p, int i) const {
+    return (1 - JawWeight(i)) * Gauss3(p, mc, lip_sigma);
+  }
+  double LowerLip(const Vec& p, int i) const { return JawWeight(i) * Gauss3(p, mc, lip_sigma); }
+  double Brow(const Vec& p, double side_sign, Vec sigma) const {
     return Gauss3(p, Vec{side_sign * 0.033, 0.057, face_z - 0.01}, sigma);
-  };
-
-  std::vector<std::vector<Vec>> expr(100), shape(300), pose(36);
-  // Expression directions that a viewer can name.
-  expr[0] = field_to_dirs([&](const Vec& p, int i) {  // open lips
-    return Add(Mul(Vec{0, -0.004, -0.001}, lower_lip(p, i)),
-               Mul(Vec{0, 0.0012, 0}, upper_lip(p, i)));
-  });
-  auto smile = [&](double left, double right) {
-    return field_to_dirs([&, left, right](const Vec& p, int) {
+  }
+  // Mouth corners out and up, each side by its own amount.
+  Dirs Smile(double left, double right) const {
+    return ToDirs([&, left, right](const Vec& p, int) {
       Vec d = {0, 0, 0};
       for (int s = 0; s < 2; ++s) {
         const double g = Gauss3(p, b.corner[s], Vec{0.012, 0.01, 0.02}) * (s == 0 ? right : left);
@@ -412,17 +444,39 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
       }
       return d;
     });
-  };
-  expr[1] = smile(1, 1);
-  expr[2] = field_to_dirs([&](const Vec& p, int) {  // raise brows
-    return Mul(Vec{0, 0.003, 0.0005},
-               brow(p, 1, {0.025, 0.012, 0.03}) + brow(p, -1, {0.025, 0.012, 0.03}));
+  }
+
+  const Builder& b;
+  const SkinWeights& weights;
+  const Vec mc;  // mouth centre
+  const Vec lip_sigma = {0.028, 0.008, 0.02};
+  const double face_z;
+};
+
+// Expression directions: the first ten ones a viewer can name (open lips,
+// smiles, brows, pucker, ...), so that a preview of a coefficient shows what
+// it does; the rest a few random smooth bumps on the face, decreasing in
+// size like a PCA basis (random stream 1 of the seed).
+std::vector<Dirs> ExpressionDirs(const FieldContext& ctx, uint64_t seed) {
+  const Builder& b = ctx.b;
+  const std::vector<Vec>& v = b.v;
+  const Vec mc = ctx.mc;
+  const double face_z = ctx.face_z;
+  std::vector<Dirs> expr(100);
+  expr[0] = ctx.ToDirs([&](const Vec& p, int i) {  // open lips
+    return Add(Mul(Vec{0, -0.004, -0.001}, ctx.LowerLip(p, i)),
+               Mul(Vec{0, 0.0012, 0}, ctx.UpperLip(p, i)));
   });
-  expr[3] = field_to_dirs([&](const Vec& p, int i) {  // pucker
-    const double g = upper_lip(p, i) + lower_lip(p, i);
+  expr[1] = ctx.Smile(1, 1);
+  expr[2] = ctx.ToDirs([&](const Vec& p, int) {  // raise brows
+    return Mul(Vec{0, 0.003, 0.0005},
+               ctx.Brow(p, 1, {0.025, 0.012, 0.03}) + ctx.Brow(p, -1, {0.025, 0.012, 0.03}));
+  });
+  expr[3] = ctx.ToDirs([&](const Vec& p, int i) {  // pucker
+    const double g = ctx.UpperLip(p, i) + ctx.LowerLip(p, i);
     return Mul(Vec{-0.004 * std::clamp((p[0] - mc[0]) / 0.025, -1.0, 1.0), 0, 0.004}, g);
   });
-  expr[4] = field_to_dirs([&](const Vec& p, int) {  // frown: inner brows down and together
+  expr[4] = ctx.ToDirs([&](const Vec& p, int) {  // frown: inner brows down and together
     Vec d = {0, 0, 0};
     for (double s : {-1.0, 1.0}) {
       const double g = Gauss3(p, Vec{s * 0.015, 0.052, face_z - 0.005}, Vec{0.012, 0.01, 0.03});
@@ -430,13 +484,13 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
     }
     return d;
   });
-  expr[5] = field_to_dirs([&](const Vec& p, int i) {  // press lips
-    return Add(Mul(Vec{0, 0.0015, 0.001}, lower_lip(p, i)),
-               Mul(Vec{0, -0.0008, 0.0005}, upper_lip(p, i)));
+  expr[5] = ctx.ToDirs([&](const Vec& p, int i) {  // press lips
+    return Add(Mul(Vec{0, 0.0015, 0.001}, ctx.LowerLip(p, i)),
+               Mul(Vec{0, -0.0008, 0.0005}, ctx.UpperLip(p, i)));
   });
-  expr[6] = smile(1, 0);
-  expr[7] = smile(0, 1);
-  expr[8] = field_to_dirs([&](const Vec& p, int) {  // puff cheeks
+  expr[6] = ctx.Smile(1, 0);
+  expr[7] = ctx.Smile(0, 1);
+  expr[8] = ctx.ToDirs([&](const Vec& p, int) {  // puff cheeks
     Vec d = {0, 0, 0};
     for (double s : {-1.0, 1.0}) {
       const double g = Gauss3(p, Vec{s * 0.045, -0.015, mc[2] - 0.03}, Vec{0.018, 0.018, 0.03});
@@ -444,7 +498,7 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
     }
     return d;
   });
-  expr[9] = field_to_dirs([&](const Vec& p, int) {  // squint: lower lids up
+  expr[9] = ctx.ToDirs([&](const Vec& p, int) {  // squint: lower lids up
     Vec d = {0, 0, 0};
     for (int s = 0; s < 2; ++s) {
       const Vec c = Add(b.eye_centre[s], Vec{0, -0.012, 0.008});
@@ -452,7 +506,6 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
     }
     return d;
   });
-  // The rest: a few random smooth bumps on the face, decreasing in size.
   Rng rng_e(seed, 1);
   const std::vector<int> face_pool = [&] {
     std::vector<int> out;
@@ -473,74 +526,102 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
           face_pool[static_cast<size_t>(rng_e.Uniform() * face_pool.size()) % face_pool.size()];
       bumps.push_back({v[at], Mul(rng_e.UnitVec(), amp), rng_e.Uniform(0.01, 0.03)});
     }
-    expr[k] = field_to_dirs([&](const Vec& p, int) {
+    expr[k] = ctx.ToDirs([&](const Vec& p, int) {
       Vec d = {0, 0, 0};
       for (const auto& bu : bumps)
         d = Add(d, Mul(bu.dir, Gauss3(p, bu.c, Vec{bu.sigma, bu.sigma, bu.sigma})));
       return d;
     });
   }
-  // Shape: named global changes, then random low-frequency fields.
+  return expr;
+}
+
+// A random plane wave of displacements, amp · u · sin(w · p + psi): smooth
+// over the head at the wave numbers drawn (10 to 40 per metre).
+auto RandomField(Rng& rng, double amp) {
+  const Vec u = rng.UnitVec();
+  const Vec w = Mul(rng.UnitVec(), rng.Uniform(10, 40));
+  const double psi = rng.Uniform(0, 2 * kPi);
+  return [u, w, psi, amp](const Vec& p) { return Mul(u, amp * std::sin(Dot(w, p) + psi)); };
+}
+
+// Shape directions: ten named global changes first (size, width, height,
+// depth, nose, jaw width, chin, forehead, eye spacing, lip fullness), then
+// random low-frequency fields of decreasing amplitude (random stream 2).
+std::vector<Dirs> ShapeDirs(const FieldContext& ctx, uint64_t seed) {
+  const Builder& b = ctx.b;
+  std::vector<Dirs> shape(300);
   const Vec head_c = {0, 0.0, -0.01};
-  shape[0] = field_to_dirs([&](const Vec& p, int) { return Mul(Sub(p, head_c), 0.03); });
-  shape[1] = field_to_dirs([&](const Vec& p, int) { return Vec{0.04 * p[0], 0, 0}; });
-  shape[2] = field_to_dirs([&](const Vec& p, int) { return Vec{0, 0.03 * (p[1] - head_c[1]), 0}; });
-  shape[3] = field_to_dirs([&](const Vec& p, int) { return Vec{0, 0, 0.03 * (p[2] - head_c[2])}; });
+  shape[0] = ctx.ToDirs([&](const Vec& p, int) { return Mul(Sub(p, head_c), 0.03); });
+  shape[1] = ctx.ToDirs([&](const Vec& p, int) { return Vec{0.04 * p[0], 0, 0}; });
+  shape[2] = ctx.ToDirs([&](const Vec& p, int) { return Vec{0, 0.03 * (p[1] - head_c[1]), 0}; });
+  shape[3] = ctx.ToDirs([&](const Vec& p, int) { return Vec{0, 0, 0.03 * (p[2] - head_c[2])}; });
   const Vec nose_tip = HeadPoint(99 * kDeg, 0);
-  shape[4] = field_to_dirs([&](const Vec& p, int) {
+  shape[4] = ctx.ToDirs([&](const Vec& p, int) {
     return Mul(Vec{0, -0.001, 0.003}, Gauss3(p, nose_tip, Vec{0.012, 0.02, 0.02}));
   });
-  shape[5] = field_to_dirs([&](const Vec& p, int i) { return Vec{0.06 * p[0] * jaw_w(i), 0, 0}; });
+  shape[5] = ctx.ToDirs([&](const Vec& p, int i) {
+    return Vec{0.06 * p[0] * ctx.JawWeight(i), 0, 0};
+  });
   const Vec chin = HeadPoint(129 * kDeg, 0);
-  shape[6] = field_to_dirs([&](const Vec& p, int) {
+  shape[6] = ctx.ToDirs([&](const Vec& p, int) {
     return Mul(Vec{0, -0.001, 0.003}, Gauss3(p, chin, Vec{0.02, 0.012, 0.02}));
   });
   const Vec forehead = HeadPoint(60 * kDeg, 0);
-  shape[7] = field_to_dirs([&](const Vec& p, int) {
+  shape[7] = ctx.ToDirs([&](const Vec& p, int) {
     return Mul(Vec{0, 0, 0.003}, Gauss3(p, forehead, Vec{0.04, 0.025, 0.03}));
   });
-  shape[8] = field_to_dirs([&](const Vec& p, int) {
+  shape[8] = ctx.ToDirs([&](const Vec& p, int) {
     Vec d = {0, 0, 0};
     for (int s = 0; s < 2; ++s)
       d = Add(d, Mul(Vec{s == 0 ? 0.002 : -0.002, 0, 0},
                      Gauss3(p, b.eye_centre[s], Vec{0.02, 0.02, 0.03})));
     return d;
   });
-  shape[9] = field_to_dirs([&](const Vec& p, int i) {
-    return Add(Mul(Vec{0, 0.0015, 0.001}, upper_lip(p, i)),
-               Mul(Vec{0, -0.0015, 0.001}, lower_lip(p, i)));
+  shape[9] = ctx.ToDirs([&](const Vec& p, int i) {
+    return Add(Mul(Vec{0, 0.0015, 0.001}, ctx.UpperLip(p, i)),
+               Mul(Vec{0, -0.0015, 0.001}, ctx.LowerLip(p, i)));
   });
   Rng rng_s(seed, 2);
-  auto random_field = [&](Rng& rng, double amp) {
-    const Vec u = rng.UnitVec();
-    const Vec w = Mul(rng.UnitVec(), rng.Uniform(10, 40));
-    const double psi = rng.Uniform(0, 2 * kPi);
-    return [u, w, psi, amp](const Vec& p) { return Mul(u, amp * std::sin(Dot(w, p) + psi)); };
-  };
   for (int k = 10; k < 300; ++k) {
-    auto fn = random_field(rng_s, 0.003 / (1.0 + (k - 10) / 20.0));
-    shape[k] = field_to_dirs([&](const Vec& p, int) { return fn(p); });
+    auto fn = RandomField(rng_s, 0.003 / (1.0 + (k - 10) / 20.0));
+    shape[k] = ctx.ToDirs([&](const Vec& p, int) { return fn(p); });
   }
-  // Pose correctives: small smooth fields, the neck's around the neck, the
-  // jaw's on the jaw; none for the eyes (as in FLAME).
+  return shape;
+}
+
+// Pose correctives (36 = 4 joints x 9 rotation-matrix entries): small smooth
+// fields, the neck's around the neck, the jaw's on the jaw; none for the eyes,
+// as in FLAME (random stream 3). The root has no correctives in FLAME's
+// layout, so k / 9 + 1 is the joint.
+std::vector<Dirs> PoseDirs(const Builder& b, const SkinWeights& weights, uint64_t seed) {
+  const std::vector<Vec>& v = b.v;
+  std::vector<Dirs> pose(36);
   Rng rng_p(seed, 3);
   for (int k = 0; k < 36; ++k) {
     const int joint = k / 9 + 1;
-    auto fn = random_field(rng_p, 0.002);
+    auto fn = RandomField(rng_p, 0.002);
     pose[k] = std::vector<Vec>(kVerts, Vec{0, 0, 0});
     if (joint > 2) continue;
     for (int i = 0; i < kVerts; ++i) {
       if (b.component[i] != 0) continue;
       const double region =
-          joint == 2
-              ? weights[i][2]
-              : (1 - weights[i][2]) * std::exp(-0.5 * std::pow((v[i][1] - j_neck[1]) / 0.04, 2));
+          joint == 2 ? weights[i][2]
+                     : (1 - weights[i][2]) *
+                           std::exp(-0.5 * std::pow((v[i][1] - kNeckJoint[1]) / 0.04, 2));
       pose[k][i] = Mul(fn(v[i]), region);
     }
   }
+  return pose;
+}
 
-  // Arrays in the official layout.
-  SyntheticFlame out;
+// The arrays in the official layout and key names (float64 and int64, as
+// convert_flame.py writes them), so that FlameModel loads this like the real
+// model: shapedirs holds the 300 shape then the 100 expression directions.
+io::TensorMap ModelArrays(const Builder& b, const std::vector<std::vector<double>>& jreg,
+                          const SkinWeights& weights, const std::vector<Dirs>& shape,
+                          const std::vector<Dirs>& expr, const std::vector<Dirs>& pose) {
+  io::TensorMap model;
   auto vec_tensor = [](const std::vector<Vec>& a) {
     at::Tensor t = at::empty({static_cast<int64_t>(a.size()), 3}, at::kDouble);
     auto acc = t.accessor<double, 2>();
@@ -553,11 +634,11 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
     for (const auto& d : dirs) cols.push_back(vec_tensor(d));
     return at::stack(cols, -1);  // (V, 3, K)
   };
-  out.model["v_template"] = vec_tensor(v);
+  model["v_template"] = vec_tensor(b.v);
   std::vector<std::vector<Vec>> all = shape;
   all.insert(all.end(), expr.begin(), expr.end());
-  out.model["shapedirs"] = dirs_tensor(all);
-  out.model["posedirs"] = dirs_tensor(pose);
+  model["shapedirs"] = dirs_tensor(all);
+  model["posedirs"] = dirs_tensor(pose);
   at::Tensor jr = at::empty({5, kVerts}, at::kDouble);
   at::Tensor wt = at::empty({kVerts, 5}, at::kDouble);
   for (int j = 0; j < 5; ++j)
@@ -565,23 +646,34 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
       jr[j][i] = jreg[j][i];
       wt[i][j] = weights[i][j];
     }
-  out.model["J_regressor"] = jr;
-  out.model["weights"] = wt;
-  out.model["kintree_table"] =
-      at::tensor({-1, 0, 1, 1, 1, 0, 1, 2, 3, 4}, at::kLong).reshape({2, 5});
+  model["J_regressor"] = jr;
+  model["weights"] = wt;
+  model["kintree_table"] = at::tensor({-1, 0, 1, 1, 1, 0, 1, 2, 3, 4}, at::kLong).reshape({2, 5});
   at::Tensor f = at::empty({static_cast<int64_t>(b.f.size()), 3}, at::kLong);
   auto fa = f.accessor<int64_t, 2>();
   for (size_t k = 0; k < b.f.size(); ++k)
     for (int d = 0; d < 3; ++d) fa[k][d] = b.f[k][d];
-  out.model["f"] = f;
+  model["f"] = f;
+  return model;
+}
 
-  // Regions, by nearness to landmarks, with sizes like the official masks.
+// The vertex regions that losses and metrics select (lips, eyes, nose, ...):
+// the vertices nearest to landmarks, as many as the official masks hold, so
+// that region-weighted numbers on this model are on the real model's scale;
+// scalp, neck and boundary by the mesh structure. `v_template` (V, 3) splits
+// the eye region into its left and right halves.
+std::map<std::string, at::Tensor> Regions(const Builder& b, const SkinWeights& weights,
+                                          const at::Tensor& v_template) {
+  const std::vector<Vec>& v = b.v;
+  const Vec mc = b.mouth_centre;
+  const double face_z = FaceZ(b);
+  const Vec nose_tip = HeadPoint(99 * kDeg, 0);
   std::vector<int> head, head_front;
   for (int i = 0; i < kHeadVerts; ++i) {
     head.push_back(i);
     if (v[i][2] > -0.01) head_front.push_back(i);
   }
-  auto& r = out.regions;
+  std::map<std::string, at::Tensor> r;
   std::vector<int> lips_pool;
   for (int i : head)
     if (v[i][2] > mc[2] - 0.02) lips_pool.push_back(i);
@@ -603,7 +695,7 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
   };
   at::Tensor eye_region = Nearest(head_front, eye_score, 751);
   r["eye_region"] = eye_region;
-  const at::Tensor eye_x = out.model["v_template"].index_select(0, eye_region).select(1, 0);
+  const at::Tensor eye_x = v_template.index_select(0, eye_region).select(1, 0);
   r["left_eye_region"] = at::masked_select(eye_region, eye_x > 0);
   r["right_eye_region"] = at::masked_select(eye_region, eye_x <= 0);
   r["forehead"] = Nearest(
@@ -643,6 +735,24 @@ SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
     r[s == 0 ? "left_eyeball" : "right_eyeball"] = at::arange(
         s == 0 ? kLeftEye : kRightEye, (s == 0 ? kLeftEye : kRightEye) + kEyeVerts, at::kLong);
   }
+  return r;
+}
+
+}  // namespace
+
+SyntheticFlame MakeSyntheticFlame(uint64_t seed) {
+  const Builder b = BuildMesh();
+  const std::vector<std::vector<double>> jreg = JointRegressor(b);
+  const SkinWeights weights = SkinningWeights(b);
+  // The directions are fields over the mesh that read the skinning (the jaw
+  // weight splits the lips), so they come after it.
+  const FieldContext ctx(b, weights);
+  const std::vector<Dirs> expr = ExpressionDirs(ctx, seed);
+  const std::vector<Dirs> shape = ShapeDirs(ctx, seed);
+  const std::vector<Dirs> pose = PoseDirs(b, weights, seed);
+  SyntheticFlame out;
+  out.model = ModelArrays(b, jreg, weights, shape, expr, pose);
+  out.regions = Regions(b, weights, out.model["v_template"]);
   return out;
 }
 
