@@ -39,23 +39,26 @@ void DenoiserImpl::reset() {
   content_proj = register_module("content_proj", torch::nn::Linear(config.content_dim, e));
   if (config.cond_motion_dim > 0)
     cond_proj = register_module("cond_proj", torch::nn::Linear(config.cond_motion_dim, e));
-  time_embed = register_module("time_embed", nn::TimestepEmbedding(config.num_steps, e));
+  time_embed = register_module(
+      "time_embed", nn::TimestepEmbedding(nn::TimestepEmbeddingOptions(config.num_steps, e)));
   pos_embed = register_parameter("pos_embed", at::randn({1, l, e}) * 0.02);
   start_motion =
       register_parameter("start_motion", at::randn({1, config.prefix, config.motion_dim}));
   start_content =
       register_parameter("start_content", at::randn({1, config.prefix, config.content_dim}));
   alignment_mask = register_buffer("alignment_mask", nn::AlignmentMask(l));
+  const auto layer = nn::TransformerDecoderLayerOptions(e, config.heads)
+                         .dim_feedforward(config.ff_mult * e)
+                         .dropout(config.dropout);
   decoder = register_module(
-      "decoder", nn::TransformerDecoder(nn::TransformerDecoderLayerOptions(e, config.heads)
-                                            .dim_feedforward(config.ff_mult * e)
-                                            .dropout(config.dropout),
-                                        config.layers, /*final_norm=*/false,
-                                        /*aligned_memory=*/true));
-  emotion_norm = register_module("emotion_norm", nn::AdaLayerNorm(e, config.emotion_dim));
+      "decoder", nn::TransformerDecoder(
+                     nn::TransformerDecoderOptions(layer, config.layers).aligned_memory(true)));
+  emotion_norm = register_module("emotion_norm",
+                                 nn::AdaLayerNorm(nn::AdaLayerNormOptions(e, config.emotion_dim)));
   if (config.enhancement_dim > 0)
     enhancement_norm = register_module(
-        "enhancement_norm", nn::AdaLayerNorm(config.emotion_dim, config.enhancement_dim));
+        "enhancement_norm",
+        nn::AdaLayerNorm(nn::AdaLayerNormOptions(config.emotion_dim, config.enhancement_dim)));
   head = register_module("head", nn::Mlp(nn::MlpOptions(e, e / 2, config.motion_dim)));
 }
 

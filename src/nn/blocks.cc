@@ -4,6 +4,7 @@
 #include <torch/nn/init.h>
 
 #include <cmath>
+#include <utility>
 
 #include "ethead/core/error.h"
 
@@ -31,13 +32,10 @@ at::Tensor MlpImpl::forward(const at::Tensor& x) {
   return fc2(h);
 }
 
-AdaLayerNormImpl::AdaLayerNormImpl(int64_t dim_, int64_t cond_dim_, double eps_)
-    : dim(dim_), cond_dim(cond_dim_), eps(eps_) {
-  reset();
-}
+AdaLayerNormImpl::AdaLayerNormImpl(AdaLayerNormOptions o) : options(std::move(o)) { reset(); }
 
 void AdaLayerNormImpl::reset() {
-  proj = register_module("proj", torch::nn::Linear(cond_dim, 2 * dim));
+  proj = register_module("proj", torch::nn::Linear(options.cond_dim(), 2 * options.dim()));
   torch::nn::init::zeros_(proj->weight);
   torch::nn::init::zeros_(proj->bias);
 }
@@ -47,6 +45,7 @@ at::Tensor AdaLayerNormImpl::forward(const at::Tensor& x, const at::Tensor& cond
 }
 
 std::pair<at::Tensor, at::Tensor> AdaLayerNormImpl::Modulation(const at::Tensor& cond) {
+  const int64_t cond_dim = options.cond_dim();
   ETHEAD_CHECK((cond.dim() == 2 || cond.dim() == 3) && cond.size(-1) == cond_dim,
                "AdaLN: condition must be (B, ", cond_dim, ") or (B, T, ", cond_dim, "), got ",
                cond.sizes());
@@ -57,9 +56,10 @@ std::pair<at::Tensor, at::Tensor> AdaLayerNormImpl::Modulation(const at::Tensor&
 
 at::Tensor AdaLayerNormImpl::Modulate(const at::Tensor& x,
                                       const std::pair<at::Tensor, at::Tensor>& m) const {
+  const int64_t dim = options.dim();
   ETHEAD_CHECK(x.dim() == 3 && x.size(-1) == dim, "AdaLN: x must be (B, T, ", dim, "), got ",
                x.sizes());
-  return at::layer_norm(x, {dim}, {}, {}, eps) * m.first + m.second;
+  return at::layer_norm(x, {dim}, {}, {}, options.eps()) * m.first + m.second;
 }
 
 at::Tensor SinusoidalTable(int64_t max_len, int64_t dim) {
@@ -73,13 +73,13 @@ at::Tensor SinusoidalTable(int64_t max_len, int64_t dim) {
   return pe.to(at::kFloat);
 }
 
-TimestepEmbeddingImpl::TimestepEmbeddingImpl(int64_t num_steps_, int64_t dim_)
-    : num_steps(num_steps_), dim(dim_) {
+TimestepEmbeddingImpl::TimestepEmbeddingImpl(TimestepEmbeddingOptions o) : options(std::move(o)) {
   reset();
 }
 
 void TimestepEmbeddingImpl::reset() {
-  pe = register_buffer("pe", SinusoidalTable(num_steps + 1, dim));
+  const int64_t dim = options.dim();
+  pe = register_buffer("pe", SinusoidalTable(options.num_steps() + 1, dim));
   map = register_module("map", Mlp(MlpOptions(dim, dim, dim)));
 }
 

@@ -86,24 +86,22 @@ at::Tensor TransformerDecoderLayerImpl::ForwardWithCross(const at::Tensor& tgt,
       tgt, [&](const at::Tensor&) { return cross; }, tgt_mask, tgt_key_padding_mask);
 }
 
-TransformerDecoderImpl::TransformerDecoderImpl(TransformerDecoderLayerOptions layer, int64_t n,
-                                               bool final_norm_, bool aligned)
-    : layer_options(std::move(layer)),
-      num_layers(n),
-      final_norm(final_norm_),
-      aligned_memory(aligned) {
+TransformerDecoderImpl::TransformerDecoderImpl(TransformerDecoderOptions o)
+    : options(std::move(o)) {
   reset();
 }
 
 void TransformerDecoderImpl::reset() {
+  const int64_t num_layers = options.num_layers();
   ETHEAD_CHECK(num_layers > 0, "transformer: num_layers must be positive, got ", num_layers);
+  const TransformerDecoderLayerOptions& layer = options.layer();
   layers = register_module("layers", torch::nn::ModuleList());
   for (int64_t i = 0; i < num_layers; ++i)
-    layers->push_back(TransformerDecoderLayer(layer_options, aligned_memory));
-  if (final_norm) {
+    layers->push_back(TransformerDecoderLayer(layer, options.aligned_memory()));
+  if (options.final_norm()) {
     norm = register_module(
-        "norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({layer_options.d_model()})
-                                         .eps(layer_options.layer_norm_eps())));
+        "norm", torch::nn::LayerNorm(
+                    torch::nn::LayerNormOptions({layer.d_model()}).eps(layer.layer_norm_eps())));
   }
 }
 
@@ -117,7 +115,7 @@ at::Tensor TransformerDecoderImpl::forward(const at::Tensor& tgt, const at::Tens
     x = layer->as<TransformerDecoderLayerImpl>()->forward(
         x, memory, tgt_mask, memory_mask, tgt_key_padding_mask, memory_key_padding_mask);
   }
-  return final_norm ? norm(x) : x;
+  return options.final_norm() ? norm(x) : x;
 }
 
 std::vector<at::Tensor> TransformerDecoderImpl::Cross(const at::Tensor& memory) {
@@ -131,6 +129,7 @@ at::Tensor TransformerDecoderImpl::ForwardWithCross(const at::Tensor& tgt,
                                                     const std::vector<at::Tensor>& cross,
                                                     const at::Tensor& tgt_mask,
                                                     const at::Tensor& tgt_key_padding_mask) {
+  const int64_t num_layers = options.num_layers();
   ETHEAD_CHECK(static_cast<int64_t>(cross.size()) == num_layers, "transformer: ", cross.size(),
                " cross-attention outputs for ", num_layers, " layers");
   at::Tensor x = tgt;
@@ -138,7 +137,7 @@ at::Tensor TransformerDecoderImpl::ForwardWithCross(const at::Tensor& tgt,
     x = layers[i]->as<TransformerDecoderLayerImpl>()->ForwardWithCross(x, cross[i], tgt_mask,
                                                                        tgt_key_padding_mask);
   }
-  return final_norm ? norm(x) : x;
+  return options.final_norm() ? norm(x) : x;
 }
 
 }  // namespace ethead::nn

@@ -43,12 +43,13 @@ TEST(Nn, MatchesPyTorchModules) {
   MultiheadAttention self_attn(MultiheadAttentionOptions(E, H));
   MultiheadAttention cross_attn(MultiheadAttentionOptions(E, H));
   auto lopt = TransformerDecoderLayerOptions(E, H).dim_feedforward(F).dropout(0.1);
-  TransformerDecoder post(lopt, L), pre(TransformerDecoderLayerOptions(lopt).norm_first(true), L);
+  TransformerDecoder post(TransformerDecoderOptions(lopt, L)),
+      pre(TransformerDecoderOptions(TransformerDecoderLayerOptions(lopt).norm_first(true), L));
   Mlp mlp(MlpOptions(E, 2 * E, 7));
-  AdaLayerNorm ada(E, 10);
+  AdaLayerNorm ada(AdaLayerNormOptions(E, 10));
   torch::nn::init::normal_(ada->proj->weight, 0, 0.2);  // adaLN-Zero would make it trivial
   torch::nn::init::normal_(ada->proj->bias, 0, 0.2);
-  TimestepEmbedding temb(500, E);
+  TimestepEmbedding temb(TimestepEmbeddingOptions(500, E));
   for (torch::nn::Module* m :
        std::vector<torch::nn::Module*>{self_attn.get(), cross_attn.get(), post.get(), pre.get(),
                                        mlp.get(), ada.get(), temb.get()})
@@ -131,8 +132,8 @@ TEST(Nn, AlignedCrossAttentionIsTheMaskedOne) {
   ExpectClose(attn->ForwardAligned(mem), attn(x, mem, mem, AlignmentMask(T)), "one layer", 1e-6);
 
   auto layer = TransformerDecoderLayerOptions(E, 4).dim_feedforward(32).dropout(0.1);
-  TransformerDecoder masked(layer, 2), aligned(layer, 2, /*final_norm=*/false,
-                                               /*aligned_memory=*/true);
+  TransformerDecoder masked(TransformerDecoderOptions(layer, 2)),
+      aligned(TransformerDecoderOptions(layer, 2).aligned_memory(true));
   for (auto& p : aligned->named_parameters()) p.value().copy_(masked->named_parameters()[p.key()]);
   masked->eval();
   aligned->eval();
@@ -159,7 +160,7 @@ TEST(Nn, AlignedCrossAttentionIsTheMaskedOne) {
 }
 
 TEST(Nn, AdaLnStartsAsPlainLayerNorm) {
-  AdaLayerNorm ada(8, 3);
+  AdaLayerNorm ada(AdaLayerNormOptions(8, 3));
   at::Tensor x = at::randn({2, 4, 8});
   torch::NoGradGuard no_grad;
   EXPECT_TRUE(at::allclose(ada(x, at::randn({2, 3})), at::layer_norm(x, {8}), 1e-6, 1e-6));

@@ -34,7 +34,7 @@ TORCH_MODULE(Mlp);
 // (DiT's adaLN-Zero initialisation).
 class AdaLayerNormImpl : public torch::nn::Cloneable<AdaLayerNormImpl> {
  public:
-  AdaLayerNormImpl(int64_t dim, int64_t cond_dim, double eps = 1e-5);
+  explicit AdaLayerNormImpl(AdaLayerNormOptions options);
   void reset() override;
   // x (B, T, dim); cond (B, cond_dim) for one condition per sequence, or
   // (B, T, cond_dim) per frame -> (B, T, dim).
@@ -46,8 +46,7 @@ class AdaLayerNormImpl : public torch::nn::Cloneable<AdaLayerNormImpl> {
   std::pair<at::Tensor, at::Tensor> Modulation(const at::Tensor& cond);
   at::Tensor Modulate(const at::Tensor& x, const std::pair<at::Tensor, at::Tensor>& m) const;
 
-  int64_t dim, cond_dim;
-  double eps;
+  AdaLayerNormOptions options;
   torch::nn::Linear proj{nullptr};
 };
 TORCH_MODULE(AdaLayerNorm);
@@ -61,12 +60,12 @@ at::Tensor SinusoidalTable(int64_t max_len, int64_t dim);
 // ("map.0", "map.2").
 class TimestepEmbeddingImpl : public torch::nn::Cloneable<TimestepEmbeddingImpl> {
  public:
-  TimestepEmbeddingImpl(int64_t num_steps, int64_t dim);
+  explicit TimestepEmbeddingImpl(TimestepEmbeddingOptions options);
   void reset() override;
   // steps (B,) integer in [0, num_steps] -> (B, dim)
   at::Tensor forward(const at::Tensor& steps);
 
-  int64_t num_steps, dim;
+  TimestepEmbeddingOptions options;
   at::Tensor pe;
   Mlp map{nullptr};
 };

@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 
 namespace ethead::nn {
 
@@ -32,12 +33,39 @@ struct TransformerDecoderLayerOptions {
   TORCH_ARG(double, layer_norm_eps) = 1e-5;
 };
 
+// `layer` is every layer's options; `final_norm` adds a LayerNorm after the
+// last layer (PyTorch's `norm`); `aligned_memory`: target frame i attends to
+// memory frame i only (TransformerDecoderLayer's option of that name).
+struct TransformerDecoderOptions {
+  TransformerDecoderOptions(TransformerDecoderLayerOptions layer, int64_t num_layers)
+      : layer_(std::move(layer)), num_layers_(num_layers) {}
+  TORCH_ARG(TransformerDecoderLayerOptions, layer);
+  TORCH_ARG(int64_t, num_layers);
+  TORCH_ARG(bool, final_norm) = false;
+  TORCH_ARG(bool, aligned_memory) = false;
+};
+
 struct MlpOptions {
   MlpOptions(int64_t in, int64_t hidden, int64_t out) : in_(in), hidden_(hidden), out_(out) {}
   TORCH_ARG(int64_t, in);
   TORCH_ARG(int64_t, hidden);
   TORCH_ARG(int64_t, out);
   TORCH_ARG(std::string, activation) = "gelu";
+};
+
+// AdaLN of `dim` features modulated by a condition of `cond_dim` features.
+struct AdaLayerNormOptions {
+  AdaLayerNormOptions(int64_t dim, int64_t cond_dim) : dim_(dim), cond_dim_(cond_dim) {}
+  TORCH_ARG(int64_t, dim);
+  TORCH_ARG(int64_t, cond_dim);
+  TORCH_ARG(double, eps) = 1e-5;
+};
+
+// Embedding of the diffusion steps 0..num_steps into `dim` features.
+struct TimestepEmbeddingOptions {
+  TimestepEmbeddingOptions(int64_t num_steps, int64_t dim) : num_steps_(num_steps), dim_(dim) {}
+  TORCH_ARG(int64_t, num_steps);
+  TORCH_ARG(int64_t, dim);
 };
 
 }  // namespace ethead::nn

@@ -59,10 +59,7 @@ TORCH_MODULE(TransformerDecoderLayer);
 
 class TransformerDecoderImpl : public torch::nn::Cloneable<TransformerDecoderImpl> {
  public:
-  // `final_norm` adds a LayerNorm after the last layer (PyTorch's `norm`);
-  // `aligned_memory` as in TransformerDecoderLayer.
-  TransformerDecoderImpl(TransformerDecoderLayerOptions layer, int64_t num_layers,
-                         bool final_norm = false, bool aligned_memory = false);
+  explicit TransformerDecoderImpl(TransformerDecoderOptions options);
   void reset() override;
 
   // As TransformerDecoderLayer::forward, through every layer.
@@ -78,9 +75,7 @@ class TransformerDecoderImpl : public torch::nn::Cloneable<TransformerDecoderImp
                               const at::Tensor& tgt_mask = {},
                               const at::Tensor& tgt_key_padding_mask = {});
 
-  TransformerDecoderLayerOptions layer_options;
-  int64_t num_layers;
-  bool final_norm, aligned_memory;
+  TransformerDecoderOptions options;
   torch::nn::ModuleList layers{nullptr};
   torch::nn::LayerNorm norm{nullptr};
 };
