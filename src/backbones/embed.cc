@@ -59,7 +59,7 @@ Embedder::Embedder(const EmbedOptions& options) : impl_(std::make_unique<Impl>()
   if (options.model == "wavlm") {
     impl_->wavlm = LoadWavLM(options.weights, options.config);
     impl_->wavlm->to(impl_->device);
-    impl_->layers = impl_->wavlm->config().num_hidden_layers + 1;
+    impl_->layers = impl_->wavlm->options.num_hidden_layers + 1;
   } else {
     impl_->e2v = LoadEmotion2vec(options.weights, options.config);
     impl_->e2v->to(impl_->device);

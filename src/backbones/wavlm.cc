@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <utility>
 
 #include "ethead/core/error.h"
 #include "ethead/io/safetensors.h"
@@ -116,237 +117,282 @@ int64_t WavLMConfig::NumFrames(int64_t samples) const {
 
 // ------------------------------------------------------------------ feature extractor
 
-WavLMFeatureEncoderImpl::WavLMFeatureEncoderImpl(const WavLMConfig& config) : config_(config) {
-  conv_layers_ = register_module("conv_layers", torch::nn::ModuleList());
-  for (size_t i = 0; i < config.conv_dim.size(); ++i) {
-    auto layer = std::make_shared<torch::nn::Module>();
-    int64_t in = i == 0 ? 1 : config.conv_dim[i - 1];
-    auto conv =
-        torch::nn::Conv1d(torch::nn::Conv1dOptions(in, config.conv_dim[i], config.conv_kernel[i])
-                              .stride(config.conv_stride[i])
-                              .bias(config.conv_bias));
-    layer->register_module("conv", conv);
-    convs_.push_back(conv);
-    if (config.feat_extract_norm == "layer") {
-      auto ln = torch::nn::LayerNorm(torch::nn::LayerNormOptions({config.conv_dim[i]}));
-      layer->register_module("layer_norm", ln);
-      layer_norms_.push_back(ln);
-    } else if (i == 0) {
-      auto gn = torch::nn::GroupNorm(
-          torch::nn::GroupNormOptions(config.conv_dim[0], config.conv_dim[0]).affine(true));
-      layer->register_module("layer_norm", gn);
-      group_norms_.push_back(gn);
-    }
-    conv_layers_->push_back(layer);
+WavLMConvLayerImpl::WavLMConvLayerImpl(WavLMConfig o, int64_t id)
+    : options(std::move(o)), layer_id(id) {
+  reset();
+}
+
+void WavLMConvLayerImpl::reset() {
+  const WavLMConfig& c = options;
+  ETHEAD_CHECK(layer_id >= 0 && layer_id < static_cast<int64_t>(c.conv_dim.size()),
+               "WavLM: conv layer ", layer_id, " of ", c.conv_dim.size());
+  const size_t i = static_cast<size_t>(layer_id);
+  const int64_t in = i == 0 ? 1 : c.conv_dim[i - 1];
+  conv = register_module(
+      "conv", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, c.conv_dim[i], c.conv_kernel[i])
+                                    .stride(c.conv_stride[i])
+                                    .bias(c.conv_bias)));
+  if (c.feat_extract_norm == "layer") {
+    layer_norm = register_module(
+        "layer_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c.conv_dim[i]})));
+  } else if (i == 0) {
+    group_norm = register_module(
+        "layer_norm", torch::nn::GroupNorm(
+                          torch::nn::GroupNormOptions(c.conv_dim[0], c.conv_dim[0]).affine(true)));
   }
+}
+
+at::Tensor WavLMConvLayerImpl::forward(const at::Tensor& x) {
+  at::Tensor y = conv->forward(x);
+  if (!layer_norm.is_empty()) {
+    y = layer_norm->forward(y.transpose(-2, -1)).transpose(-2, -1);
+  } else if (!group_norm.is_empty()) {
+    y = group_norm->forward(y);
+  }
+  return at::gelu(y);
+}
+
+WavLMFeatureEncoderImpl::WavLMFeatureEncoderImpl(WavLMConfig o) : options(std::move(o)) { reset(); }
+
+void WavLMFeatureEncoderImpl::reset() {
+  conv_layers = register_module("conv_layers", torch::nn::ModuleList());
+  for (size_t i = 0; i < options.conv_dim.size(); ++i)
+    conv_layers->push_back(WavLMConvLayer(options, static_cast<int64_t>(i)));
 }
 
 at::Tensor WavLMFeatureEncoderImpl::forward(const at::Tensor& waveform) {
   at::Tensor x = waveform.unsqueeze(1);  // (B, 1, S)
-  for (size_t i = 0; i < convs_.size(); ++i) {
-    x = convs_[i]->forward(x);
-    if (!layer_norms_.empty()) {
-      x = layer_norms_[i]->forward(x.transpose(-2, -1)).transpose(-2, -1);
-    } else if (i == 0) {
-      x = group_norms_[0]->forward(x);
-    }
-    x = at::gelu(x);
-  }
+  for (const auto& layer : *conv_layers) x = layer->as<WavLMConvLayerImpl>()->forward(x);
   return x;
+}
+
+WavLMFeatureProjectionImpl::WavLMFeatureProjectionImpl(WavLMConfig o) : options(std::move(o)) {
+  reset();
+}
+
+void WavLMFeatureProjectionImpl::reset() {
+  const int64_t in = options.conv_dim.back();
+  layer_norm = register_module(
+      "layer_norm",
+      torch::nn::LayerNorm(torch::nn::LayerNormOptions({in}).eps(options.layer_norm_eps)));
+  projection = register_module("projection", torch::nn::Linear(in, options.hidden_size));
 }
 
 // --------------------------------------------------------------------------- attention
 
-WavLMAttentionImpl::WavLMAttentionImpl(const WavLMConfig& config, bool has_relative_position_bias)
-    : config_(config) {
-  const int64_t c = config.hidden_size, h = config.num_attention_heads;
-  k_proj_ = register_module("k_proj", torch::nn::Linear(c, c));
-  v_proj_ = register_module("v_proj", torch::nn::Linear(c, c));
-  q_proj_ = register_module("q_proj", torch::nn::Linear(c, c));
-  out_proj_ = register_module("out_proj", torch::nn::Linear(c, c));
-  gru_rel_pos_const_ = register_parameter("gru_rel_pos_const", torch::ones({1, h, 1, 1}));
-  gru_rel_pos_linear_ = register_module("gru_rel_pos_linear", torch::nn::Linear(c / h, 8));
+WavLMAttentionImpl::WavLMAttentionImpl(WavLMConfig o, bool relative_position_bias)
+    : options(std::move(o)), has_relative_position_bias(relative_position_bias) {
+  reset();
+}
+
+void WavLMAttentionImpl::reset() {
+  const int64_t c = options.hidden_size, h = options.num_attention_heads;
+  k_proj = register_module("k_proj", torch::nn::Linear(c, c));
+  v_proj = register_module("v_proj", torch::nn::Linear(c, c));
+  q_proj = register_module("q_proj", torch::nn::Linear(c, c));
+  out_proj = register_module("out_proj", torch::nn::Linear(c, c));
+  gru_rel_pos_const = register_parameter("gru_rel_pos_const", torch::ones({1, h, 1, 1}));
+  gru_rel_pos_linear = register_module("gru_rel_pos_linear", torch::nn::Linear(c / h, 8));
   if (has_relative_position_bias) {
-    rel_attn_embed_ =
-        register_module("rel_attn_embed", torch::nn::Embedding(config.num_buckets, h));
+    rel_attn_embed =
+        register_module("rel_attn_embed", torch::nn::Embedding(options.num_buckets, h));
   }
 }
 
 at::Tensor WavLMAttentionImpl::ComputeBias(int64_t length) {
-  ETHEAD_CHECK(!rel_attn_embed_.is_empty(), "WavLM: only layer 0 holds the position embedding");
-  const auto dev = rel_attn_embed_->weight.device();
+  ETHEAD_CHECK(!rel_attn_embed.is_empty(), "WavLM: only layer 0 holds the position embedding");
+  const auto dev = rel_attn_embed->weight.device();
   auto pos = torch::arange(length, torch::TensorOptions().dtype(torch::kLong).device(dev));
   at::Tensor rel = pos.unsqueeze(0) - pos.unsqueeze(1);  // memory - context, (T, T)
   // HF's _relative_positions_bucket, step by step (float32 log as the reference).
-  const int64_t half = config_.num_buckets / 2;
+  const int64_t half = options.num_buckets / 2;
   at::Tensor buckets = (rel > 0).to(torch::kLong) * half;
   rel = rel.abs();
   const int64_t max_exact = half / 2;
   at::Tensor is_small = rel < max_exact;
   at::Tensor large = at::log(rel.to(torch::kFloat) / static_cast<double>(max_exact));
-  large = large / std::log(static_cast<double>(config_.max_bucket_distance) / max_exact);
+  large = large / std::log(static_cast<double>(options.max_bucket_distance) / max_exact);
   large = large * static_cast<double>(half - max_exact);
   at::Tensor large_b = (large + static_cast<double>(max_exact)).to(torch::kLong);
   large_b = at::minimum(large_b, at::full_like(large_b, half - 1));
   buckets = buckets + at::where(is_small, rel, large_b);
-  at::Tensor values = rel_attn_embed_->forward(buckets);  // (T, T, H)
-  return values.permute({2, 0, 1}).unsqueeze(0);          // (1, H, T, T)
+  at::Tensor values = rel_attn_embed->forward(buckets);  // (T, T, H)
+  return values.permute({2, 0, 1}).unsqueeze(0);         // (1, H, T, T)
 }
 
 at::Tensor WavLMAttentionImpl::forward(const at::Tensor& x, at::Tensor& position_bias) {
   const int64_t b = x.size(0), t = x.size(1), c = x.size(2);
-  const int64_t h = config_.num_attention_heads, d = c / h;
+  const int64_t h = options.num_attention_heads, d = c / h;
   if (!position_bias.defined()) position_bias = ComputeBias(t);
 
   // Gate of the relative position bias from the (per-head) input.
   at::Tensor gated = x.view({b, t, h, d}).permute({0, 2, 1, 3});  // (B, H, T, D)
-  at::Tensor proj = gru_rel_pos_linear_->forward(gated).view({b, h, t, 2, 4}).sum(-1);
+  at::Tensor proj = gru_rel_pos_linear->forward(gated).view({b, h, t, 2, 4}).sum(-1);
   auto gates = at::sigmoid(proj).chunk(2, -1);  // 2 x (B, H, T, 1)
-  at::Tensor gate = gates[0] * (gates[1] * gru_rel_pos_const_ - 1.0) + 2.0;
+  at::Tensor gate = gates[0] * (gates[1] * gru_rel_pos_const - 1.0) + 2.0;
   at::Tensor bias = gate * position_bias.to(x.scalar_type());  // (B, H, T, T)
 
   auto heads = [&](const at::Tensor& y) { return y.view({b, t, h, d}).transpose(1, 2); };
-  at::Tensor q = heads(q_proj_->forward(x));
-  at::Tensor k = heads(k_proj_->forward(x));
-  at::Tensor v = heads(v_proj_->forward(x));
+  at::Tensor q = heads(q_proj->forward(x));
+  at::Tensor k = heads(k_proj->forward(x));
+  at::Tensor v = heads(v_proj->forward(x));
 #if TORCH_VERSION_MAJOR >= 2
   if (x.is_cuda()) {
     // Fused kernel with the additive bias; CPU keeps the explicit path the
     // parity tests cover.
-    const double p = is_training() ? config_.attention_dropout : 0.0;
+    const double p = is_training() ? options.attention_dropout : 0.0;
     at::Tensor o = at::scaled_dot_product_attention(q, k, v, bias, p);
-    return out_proj_->forward(o.transpose(1, 2).reshape({b, t, c}));
+    return out_proj->forward(o.transpose(1, 2).reshape({b, t, c}));
   }
 #endif
   q = q * std::pow(static_cast<double>(d), -0.5);
   at::Tensor scores = at::baddbmm(bias.reshape({b * h, t, t}), q.reshape({b * h, t, d}),
                                   k.reshape({b * h, t, d}).transpose(1, 2));
   at::Tensor probs = at::softmax(scores, -1, at::kFloat).to(x.scalar_type());
-  if (is_training() && config_.attention_dropout > 0)
-    probs = at::dropout(probs, config_.attention_dropout, true);
+  if (is_training() && options.attention_dropout > 0)
+    probs = at::dropout(probs, options.attention_dropout, true);
   at::Tensor out = at::bmm(probs, v.reshape({b * h, t, d}));  // (B*H, T, D)
   out = out.view({b, h, t, d}).transpose(1, 2).reshape({b, t, c});
-  return out_proj_->forward(out);
+  return out_proj->forward(out);
 }
 
 // ------------------------------------------------------------------------ encoder layer
 
-WavLMEncoderLayerImpl::WavLMEncoderLayerImpl(const WavLMConfig& config,
-                                             bool has_relative_position_bias)
-    : config_(config) {
-  const int64_t c = config.hidden_size;
-  attention_ = register_module("attention", WavLMAttention(config, has_relative_position_bias));
+WavLMFeedForwardImpl::WavLMFeedForwardImpl(WavLMConfig o) : options(std::move(o)) { reset(); }
+
+void WavLMFeedForwardImpl::reset() {
+  const int64_t c = options.hidden_size;
+  intermediate_dense =
+      register_module("intermediate_dense", torch::nn::Linear(c, options.intermediate_size));
+  output_dense = register_module("output_dense", torch::nn::Linear(options.intermediate_size, c));
+}
+
+at::Tensor WavLMFeedForwardImpl::forward(const at::Tensor& x) {
+  const bool train = is_training();
+  at::Tensor z = at::gelu(intermediate_dense->forward(x));
+  if (train && options.activation_dropout > 0) z = at::dropout(z, options.activation_dropout, true);
+  z = output_dense->forward(z);
+  if (train && options.hidden_dropout > 0) z = at::dropout(z, options.hidden_dropout, true);
+  return z;
+}
+
+WavLMEncoderLayerImpl::WavLMEncoderLayerImpl(WavLMConfig o, bool relative_position_bias)
+    : options(std::move(o)), has_relative_position_bias(relative_position_bias) {
+  reset();
+}
+
+void WavLMEncoderLayerImpl::reset() {
+  const int64_t c = options.hidden_size;
+  attention = register_module("attention", WavLMAttention(options, has_relative_position_bias));
   auto ln = [&] {
-    return torch::nn::LayerNorm(torch::nn::LayerNormOptions({c}).eps(config.layer_norm_eps));
+    return torch::nn::LayerNorm(torch::nn::LayerNormOptions({c}).eps(options.layer_norm_eps));
   };
-  layer_norm_ = register_module("layer_norm", ln());
-  auto ff = std::make_shared<torch::nn::Module>();
-  intermediate_dense_ =
-      ff->register_module("intermediate_dense", torch::nn::Linear(c, config.intermediate_size));
-  output_dense_ =
-      ff->register_module("output_dense", torch::nn::Linear(config.intermediate_size, c));
-  register_module("feed_forward", ff);
-  final_layer_norm_ = register_module("final_layer_norm", ln());
+  layer_norm = register_module("layer_norm", ln());
+  feed_forward = register_module("feed_forward", WavLMFeedForward(options));
+  final_layer_norm = register_module("final_layer_norm", ln());
 }
 
 at::Tensor WavLMEncoderLayerImpl::forward(const at::Tensor& x, at::Tensor& position_bias) {
   const bool train = is_training();
-  auto feed_forward = [&](const at::Tensor& y) {
-    at::Tensor z = at::gelu(intermediate_dense_->forward(y));
-    if (train && config_.activation_dropout > 0)
-      z = at::dropout(z, config_.activation_dropout, true);
-    z = output_dense_->forward(z);
-    if (train && config_.hidden_dropout > 0) z = at::dropout(z, config_.hidden_dropout, true);
-    return z;
-  };
   auto drop = [&](const at::Tensor& y) {
-    return train && config_.hidden_dropout > 0 ? at::dropout(y, config_.hidden_dropout, true) : y;
+    return train && options.hidden_dropout > 0 ? at::dropout(y, options.hidden_dropout, true) : y;
   };
-  if (config_.do_stable_layer_norm) {
-    at::Tensor h = x + drop(attention_->forward(layer_norm_->forward(x), position_bias));
-    return h + feed_forward(final_layer_norm_->forward(h));
+  if (options.do_stable_layer_norm) {
+    at::Tensor h = x + drop(attention->forward(layer_norm->forward(x), position_bias));
+    return h + feed_forward->forward(final_layer_norm->forward(h));
   }
-  at::Tensor h = layer_norm_->forward(x + drop(attention_->forward(x, position_bias)));
-  return final_layer_norm_->forward(h + feed_forward(h));
+  at::Tensor h = layer_norm->forward(x + drop(attention->forward(x, position_bias)));
+  return final_layer_norm->forward(h + feed_forward->forward(h));
+}
+
+// -------------------------------------------------------------------------------- encoder
+
+WavLMPositionalConvEmbeddingImpl::WavLMPositionalConvEmbeddingImpl(WavLMConfig o)
+    : options(std::move(o)) {
+  reset();
+}
+
+void WavLMPositionalConvEmbeddingImpl::reset() {
+  const int64_t c = options.hidden_size;
+  conv = register_module(
+      "conv", torch::nn::Conv1d(torch::nn::Conv1dOptions(c, c, options.num_conv_pos_embeddings)
+                                    .padding(options.num_conv_pos_embeddings / 2)
+                                    .groups(options.num_conv_pos_embedding_groups)));
+}
+
+at::Tensor WavLMPositionalConvEmbeddingImpl::forward(const at::Tensor& x) {
+  at::Tensor pos = conv->forward(x.transpose(1, 2));
+  if (options.num_conv_pos_embeddings % 2 == 0) pos = pos.narrow(2, 0, pos.size(2) - 1);
+  return at::gelu(pos).transpose(1, 2);
+}
+
+WavLMEncoderImpl::WavLMEncoderImpl(WavLMConfig o) : options(std::move(o)) { reset(); }
+
+void WavLMEncoderImpl::reset() {
+  pos_conv_embed = register_module("pos_conv_embed", WavLMPositionalConvEmbedding(options));
+  layer_norm = register_module(
+      "layer_norm",
+      torch::nn::LayerNorm(
+          torch::nn::LayerNormOptions({options.hidden_size}).eps(options.layer_norm_eps)));
+  layers = register_module("layers", torch::nn::ModuleList());
+  for (int64_t i = 0; i < options.num_hidden_layers; ++i)
+    layers->push_back(WavLMEncoderLayer(options, /*has_relative_position_bias=*/i == 0));
 }
 
 // -------------------------------------------------------------------------------- model
 
-WavLMImpl::WavLMImpl(const WavLMConfig& config) : config_(config) {
-  config_.Validate();
-  const int64_t c = config.hidden_size;
-  feature_extractor_ = register_module("feature_extractor", WavLMFeatureEncoder(config));
-  auto fp = std::make_shared<torch::nn::Module>();
-  fp_layer_norm_ = fp->register_module(
-      "layer_norm",
-      torch::nn::LayerNorm(
-          torch::nn::LayerNormOptions({config.conv_dim.back()}).eps(config.layer_norm_eps)));
-  fp_projection_ = fp->register_module("projection", torch::nn::Linear(config.conv_dim.back(), c));
-  register_module("feature_projection", fp);
+WavLMImpl::WavLMImpl(WavLMConfig o) : options(std::move(o)) { reset(); }
 
-  auto encoder = std::make_shared<torch::nn::Module>();
-  auto pos = std::make_shared<torch::nn::Module>();
-  pos_conv_ = pos->register_module(
-      "conv", torch::nn::Conv1d(torch::nn::Conv1dOptions(c, c, config.num_conv_pos_embeddings)
-                                    .padding(config.num_conv_pos_embeddings / 2)
-                                    .groups(config.num_conv_pos_embedding_groups)));
-  encoder->register_module("pos_conv_embed", pos);
-  enc_layer_norm_ = encoder->register_module(
-      "layer_norm",
-      torch::nn::LayerNorm(torch::nn::LayerNormOptions({c}).eps(config.layer_norm_eps)));
-  auto layers = encoder->register_module("layers", torch::nn::ModuleList());
-  for (int64_t i = 0; i < config.num_hidden_layers; ++i) {
-    layers_.push_back(WavLMEncoderLayer(config, i == 0));
-    layers->push_back(layers_.back());
-  }
-  register_module("encoder", encoder);
+void WavLMImpl::reset() {
+  options.Validate();
+  frozen_ = false;
+  feature_extractor = register_module("feature_extractor", WavLMFeatureEncoder(options));
+  feature_projection = register_module("feature_projection", WavLMFeatureProjection(options));
+  encoder = register_module("encoder", WavLMEncoder(options));
 }
 
 void WavLMImpl::FreezeFeatureExtractor(bool freeze) {
   frozen_ = freeze;
-  for (auto& p : feature_extractor_->parameters()) p.set_requires_grad(!freeze);
+  for (auto& p : feature_extractor->parameters()) p.set_requires_grad(!freeze);
 }
 
 WavLMOutput WavLMImpl::forward(const at::Tensor& waveform) {
   ETHEAD_CHECK(waveform.dim() == 2, "WavLM: expected a waveform batch (B, S), got ", waveform.dim(),
                " dimensions");
-  const int64_t rf = config_.ReceptiveField();
+  const int64_t rf = options.ReceptiveField();
   ETHEAD_CHECK(waveform.size(1) >= rf, "WavLM: audio of ", waveform.size(1),
                " samples is shorter than the receptive field of ", rf, " samples (", rf / 16.0,
                " ms at 16 kHz)");
   const bool train = is_training();
-  at::Tensor x = waveform.to(pos_conv_->weight.scalar_type());
+  at::Tensor x = waveform.to(encoder->pos_conv_embed->conv->weight.scalar_type());
   at::Tensor features;
   if (frozen_) {
     torch::NoGradGuard no_grad;
-    features = feature_extractor_->forward(x);
+    features = feature_extractor->forward(x);
   } else {
-    features = feature_extractor_->forward(x);
+    features = feature_extractor->forward(x);
   }
   features = features.transpose(1, 2);  // (B, T, C_conv)
   WavLMOutput out;
-  out.extract_features = fp_layer_norm_->forward(features);
-  at::Tensor h = fp_projection_->forward(out.extract_features);
-  if (train && config_.feat_proj_dropout > 0) h = at::dropout(h, config_.feat_proj_dropout, true);
+  out.extract_features = feature_projection->layer_norm->forward(features);
+  at::Tensor h = feature_projection->projection->forward(out.extract_features);
+  if (train && options.feat_proj_dropout > 0) h = at::dropout(h, options.feat_proj_dropout, true);
 
-  // Convolutional positional embedding; an even kernel drops the last frame (SamePad).
-  at::Tensor pos = pos_conv_->forward(h.transpose(1, 2));
-  if (config_.num_conv_pos_embeddings % 2 == 0) pos = pos.narrow(2, 0, pos.size(2) - 1);
-  h = h + at::gelu(pos).transpose(1, 2);
-  if (!config_.do_stable_layer_norm) h = enc_layer_norm_->forward(h);
-  if (train && config_.hidden_dropout > 0) h = at::dropout(h, config_.hidden_dropout, true);
+  h = h + encoder->pos_conv_embed->forward(h);
+  if (!options.do_stable_layer_norm) h = encoder->layer_norm->forward(h);
+  if (train && options.hidden_dropout > 0) h = at::dropout(h, options.hidden_dropout, true);
 
   at::Tensor position_bias;  // computed by layer 0, shared by all layers
-  out.hidden_states.reserve(layers_.size() + 1);
-  for (auto& layer : layers_) {
+  out.hidden_states.reserve(encoder->layers->size() + 1);
+  for (const auto& layer : *encoder->layers) {
     out.hidden_states.push_back(h);
-    h = layer->forward(h, position_bias);
+    h = layer->as<WavLMEncoderLayerImpl>()->forward(h, position_bias);
   }
   // transformers 5.x (the reference the fixtures come from) keeps the last
   // layer's raw output in hidden_states and applies the final pre-LN layer norm
   // only to last_hidden_state (4.x put the normed state in both).
   out.hidden_states.push_back(h);
-  out.last_hidden_state = config_.do_stable_layer_norm ? enc_layer_norm_->forward(h) : h;
+  out.last_hidden_state = options.do_stable_layer_norm ? encoder->layer_norm->forward(h) : h;
   return out;
 }
 

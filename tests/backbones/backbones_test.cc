@@ -65,7 +65,7 @@ void CheckWavLM(const std::string& name) {
     out = model->forward(audio);
   }
   ASSERT_EQ(static_cast<int64_t>(out.hidden_states.size()), expected.size(0));
-  ASSERT_EQ(out.last().size(1), model->config().NumFrames(audio.size(1)));
+  ASSERT_EQ(out.last().size(1), model->options.NumFrames(audio.size(1)));
   for (size_t i = 0; i < out.hidden_states.size(); ++i) {
     double err = MaxAbs(out.hidden_states[i], expected[i]);
     EXPECT_LE(err, 1e-4) << name << " hidden state " << i;
@@ -161,7 +161,7 @@ TEST(Backbones, MissingConfigIsNamed) {
 TEST(Backbones, AudioShorterThanReceptiveField) {
   WavLM wavlm = LoadWavLM(kFixtures + "wavlm_group_postln.safetensors");
   Emotion2vec e2v = LoadEmotion2vec(kFixtures + "emotion2vec_tiny.safetensors");
-  EXPECT_EQ(wavlm->config().ReceptiveField(), 400);
+  EXPECT_EQ(wavlm->options.ReceptiveField(), 400);
   EXPECT_EQ(e2v->config().ReceptiveField(), 400);
   torch::InferenceMode guard;
   std::string e = ErrorOf([&] { wavlm->forward(at::zeros({1, 399})); });
@@ -173,7 +173,7 @@ TEST(Backbones, AudioShorterThanReceptiveField) {
   EXPECT_EQ(wavlm->forward(at::randn({1, 400})).last().size(1), 1);
   EXPECT_EQ(e2v->forward(at::randn({1, 400})).frames().size(1), 1);
   for (int64_t s : {400, 719, 720, 16000, 16399, 160000})
-    EXPECT_EQ(wavlm->config().NumFrames(s), (s - 400) / 320 + 1) << s;
+    EXPECT_EQ(wavlm->options.NumFrames(s), (s - 400) / 320 + 1) << s;
 }
 
 TEST(Align, MotionFramesAreExactForAnyDuration) {

@@ -14,7 +14,7 @@
 #ifndef ETHEAD_BACKBONES_WAVLM_H_
 #define ETHEAD_BACKBONES_WAVLM_H_
 
-#include <torch/nn/module.h>
+#include <torch/nn/cloneable.h>
 #include <torch/nn/modules/container/modulelist.h>
 #include <torch/nn/modules/conv.h>
 #include <torch/nn/modules/embedding.h>
@@ -79,24 +79,76 @@ struct WavLMOutput {
   const at::Tensor& last() const { return last_hidden_state; }
 };
 
-class WavLMFeatureEncoderImpl : public torch::nn::Module {
+// The modules below follow nn/'s style (options, reset(), public members):
+// every one takes the model's WavLMConfig as its options and registers its
+// parameters and submodules under HF's names, one class per HF module, so
+// that named_parameters() gives the checkpoint's keys and clone() works.
+
+// feature_extractor.conv_layers.<i> (HF's WavLM{Group,Layer,No}NormConvLayer):
+// conv, then the layer's norm ("group": a GroupNorm on layer 0 only; "layer":
+// a LayerNorm over channels on every layer), then GELU.
+class WavLMConvLayerImpl : public torch::nn::Cloneable<WavLMConvLayerImpl> {
  public:
-  explicit WavLMFeatureEncoderImpl(const WavLMConfig& config);
+  WavLMConvLayerImpl(WavLMConfig options, int64_t layer_id);
+  void reset() override;
+  // x (B, C_in, S) -> (B, conv_dim[layer_id], S')
+  at::Tensor forward(const at::Tensor& x);
+
+  WavLMConfig options;
+  int64_t layer_id;
+  torch::nn::Conv1d conv{nullptr};
+  torch::nn::LayerNorm layer_norm{nullptr};  // "layer" mode
+  torch::nn::GroupNorm group_norm{nullptr};  // "group" mode, layer 0; key "layer_norm" as in HF
+};
+TORCH_MODULE(WavLMConvLayer);
+
+class WavLMFeatureEncoderImpl : public torch::nn::Cloneable<WavLMFeatureEncoderImpl> {
+ public:
+  explicit WavLMFeatureEncoderImpl(WavLMConfig options);
+  void reset() override;
   // waveform (B, S) -> (B, conv_dim[-1], T)
   at::Tensor forward(const at::Tensor& waveform);
 
- private:
-  WavLMConfig config_;
-  torch::nn::ModuleList conv_layers_{nullptr};
-  std::vector<torch::nn::Conv1d> convs_;
-  std::vector<torch::nn::GroupNorm> group_norms_;  // layer 0 in "group" mode
-  std::vector<torch::nn::LayerNorm> layer_norms_;  // every layer in "layer" mode
+  WavLMConfig options;
+  torch::nn::ModuleList conv_layers{nullptr};  // of WavLMConvLayer
 };
 TORCH_MODULE(WavLMFeatureEncoder);
 
-class WavLMAttentionImpl : public torch::nn::Module {
+// feature_projection: layer norm of the conv features (WavLMOutput's
+// extract_features), then the projection to hidden_size.
+class WavLMFeatureProjectionImpl : public torch::nn::Cloneable<WavLMFeatureProjectionImpl> {
  public:
-  WavLMAttentionImpl(const WavLMConfig& config, bool has_relative_position_bias);
+  explicit WavLMFeatureProjectionImpl(WavLMConfig options);
+  void reset() override;
+
+  WavLMConfig options;
+  torch::nn::LayerNorm layer_norm{nullptr};
+  torch::nn::Linear projection{nullptr};
+};
+TORCH_MODULE(WavLMFeatureProjection);
+
+// encoder.pos_conv_embed: the convolutional positional embedding (weight
+// norm folded into conv.weight by LoadWavLM).
+class WavLMPositionalConvEmbeddingImpl
+    : public torch::nn::Cloneable<WavLMPositionalConvEmbeddingImpl> {
+ public:
+  explicit WavLMPositionalConvEmbeddingImpl(WavLMConfig options);
+  void reset() override;
+  // x (B, T, C) -> the embedding (B, T, C), to be added to x; an even kernel
+  // drops the last frame (HF's SamePad).
+  at::Tensor forward(const at::Tensor& x);
+
+  WavLMConfig options;
+  torch::nn::Conv1d conv{nullptr};
+};
+TORCH_MODULE(WavLMPositionalConvEmbedding);
+
+class WavLMAttentionImpl : public torch::nn::Cloneable<WavLMAttentionImpl> {
+ public:
+  // Layer 0 has the relative position embedding (rel_attn_embed) and computes
+  // the bias for all layers.
+  WavLMAttentionImpl(WavLMConfig options, bool has_relative_position_bias);
+  void reset() override;
   // x (B, T, C); position_bias (B or 1, H, T, T) from layer 0 (undefined: compute it).
   // Returns the attention output (B, T, C); `position_bias` is set to the
   // ungated bias for the next layers.
@@ -104,51 +156,79 @@ class WavLMAttentionImpl : public torch::nn::Module {
   // The bucketed relative position bias (1, H, T, T), on the embedding's device.
   at::Tensor ComputeBias(int64_t length);
 
- private:
-  WavLMConfig config_;
-  torch::nn::Linear q_proj_{nullptr}, k_proj_{nullptr}, v_proj_{nullptr}, out_proj_{nullptr};
-  torch::nn::Linear gru_rel_pos_linear_{nullptr};
-  at::Tensor gru_rel_pos_const_;  // (1, H, 1, 1)
-  torch::nn::Embedding rel_attn_embed_{nullptr};
+  WavLMConfig options;
+  bool has_relative_position_bias;
+  torch::nn::Linear k_proj{nullptr}, v_proj{nullptr}, q_proj{nullptr}, out_proj{nullptr};
+  at::Tensor gru_rel_pos_const;  // (1, H, 1, 1)
+  torch::nn::Linear gru_rel_pos_linear{nullptr};
+  torch::nn::Embedding rel_attn_embed{nullptr};
 };
 TORCH_MODULE(WavLMAttention);
 
-class WavLMEncoderLayerImpl : public torch::nn::Module {
+// feed_forward of an encoder layer: intermediate_dense -> GELU -> output_dense,
+// with the activation and hidden dropouts in training.
+class WavLMFeedForwardImpl : public torch::nn::Cloneable<WavLMFeedForwardImpl> {
  public:
-  WavLMEncoderLayerImpl(const WavLMConfig& config, bool has_relative_position_bias);
+  explicit WavLMFeedForwardImpl(WavLMConfig options);
+  void reset() override;
+  // x (B, T, C) -> (B, T, C)
+  at::Tensor forward(const at::Tensor& x);
+
+  WavLMConfig options;
+  torch::nn::Linear intermediate_dense{nullptr}, output_dense{nullptr};
+};
+TORCH_MODULE(WavLMFeedForward);
+
+class WavLMEncoderLayerImpl : public torch::nn::Cloneable<WavLMEncoderLayerImpl> {
+ public:
+  WavLMEncoderLayerImpl(WavLMConfig options, bool has_relative_position_bias);
+  void reset() override;
   // x (B, T, C) -> (B, T, C)
   at::Tensor forward(const at::Tensor& x, at::Tensor& position_bias);
 
- private:
-  WavLMConfig config_;
-  WavLMAttention attention_{nullptr};
-  torch::nn::LayerNorm layer_norm_{nullptr}, final_layer_norm_{nullptr};
-  torch::nn::Linear intermediate_dense_{nullptr}, output_dense_{nullptr};
+  WavLMConfig options;
+  bool has_relative_position_bias;
+  WavLMAttention attention{nullptr};
+  torch::nn::LayerNorm layer_norm{nullptr};
+  WavLMFeedForward feed_forward{nullptr};
+  torch::nn::LayerNorm final_layer_norm{nullptr};
 };
 TORCH_MODULE(WavLMEncoderLayer);
 
-class WavLMImpl : public torch::nn::Module {
+// encoder: the positional embedding, the layer norm (on the input post-LN, on
+// the output pre-LN) and the layers (layer 0 with the position embedding).
+class WavLMEncoderImpl : public torch::nn::Cloneable<WavLMEncoderImpl> {
  public:
-  explicit WavLMImpl(const WavLMConfig& config);
+  explicit WavLMEncoderImpl(WavLMConfig options);
+  void reset() override;
+
+  WavLMConfig options;
+  WavLMPositionalConvEmbedding pos_conv_embed{nullptr};
+  torch::nn::LayerNorm layer_norm{nullptr};
+  torch::nn::ModuleList layers{nullptr};  // of WavLMEncoderLayer
+};
+TORCH_MODULE(WavLMEncoder);
+
+class WavLMImpl : public torch::nn::Cloneable<WavLMImpl> {
+ public:
+  explicit WavLMImpl(WavLMConfig options);
+  void reset() override;  // validates the options
   // waveform (B, S) at 16 kHz, S >= ReceptiveField() -> hidden states (B, T, C).
   WavLMOutput forward(const at::Tensor& waveform);
 
-  const WavLMConfig& config() const { return config_; }
   // Fine-tuning: keep the convolutional feature extractor fixed (its
   // parameters stop requiring gradients and it runs without autograd) while
-  // the projection and the Transformer train.
+  // the projection and the Transformer train. reset() unfreezes.
   void FreezeFeatureExtractor(bool freeze = true);
   bool feature_extractor_frozen() const { return frozen_; }
 
+  WavLMConfig options;
+  WavLMFeatureEncoder feature_extractor{nullptr};
+  WavLMFeatureProjection feature_projection{nullptr};
+  WavLMEncoder encoder{nullptr};
+
  private:
-  WavLMConfig config_;
   bool frozen_ = false;
-  WavLMFeatureEncoder feature_extractor_{nullptr};
-  torch::nn::LayerNorm fp_layer_norm_{nullptr};
-  torch::nn::Linear fp_projection_{nullptr};
-  torch::nn::Conv1d pos_conv_{nullptr};
-  torch::nn::LayerNorm enc_layer_norm_{nullptr};
-  std::vector<WavLMEncoderLayer> layers_;
 };
 TORCH_MODULE(WavLM);
 
