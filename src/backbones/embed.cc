@@ -63,7 +63,7 @@ Embedder::Embedder(const EmbedOptions& options) : impl_(std::make_unique<Impl>()
   } else {
     impl_->e2v = LoadEmotion2vec(options.weights, options.config);
     impl_->e2v->to(impl_->device);
-    impl_->layers = impl_->e2v->config().depth + 1;
+    impl_->layers = impl_->e2v->options.depth + 1;
   }
   if (options.layer != "last" && options.layer != "all") {
     const int64_t idx = std::stoll(options.layer);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <utility>
 
 #include "ethead/core/error.h"
 #include "ethead/io/safetensors.h"
@@ -198,37 +199,40 @@ at::Tensor Attend(const at::Tensor& qkv, const at::Tensor& bias, int64_t b, int6
   return at::matmul(probs, qkv[2]).transpose(1, 2).reshape({b, n, c});
 }
 
-}  // namespace
-
-Emotion2vecBlockImpl::Emotion2vecBlockImpl(const Emotion2vecConfig& config) : config_(config) {
-  const int64_t c = config.embed_dim;
-  const int64_t hidden = static_cast<int64_t>(c * config.mlp_ratio);
-  auto ln = [&] {
-    return torch::nn::LayerNorm(torch::nn::LayerNormOptions({c})
-                                    .eps(config.norm_eps)
-                                    .elementwise_affine(config.norm_affine));
-  };
-  norm1_ = register_module("norm1", ln());
-  auto attn = std::make_shared<torch::nn::Module>();
-  qkv_ = attn->register_module("qkv", torch::nn::Linear(torch::nn::LinearOptions(c, 3 * c)));
-  proj_ = attn->register_module("proj", torch::nn::Linear(c, c));
-  register_module("attn", attn);
-  norm2_ = register_module("norm2", ln());
-  auto mlp = std::make_shared<torch::nn::Module>();
-  fc1_ = mlp->register_module("fc1", torch::nn::Linear(c, hidden));
-  fc2_ = mlp->register_module("fc2", torch::nn::Linear(hidden, c));
-  register_module("mlp", mlp);
+// The (dim, kernel, stride) of local conv layer `layer_id` and its input channels.
+std::tuple<int64_t, int64_t, int64_t, int64_t> ConvLayerShape(const Emotion2vecConfig& c,
+                                                              int64_t layer_id) {
+  const auto layers = c.ConvLayers();
+  ETHEAD_CHECK(layer_id >= 0 && layer_id < static_cast<int64_t>(layers.size()),
+               "emotion2vec: conv layer ", layer_id, " of ", layers.size());
+  const auto [dim, k, s] = layers[layer_id];
+  const int64_t in = layer_id == 0 ? 1 : std::get<0>(layers[layer_id - 1]);
+  return {in, dim, k, s};
 }
 
-at::Tensor Emotion2vecBlockImpl::forward(const at::Tensor& x, const at::Tensor& bias) {
+torch::nn::LayerNorm BlockNorm(const Emotion2vecConfig& c) {
+  return torch::nn::LayerNorm(
+      torch::nn::LayerNormOptions({c.embed_dim}).eps(c.norm_eps).elementwise_affine(c.norm_affine));
+}
+
+}  // namespace
+
+Emotion2vecAttentionImpl::Emotion2vecAttentionImpl(Emotion2vecConfig o) : options(std::move(o)) {
+  reset();
+}
+
+void Emotion2vecAttentionImpl::reset() {
+  const int64_t c = options.embed_dim;
+  qkv = register_module("qkv", torch::nn::Linear(torch::nn::LinearOptions(c, 3 * c)));
+  proj = register_module("proj", torch::nn::Linear(c, c));
+}
+
+at::Tensor Emotion2vecAttentionImpl::forward(const at::Tensor& x, const at::Tensor& bias) {
   const int64_t b = x.size(0), n = x.size(1), c = x.size(2);
-  const int64_t h = config_.num_heads, d = c / h;
+  const int64_t h = options.num_heads, d = c / h;
   const bool train = is_training();
-  auto drop = [&](const at::Tensor& y, double p) {
-    return train && p > 0 ? at::dropout(y, p, true) : y;
-  };
   // qkv: (B, N, 3, H, D) -> 3 x (B, H, N, D)
-  at::Tensor qkv = qkv_->forward(x).view({b, n, 3, h, d}).permute({2, 0, 3, 1, 4});
+  at::Tensor qkv_heads = qkv->forward(x).view({b, n, 3, h, d}).permute({2, 0, 3, 1, 4});
   at::Tensor a;
 #if TORCH_VERSION_MAJOR >= 2
   if (x.is_cuda() && (!bias.defined() || bias.size(1) == h)) {
@@ -236,108 +240,201 @@ at::Tensor Emotion2vecBlockImpl::forward(const at::Tensor& x, const at::Tensor& 
     // explicit float32-score path the parity tests cover.
     c10::optional<at::Tensor> mask;
     if (bias.defined()) mask = bias.to(x.scalar_type());
-    a = at::scaled_dot_product_attention(qkv[0], qkv[1], qkv[2], mask,
-                                         train ? config_.attention_dropout : 0.0);
+    a = at::scaled_dot_product_attention(qkv_heads[0], qkv_heads[1], qkv_heads[2], mask,
+                                         train ? options.attention_dropout : 0.0);
     a = a.transpose(1, 2).reshape({b, n, c});
   }
 #endif
-  if (!a.defined()) a = Attend(qkv, bias, b, n, c, h, d, train ? config_.attention_dropout : 0.0);
-  a = drop(proj_->forward(a), config_.encoder_dropout);
+  if (!a.defined())
+    a = Attend(qkv_heads, bias, b, n, c, h, d, train ? options.attention_dropout : 0.0);
+  return proj->forward(a);
+}
+
+Emotion2vecMlpImpl::Emotion2vecMlpImpl(Emotion2vecConfig o) : options(std::move(o)) { reset(); }
+
+void Emotion2vecMlpImpl::reset() {
+  const int64_t c = options.embed_dim;
+  const int64_t hidden = static_cast<int64_t>(c * options.mlp_ratio);
+  fc1 = register_module("fc1", torch::nn::Linear(c, hidden));
+  fc2 = register_module("fc2", torch::nn::Linear(hidden, c));
+}
+
+at::Tensor Emotion2vecMlpImpl::forward(const at::Tensor& x) {
+  at::Tensor m = at::gelu(fc1->forward(x));
+  if (is_training() && options.activation_dropout > 0)
+    m = at::dropout(m, options.activation_dropout, true);
+  return fc2->forward(m);
+}
+
+Emotion2vecBlockImpl::Emotion2vecBlockImpl(Emotion2vecConfig o) : options(std::move(o)) { reset(); }
+
+void Emotion2vecBlockImpl::reset() {
+  norm1 = register_module("norm1", BlockNorm(options));
+  attn = register_module("attn", Emotion2vecAttention(options));
+  norm2 = register_module("norm2", BlockNorm(options));
+  mlp = register_module("mlp", Emotion2vecMlp(options));
+}
+
+at::Tensor Emotion2vecBlockImpl::forward(const at::Tensor& x, const at::Tensor& bias) {
+  const bool train = is_training();
+  auto drop = [&](const at::Tensor& y, double p) {
+    return train && p > 0 ? at::dropout(y, p, true) : y;
+  };
+  at::Tensor a = drop(attn->forward(x, bias), options.encoder_dropout);
   // Post-LN (layer_norm_first = false): x = norm2(r + mlp(r)), r = norm1(x + attn(x)).
-  at::Tensor r = norm1_->forward(x + a);
-  at::Tensor m = drop(at::gelu(fc1_->forward(r)), config_.activation_dropout);
-  m = fc2_->forward(m);
-  return norm2_->forward(r + drop(m, config_.post_mlp_drop));
+  at::Tensor r = norm1->forward(x + a);
+  at::Tensor m = mlp->forward(r);
+  return norm2->forward(r + drop(m, options.post_mlp_drop));
+}
+
+// ------------------------------------------------------------------------- audio encoder
+
+Emotion2vecConvNormImpl::Emotion2vecConvNormImpl(Emotion2vecConfig o, int64_t id)
+    : options(std::move(o)), layer_id(id) {
+  reset();
+}
+
+void Emotion2vecConvNormImpl::reset() {
+  const int64_t dim = std::get<1>(ConvLayerShape(options, layer_id));
+  layer_norm = register_module("1", torch::nn::LayerNorm(torch::nn::LayerNormOptions({dim})));
+}
+
+Emotion2vecConvLayerImpl::Emotion2vecConvLayerImpl(Emotion2vecConfig o, int64_t id)
+    : options(std::move(o)), layer_id(id) {
+  reset();
+}
+
+void Emotion2vecConvLayerImpl::reset() {
+  const auto [in, dim, k, s] = ConvLayerShape(options, layer_id);
+  conv = register_module(
+      "0", torch::nn::Conv1d(torch::nn::Conv1dOptions(in, dim, k).stride(s).bias(false)));
+  norm = register_module("2", Emotion2vecConvNorm(options, layer_id));
+}
+
+Emotion2vecLocalEncoderImpl::Emotion2vecLocalEncoderImpl(Emotion2vecConfig o)
+    : options(std::move(o)) {
+  reset();
+}
+
+void Emotion2vecLocalEncoderImpl::reset() {
+  conv_layers = register_module("conv_layers", torch::nn::ModuleList());
+  const int64_t n = static_cast<int64_t>(options.ConvLayers().size());
+  for (int64_t i = 0; i < n; ++i) conv_layers->push_back(Emotion2vecConvLayer(options, i));
+}
+
+Emotion2vecProjectFeaturesImpl::Emotion2vecProjectFeaturesImpl(Emotion2vecConfig o)
+    : options(std::move(o)) {
+  reset();
+}
+
+void Emotion2vecProjectFeaturesImpl::reset() {
+  const int64_t last = std::get<0>(options.ConvLayers().back());
+  layer_norm = register_module("1", torch::nn::LayerNorm(torch::nn::LayerNormOptions({last})));
+  linear = register_module("2", torch::nn::Linear(last, options.embed_dim));
+}
+
+Emotion2vecPositionalConvImpl::Emotion2vecPositionalConvImpl(Emotion2vecConfig o)
+    : options(std::move(o)) {
+  reset();
+}
+
+void Emotion2vecPositionalConvImpl::reset() {
+  const int64_t c = options.embed_dim;
+  const int64_t k = std::max<int64_t>(3, options.conv_pos_width / options.conv_pos_depth);
+  conv = register_module(
+      "0", torch::nn::Conv1d(
+               torch::nn::Conv1dOptions(c, c, k).padding(k / 2).groups(options.conv_pos_groups)));
+}
+
+at::Tensor Emotion2vecPositionalConvImpl::forward(const at::Tensor& x) {
+  at::Tensor p = conv->forward(x);
+  if (conv->options.kernel_size()->at(0) % 2 == 0) p = p.narrow(2, 0, p.size(2) - 1);
+  p = at::layer_norm(p.transpose(1, 2), {p.size(1)}).transpose(1, 2);  // no affine
+  return at::gelu(p);
+}
+
+Emotion2vecPositionalEncoderImpl::Emotion2vecPositionalEncoderImpl(Emotion2vecConfig o)
+    : options(std::move(o)) {
+  reset();
+}
+
+void Emotion2vecPositionalEncoderImpl::reset() {
+  blocks.clear();  // clone() runs reset() on a copy of this module
+  if (options.conv_pos_pre_ln) {
+    // Sequential(LayerNorm, Sequential(T, blocks..., T)): keys "0." and "1.<i>.0".
+    Emotion2vecConfig without = options;
+    without.conv_pos_pre_ln = false;
+    pre_ln = register_module(
+        "0", torch::nn::LayerNorm(torch::nn::LayerNormOptions({options.embed_dim})));
+    inner = register_module("1", std::make_shared<Emotion2vecPositionalEncoderImpl>(without));
+    return;
+  }
+  for (int64_t i = 0; i < options.conv_pos_depth; ++i)
+    blocks.push_back(register_module(std::to_string(i + 1), Emotion2vecPositionalConv(options)));
+}
+
+at::Tensor Emotion2vecPositionalEncoderImpl::forward(const at::Tensor& x) {
+  if (inner) return inner->forward(pre_ln->forward(x));
+  at::Tensor p = x.transpose(1, 2);  // (B, C, T)
+  for (auto& block : blocks) p = block->forward(p);
+  return p.transpose(1, 2);
+}
+
+Emotion2vecContextEncoderImpl::Emotion2vecContextEncoderImpl(Emotion2vecConfig o)
+    : options(std::move(o)) {
+  reset();
+}
+
+void Emotion2vecContextEncoderImpl::reset() {
+  blocks = register_module("blocks", torch::nn::ModuleList());
+  for (int64_t i = 0; i < options.prenet_depth; ++i) blocks->push_back(Emotion2vecBlock(options));
+  norm = register_module("norm", BlockNorm(options));
+}
+
+Emotion2vecAudioEncoderImpl::Emotion2vecAudioEncoderImpl(Emotion2vecConfig o)
+    : options(std::move(o)) {
+  reset();
+}
+
+void Emotion2vecAudioEncoderImpl::reset() {
+  const int64_t c = options.embed_dim;
+  local_encoder = register_module("local_encoder", Emotion2vecLocalEncoder(options));
+  project_features = register_module("project_features", Emotion2vecProjectFeatures(options));
+  relative_positional_encoder =
+      register_module("relative_positional_encoder", Emotion2vecPositionalEncoder(options));
+  extra_tokens = register_parameter("extra_tokens", torch::zeros({1, options.num_extra_tokens, c}));
+  if (options.use_alibi_encoder) {
+    const int64_t layers =
+        options.learned_alibi_scale_per_layer ? options.prenet_depth + options.depth : 1;
+    alibi_scale =
+        register_parameter("alibi_scale", torch::ones({layers, 1, options.num_alibi_heads, 1, 1}));
+  }
+  context_encoder = register_module("context_encoder", Emotion2vecContextEncoder(options));
 }
 
 // --------------------------------------------------------------------------------- model
 
-Emotion2vecImpl::Emotion2vecImpl(const Emotion2vecConfig& config)
-    : config_(config), trainable_blocks_(config.depth) {
-  config_.Validate();
-  const int64_t c = config.embed_dim;
-  auto audio = std::make_shared<torch::nn::Module>();
-  // local_encoder.conv_layers.i = Sequential(conv, dropout, Sequential(T, LN, T), GELU)
-  auto local = std::make_shared<torch::nn::Module>();
-  auto conv_layers = std::make_shared<torch::nn::Module>();
-  int64_t in = 1, last = 1;
-  int idx = 0;
-  for (auto& [dim, k, s] : config.ConvLayers()) {
-    auto seq = std::make_shared<torch::nn::Module>();
-    auto conv = torch::nn::Conv1d(torch::nn::Conv1dOptions(in, dim, k).stride(s).bias(false));
-    seq->register_module("0", conv);
-    auto ln_holder = std::make_shared<torch::nn::Module>();
-    auto ln = torch::nn::LayerNorm(torch::nn::LayerNormOptions({dim}));
-    ln_holder->register_module("1", ln);
-    seq->register_module("2", ln_holder);
-    conv_layers->register_module(std::to_string(idx++), seq);
-    local_convs_.push_back(conv);
-    local_norms_.push_back(ln);
-    in = last = dim;
-  }
-  local->register_module("conv_layers", conv_layers);
-  audio->register_module("local_encoder", local);
+Emotion2vecImpl::Emotion2vecImpl(Emotion2vecConfig o) : options(std::move(o)) { reset(); }
 
-  auto pf = std::make_shared<torch::nn::Module>();
-  pf_norm_ = pf->register_module("1", torch::nn::LayerNorm(torch::nn::LayerNormOptions({last})));
-  pf_linear_ = pf->register_module("2", torch::nn::Linear(last, c));
-  audio->register_module("project_features", pf);
-
-  // relative_positional_encoder = Sequential(T, block x depth, T); block = Sequential(conv, ...)
-  auto rpe = std::make_shared<torch::nn::Module>();
-  const int64_t k = std::max<int64_t>(3, config.conv_pos_width / config.conv_pos_depth);
-  for (int64_t i = 0; i < config.conv_pos_depth; ++i) {
-    auto blk = std::make_shared<torch::nn::Module>();
-    auto conv = torch::nn::Conv1d(
-        torch::nn::Conv1dOptions(c, c, k).padding(k / 2).groups(config.conv_pos_groups));
-    blk->register_module("0", conv);
-    rpe->register_module(std::to_string(i + 1), blk);
-    pos_convs_.push_back(conv);
-  }
-  if (config.conv_pos_pre_ln) {
-    // Sequential(LayerNorm, Sequential(T, blocks..., T)): keys "0." and "1.<i>.0".
-    auto outer = std::make_shared<torch::nn::Module>();
-    pos_pre_ln_ =
-        outer->register_module("0", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c})));
-    outer->register_module("1", rpe);
-    audio->register_module("relative_positional_encoder", outer);
-  } else {
-    audio->register_module("relative_positional_encoder", rpe);
-  }
-
-  extra_tokens_ =
-      audio->register_parameter("extra_tokens", torch::zeros({1, config.num_extra_tokens, c}));
-  if (config.use_alibi_encoder) {
-    const int64_t layers =
-        config.learned_alibi_scale_per_layer ? config.prenet_depth + config.depth : 1;
-    alibi_scale_ = audio->register_parameter(
-        "alibi_scale", torch::ones({layers, 1, config.num_alibi_heads, 1, 1}));
-    std::vector<double> slopes = AlibiSlopes(config.num_alibi_heads);
+void Emotion2vecImpl::reset() {
+  options.Validate();
+  trainable_blocks_ = options.depth;
+  auto audio = Emotion2vecAudioEncoder(options);
+  if (options.use_alibi_encoder) {
+    std::vector<double> slopes = AlibiSlopes(options.num_alibi_heads);
     std::vector<float> f(slopes.begin(), slopes.end());  // the reference stores them as float32
-    alibi_slopes_ = register_buffer("alibi_slopes", torch::tensor(f));
+    alibi_slopes = register_buffer("alibi_slopes", torch::tensor(f));
   }
-  auto ctx = std::make_shared<torch::nn::Module>();
-  auto ctx_blocks = std::make_shared<torch::nn::Module>();
-  for (int64_t i = 0; i < config.prenet_depth; ++i) {
-    context_blocks_.push_back(Emotion2vecBlock(config));
-    ctx_blocks->register_module(std::to_string(i), context_blocks_.back());
-  }
-  ctx->register_module("blocks", ctx_blocks);
-  context_norm_ = ctx->register_module(
-      "norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({c})
-                                       .eps(config.norm_eps)
-                                       .elementwise_affine(config.norm_affine)));
-  audio->register_module("context_encoder", ctx);
-  auto encoders = std::make_shared<torch::nn::Module>();
-  encoders->register_module("AUDIO", audio);
-  register_module("modality_encoders", encoders);
+  modality_encoders = register_module(
+      "modality_encoders",
+      torch::nn::ModuleDict(
+          std::vector<std::pair<std::string, std::shared_ptr<Module>>>{{"AUDIO", audio.ptr()}}));
+  blocks = register_module("blocks", torch::nn::ModuleList());
+  for (int64_t i = 0; i < options.depth; ++i) blocks->push_back(Emotion2vecBlock(options));
+}
 
-  auto blocks = std::make_shared<torch::nn::Module>();
-  for (int64_t i = 0; i < config.depth; ++i) {
-    blocks_.push_back(Emotion2vecBlock(config));
-    blocks->register_module(std::to_string(i), blocks_.back());
-  }
-  register_module("blocks", blocks);
+Emotion2vecAudioEncoderImpl& Emotion2vecImpl::audio_encoder() {
+  return modality_encoders->at<Emotion2vecAudioEncoderImpl>("AUDIO");
 }
 
 at::Tensor Emotion2vecImpl::AlibiBias(int64_t frames, const at::Tensor& like) {
@@ -345,13 +442,13 @@ at::Tensor Emotion2vecImpl::AlibiBias(int64_t frames, const at::Tensor& like) {
   auto pos =
       torch::arange(frames, torch::TensorOptions().dtype(torch::kFloat).device(like.device()));
   at::Tensor dist = -(pos.unsqueeze(0) - pos.unsqueeze(1)).abs();
-  return alibi_slopes_.to(like.device()).view({1, -1, 1, 1}) * dist.unsqueeze(0);
+  return alibi_slopes.to(like.device()).view({1, -1, 1, 1}) * dist.unsqueeze(0);
 }
 
 void Emotion2vecImpl::TrainOnlyLastBlocks(int64_t n) {
   ETHEAD_CHECK(n >= 0, "emotion2vec: TrainOnlyLastBlocks needs n >= 0, got ", n);
-  trainable_blocks_ = std::min<int64_t>(n, config_.depth);
-  const int64_t first = config_.depth - trainable_blocks_;
+  trainable_blocks_ = std::min<int64_t>(n, options.depth);
+  const int64_t first = options.depth - trainable_blocks_;
   const bool all = first == 0;
   for (auto& p : named_parameters(true)) {
     const std::string& name = p.key();
@@ -367,70 +464,66 @@ void Emotion2vecImpl::TrainOnlyLastBlocks(int64_t n) {
 Emotion2vecOutput Emotion2vecImpl::forward(const at::Tensor& waveform) {
   ETHEAD_CHECK(waveform.dim() == 2, "emotion2vec: expected a waveform batch (B, S), got ",
                waveform.dim(), " dimensions");
-  const int64_t rf = config_.ReceptiveField();
+  const int64_t rf = options.ReceptiveField();
   ETHEAD_CHECK(waveform.size(1) >= rf, "emotion2vec: audio of ", waveform.size(1),
                " samples is shorter than the receptive field of ", rf, " samples (", rf / 16.0,
                " ms at 16 kHz)");
+  Emotion2vecAudioEncoderImpl& audio = audio_encoder();
   const bool train = is_training();
-  const auto dtype = pf_linear_->weight.scalar_type();
-  const int64_t first_trained = config_.depth - trainable_blocks_;
+  const auto dtype = audio.project_features->linear->weight.scalar_type();
+  const int64_t first_trained = options.depth - trainable_blocks_;
   // Everything before the first trained block runs without autograd when frozen.
   std::unique_ptr<torch::NoGradGuard> frozen;
   if (first_trained > 0) frozen = std::make_unique<torch::NoGradGuard>();
 
   at::Tensor x = waveform;
-  if (config_.normalize) x = at::layer_norm(x.to(torch::kFloat), {x.size(1)});  // per utterance
+  if (options.normalize) x = at::layer_norm(x.to(torch::kFloat), {x.size(1)});  // per utterance
   x = x.to(dtype).unsqueeze(1);                                                 // (B, 1, S)
-  for (size_t i = 0; i < local_convs_.size(); ++i) {
-    x = local_convs_[i]->forward(x);
+  for (const auto& module : *audio.local_encoder->conv_layers) {
+    auto* layer = module->as<Emotion2vecConvLayerImpl>();
+    x = layer->conv->forward(x);
     // Fp32LayerNorm over channels.
     at::Tensor y = x.transpose(-2, -1).to(torch::kFloat);
-    const auto& ln = local_norms_[i];
+    const auto& ln = layer->norm->layer_norm;
     y = at::layer_norm(y, {y.size(-1)}, ln->weight.to(torch::kFloat), ln->bias.to(torch::kFloat),
                        ln->options.eps());
     x = at::gelu(y.to(dtype).transpose(-2, -1));
   }
-  x = pf_linear_->forward(pf_norm_->forward(x.transpose(1, 2)));  // (B, T, C)
+  auto& pf = audio.project_features;
+  x = pf->linear->forward(pf->layer_norm->forward(x.transpose(1, 2)));  // (B, T, C)
   const int64_t t = x.size(1);
-
-  at::Tensor p = x;
-  if (!pos_pre_ln_.is_empty()) p = pos_pre_ln_->forward(p);
-  p = p.transpose(1, 2);  // (B, C, T)
-  for (auto& conv : pos_convs_) {
-    p = conv->forward(p);
-    if (conv->options.kernel_size()->at(0) % 2 == 0) p = p.narrow(2, 0, p.size(2) - 1);
-    p = at::layer_norm(p.transpose(1, 2), {p.size(1)}).transpose(1, 2);  // no affine
-    p = at::gelu(p);
-  }
-  x = x + p.transpose(1, 2);
+  x = x + audio.relative_positional_encoder->forward(x);
 
   at::Tensor bias;
-  const int64_t e = config_.num_extra_tokens;
-  if (config_.use_alibi_encoder) {
+  const int64_t e = options.num_extra_tokens;
+  const at::Tensor& alibi_scale = audio.alibi_scale;
+  if (options.use_alibi_encoder) {
     bias = AlibiBias(t, x);
     // learned per-head scale, clamped at 0 as in the reference; (1, H, 1, 1)
-    if (alibi_scale_.size(0) == 1)
-      bias = bias * alibi_scale_.clamp_min(0).squeeze(0).to(torch::kFloat);
+    if (alibi_scale.size(0) == 1)
+      bias = bias * alibi_scale.clamp_min(0).squeeze(0).to(torch::kFloat);
     if (e > 0) bias = at::constant_pad_nd(bias, {e, 0, e, 0}, 0.0);
   }
   if (e > 0)
-    x = at::cat({extra_tokens_.to(x.scalar_type()).expand({x.size(0), e, x.size(2)}), x}, 1);
+    x = at::cat({audio.extra_tokens.to(x.scalar_type()).expand({x.size(0), e, x.size(2)}), x}, 1);
 
   auto scaled = [&](int64_t layer) {
-    if (!bias.defined() || alibi_scale_.size(0) == 1) return bias;
-    return bias * alibi_scale_[layer].clamp_min(0).to(torch::kFloat);
+    if (!bias.defined() || alibi_scale.size(0) == 1) return bias;
+    return bias * alibi_scale[layer].clamp_min(0).to(torch::kFloat);
   };
-  x = context_norm_->forward(x);
-  if (train && config_.prenet_dropout > 0) x = at::dropout(x, config_.prenet_dropout, true);
-  for (size_t i = 0; i < context_blocks_.size(); ++i)
-    x = context_blocks_[i]->forward(x, scaled(static_cast<int64_t>(i)));
+  auto& context = audio.context_encoder;
+  x = context->norm->forward(x);
+  if (train && options.prenet_dropout > 0) x = at::dropout(x, options.prenet_dropout, true);
+  for (size_t i = 0; i < context->blocks->size(); ++i)
+    x = context->blocks[i]->as<Emotion2vecBlockImpl>()->forward(x, scaled(static_cast<int64_t>(i)));
 
   Emotion2vecOutput out;
-  out.hidden_states.reserve(blocks_.size() + 1);
+  out.hidden_states.reserve(blocks->size() + 1);
   out.hidden_states.push_back(x.narrow(1, e, t));
-  for (size_t i = 0; i < blocks_.size(); ++i) {
+  for (size_t i = 0; i < blocks->size(); ++i) {
     if (static_cast<int64_t>(i) == first_trained) frozen.reset();
-    x = blocks_[i]->forward(x, scaled(config_.prenet_depth + static_cast<int64_t>(i)));
+    x = blocks[i]->as<Emotion2vecBlockImpl>()->forward(
+        x, scaled(options.prenet_depth + static_cast<int64_t>(i)));
     out.hidden_states.push_back(x.narrow(1, e, t));
   }
   return out;

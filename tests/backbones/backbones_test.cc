@@ -96,7 +96,7 @@ TEST(Emotion2vec, MatchesOfficialModel) {
     EXPECT_LE(MaxAbs(out.hidden_states[i], expected[i]), 1e-4) << "hidden state " << i;
   EXPECT_LE(MaxAbs(out.frames(), ref.at("x")), 1e-4);
   EXPECT_LE(MaxAbs(out.utterance(), ref.at("utterance")), 1e-4);
-  EXPECT_EQ(out.frames().size(1), model->config().NumFrames(audio.size(1)));
+  EXPECT_EQ(out.frames().size(1), model->options.NumFrames(audio.size(1)));
 }
 
 TEST(Emotion2vec, AlibiSlopesFollowTheReferenceRule) {
@@ -162,7 +162,7 @@ TEST(Backbones, AudioShorterThanReceptiveField) {
   WavLM wavlm = LoadWavLM(kFixtures + "wavlm_group_postln.safetensors");
   Emotion2vec e2v = LoadEmotion2vec(kFixtures + "emotion2vec_tiny.safetensors");
   EXPECT_EQ(wavlm->options.ReceptiveField(), 400);
-  EXPECT_EQ(e2v->config().ReceptiveField(), 400);
+  EXPECT_EQ(e2v->options.ReceptiveField(), 400);
   torch::InferenceMode guard;
   std::string e = ErrorOf([&] { wavlm->forward(at::zeros({1, 399})); });
   EXPECT_NE(e.find("399 samples is shorter than the receptive field of 400"), std::string::npos)
