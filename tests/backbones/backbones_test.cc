@@ -65,7 +65,7 @@ void CheckWavLM(const std::string& name) {
     out = model->forward(audio);
   }
   ASSERT_EQ(static_cast<int64_t>(out.hidden_states.size()), expected.size(0));
-  ASSERT_EQ(out.last().size(1), model->config().NumFrames(audio.size(1)));
+  ASSERT_EQ(out.last().size(1), model->options.NumFrames(audio.size(1)));
   for (size_t i = 0; i < out.hidden_states.size(); ++i) {
     double err = MaxAbs(out.hidden_states[i], expected[i]);
     EXPECT_LE(err, 1e-4) << name << " hidden state " << i;
@@ -96,7 +96,7 @@ TEST(Emotion2vec, MatchesOfficialModel) {
     EXPECT_LE(MaxAbs(out.hidden_states[i], expected[i]), 1e-4) << "hidden state " << i;
   EXPECT_LE(MaxAbs(out.frames(), ref.at("x")), 1e-4);
   EXPECT_LE(MaxAbs(out.utterance(), ref.at("utterance")), 1e-4);
-  EXPECT_EQ(out.frames().size(1), model->config().NumFrames(audio.size(1)));
+  EXPECT_EQ(out.frames().size(1), model->options.NumFrames(audio.size(1)));
 }
 
 TEST(Emotion2vec, AlibiSlopesFollowTheReferenceRule) {
@@ -161,8 +161,8 @@ TEST(Backbones, MissingConfigIsNamed) {
 TEST(Backbones, AudioShorterThanReceptiveField) {
   WavLM wavlm = LoadWavLM(kFixtures + "wavlm_group_postln.safetensors");
   Emotion2vec e2v = LoadEmotion2vec(kFixtures + "emotion2vec_tiny.safetensors");
-  EXPECT_EQ(wavlm->config().ReceptiveField(), 400);
-  EXPECT_EQ(e2v->config().ReceptiveField(), 400);
+  EXPECT_EQ(wavlm->options.ReceptiveField(), 400);
+  EXPECT_EQ(e2v->options.ReceptiveField(), 400);
   torch::InferenceMode guard;
   std::string e = ErrorOf([&] { wavlm->forward(at::zeros({1, 399})); });
   EXPECT_NE(e.find("399 samples is shorter than the receptive field of 400"), std::string::npos)
@@ -173,7 +173,7 @@ TEST(Backbones, AudioShorterThanReceptiveField) {
   EXPECT_EQ(wavlm->forward(at::randn({1, 400})).last().size(1), 1);
   EXPECT_EQ(e2v->forward(at::randn({1, 400})).frames().size(1), 1);
   for (int64_t s : {400, 719, 720, 16000, 16399, 160000})
-    EXPECT_EQ(wavlm->config().NumFrames(s), (s - 400) / 320 + 1) << s;
+    EXPECT_EQ(wavlm->options.NumFrames(s), (s - 400) / 320 + 1) << s;
 }
 
 TEST(Align, MotionFramesAreExactForAnyDuration) {
