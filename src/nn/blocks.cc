@@ -79,7 +79,7 @@ TimestepEmbeddingImpl::TimestepEmbeddingImpl(TimestepEmbeddingOptions o) : optio
 
 void TimestepEmbeddingImpl::reset() {
   const int64_t dim = options.dim();
-  pe = register_buffer("pe", SinusoidalTable(options.num_steps() + 1, dim));
+  pe = register_buffer("pe", SinusoidalTable(options.num_timesteps() + 1, dim));
   map = register_module("map", Mlp(MlpOptions(dim, dim, dim)));
 }
 

@@ -62,7 +62,7 @@ class TimestepEmbeddingImpl : public torch::nn::Cloneable<TimestepEmbeddingImpl>
  public:
   explicit TimestepEmbeddingImpl(TimestepEmbeddingOptions options);
   void reset() override;
-  // steps (B,) integer in [0, num_steps] -> (B, dim)
+  // timesteps (B,) integer in [0, num_timesteps] -> (B, dim)
   at::Tensor forward(const at::Tensor& steps);
 
   TimestepEmbeddingOptions options;

@@ -61,10 +61,11 @@ struct AdaLayerNormOptions {
   TORCH_ARG(double, eps) = 1e-5;
 };
 
-// Embedding of the diffusion steps 0..num_steps into `dim` features.
+// Embedding of the diffusion timesteps 0..num_timesteps into `dim` features.
 struct TimestepEmbeddingOptions {
-  TimestepEmbeddingOptions(int64_t num_steps, int64_t dim) : num_steps_(num_steps), dim_(dim) {}
-  TORCH_ARG(int64_t, num_steps);
+  TimestepEmbeddingOptions(int64_t num_timesteps, int64_t dim)
+      : num_timesteps_(num_timesteps), dim_(dim) {}
+  TORCH_ARG(int64_t, num_timesteps);
   TORCH_ARG(int64_t, dim);
 };
 
