@@ -15,11 +15,12 @@ function(ethead_add_component name)
   set_property(GLOBAL APPEND PROPERTY ETHEAD_COMPONENTS ${target})
 endfunction()
 
-# ethead_add_test(<name> SOURCES ... DEPS ...): one GoogleTest executable.
+# ethead_add_test(<name> SOURCES ... DEPS ...): one GoogleTest executable,
+# linked with the shared test helpers (ethead_test_util: tests/common/test_util.h).
 function(ethead_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} ethead_test_util GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE
     ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -9,13 +9,17 @@
 #include <cmath>
 #include <fstream>
 
+#include "common/test_util.h"
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
-#include "test_util.h"
 
 namespace ethead::audio {
 namespace {
-using testing::TempDir;
+using ethead::testing::ReadRaw;
+using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
+using ethead::testing::WriteRaw;
 
 struct FileSpec {
   std::string name, format, subtype;
@@ -65,7 +69,7 @@ TEST(Decode, FormatsRatesAndChannels) {
                     {"freqs", s.freqs},
                     {"amps", s.amps}});
   std::ofstream(dir / "spec.json") << list.dump();
-  testing::RunPython("write_audio.py", dir / "spec.json");
+  ASSERT_TRUE(Succeeded(RunPython("audio/write_audio.py", dir / "spec.json")));
 
   for (const auto& s : specs) {
     SCOPED_TRACE(s.name);
@@ -123,14 +127,14 @@ TEST(Decode, ResampleMatchesScipy) {
       x[i] = static_cast<float>(v);
     }
     const std::string r = std::to_string(in_rate);
-    testing::WriteRaw(dir / ("in" + r + ".f32"), x);
+    WriteRaw(dir / ("in" + r + ".f32"), x);
     jobs += " " + dir / ("in" + r + ".f32") + ":" + r + ":" + dir / ("ref" + r + ".f64");
     inputs.push_back(std::move(x));
   }
-  testing::RunPython("resample_reference.py", "16000" + jobs);
+  ASSERT_TRUE(Succeeded(RunPython("audio/resample_reference.py", "16000" + jobs)));
   for (size_t j = 0; j < rates.size(); ++j) {
     SCOPED_TRACE(rates[j]);
-    const auto ref = testing::ReadRaw<double>(dir / ("ref" + std::to_string(rates[j]) + ".f64"));
+    const auto ref = ReadRaw<double>(dir / ("ref" + std::to_string(rates[j]) + ".f64"));
     const auto y = Resample(inputs[j], rates[j], 16000);
     ASSERT_EQ(y.size(), ref.size());
     double err = 0.0, norm = 0.0;

@@ -10,13 +10,15 @@
 #include <fstream>
 #include <sstream>
 
+#include "common/test_util.h"
 #include "ethead/audio/decode.h"
 #include "ethead/audio/f0.h"
-#include "test_util.h"
 
 namespace ethead::audio {
 namespace {
-using testing::RunCommand;
+using ethead::testing::HaveProgram;
+using ethead::testing::RunCommand;
+using ethead::testing::TempDir;
 
 void WriteWav(const std::string& path, const std::vector<float>& x, int rate) {
   SF_INFO info{};
@@ -36,7 +38,7 @@ struct Voice {
 };
 
 TEST(F0Praat, AgreesOnEspeakSpeech) {
-  if (!testing::HaveProgram("espeak-ng") || !testing::HaveProgram("praat"))
+  if (!HaveProgram("espeak-ng") || !HaveProgram("praat"))
     GTEST_SKIP() << "espeak-ng or praat missing (Debian packages espeak-ng, praat)";
   const std::vector<Voice> voices = {
       {"en+m3", 30, "The quick brown fox jumps over the lazy dog, and then it runs away."},
@@ -48,7 +50,7 @@ TEST(F0Praat, AgreesOnEspeakSpeech) {
   const F0Config config;  // 60-600 Hz, 10 ms
   const int rate = 16000;
   const F0Tracker tracker(config, rate);
-  testing::TempDir dir;
+  TempDir dir;
   int64_t all_frames = 0, all_agree = 0, all_both = 0, all_gross = 0;
   for (size_t v = 0; v < voices.size(); ++v) {
     SCOPED_TRACE(voices[v].voice);

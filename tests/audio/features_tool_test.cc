@@ -8,19 +8,21 @@
 #include <filesystem>
 #include <fstream>
 
+#include "common/test_util.h"
 #include "ethead/audio/decode.h"
 #include "ethead/audio/features.h"
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "ethead/io/npy.h"
-#include "test_util.h"
 
 namespace ethead::audio {
 namespace {
 namespace fs = std::filesystem;
-using testing::CommandResult;
-using testing::RunCommand;
-using testing::TempDir;
+using ethead::testing::CommandResult;
+using ethead::testing::RunCommand;
+using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
 
 CommandResult RunFeatures(const std::string& args) {
   return RunCommand(std::string(ETHEAD_TOOL) + " features " + args);
@@ -46,7 +48,7 @@ Json Special(const std::string& path, const std::string& special) {
 
 void WriteAudio(const TempDir& dir, const Json& list) {
   std::ofstream(dir / "spec.json") << list.dump();
-  testing::RunPython("write_audio.py", dir / "spec.json");
+  ASSERT_TRUE(Succeeded(RunPython("audio/write_audio.py", dir / "spec.json")));
 }
 
 TEST(FeaturesTool, OneFile) {

@@ -9,14 +9,17 @@
 #include <random>
 #include <thread>
 
+#include "common/test_util.h"
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
-#include "test_util.h"
 
 namespace ethead::audio {
 namespace {
-using testing::ReadRaw;
-using testing::TempDir;
+using ethead::testing::ReadRaw;
+using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
+using ethead::testing::WriteRaw;
 
 // 1.3 s of a vibrato harmonic tone, a noise burst, silence and a chirp, with a
 // faint noise floor: energy across the band and across a wide dynamic range.
@@ -71,12 +74,13 @@ std::vector<MelConfig> Configs() {
 TEST(MelSpectrogram, MatchesTorchaudio) {
   TempDir dir;
   const auto signal = TestSignal();
-  testing::WriteRaw(dir / "signal.f32", signal);
+  WriteRaw(dir / "signal.f32", signal);
   const auto configs = Configs();
   Json list = Json::array();
   for (const auto& c : configs) list.push_back(ToJson(c));
   std::ofstream(dir / "configs.json") << list.dump();
-  testing::RunPython("mel_reference.py", dir / "signal.f32 " + dir / "configs.json " + dir / "ref");
+  ASSERT_TRUE(Succeeded(RunPython("audio/mel_reference.py",
+                                  dir / "signal.f32 " + dir / "configs.json " + dir / "ref")));
   for (size_t i = 0; i < configs.size(); ++i) {
     SCOPED_TRACE("config " + ToJson(configs[i]).dump());
     const MelSpectrogram mel(configs[i]);

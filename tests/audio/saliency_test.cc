@@ -6,13 +6,16 @@
 
 #include <cmath>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
-#include "test_util.h"
 
 namespace ethead::audio {
 namespace {
-using testing::ReadRaw;
-using testing::TempDir;
+using ethead::testing::ReadRaw;
+using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
+using ethead::testing::WriteRaw;
 
 // 300 frames: unvoiced gaps, a calm stretch near 120 Hz, an excited stretch
 // rising to 260 Hz and a low stretch near 90 Hz.
@@ -24,26 +27,25 @@ std::vector<float> ConstructedF0() {
   return f0;
 }
 
-void ExpectClose(const std::vector<float>& ours, const std::vector<double>& ref) {
-  ASSERT_EQ(ours.size(), ref.size());
-  for (size_t i = 0; i < ref.size(); ++i) EXPECT_NEAR(ours[i], ref[i], 1e-5 * (1 + ref[i])) << i;
-}
+// |ours - ref| <= 1e-5 (1 + |ref|): float32 against float64 (the profile is >= 0).
+constexpr double kAtol = 1e-5, kRtol = 1e-5;
 
 TEST(Saliency, MatchesAppendixFormula) {
   TempDir dir;
   const auto f0 = ConstructedF0();
-  testing::WriteRaw(dir / "f0.f32", f0);
+  WriteRaw(dir / "f0.f32", f0);
   const int patch = 16, stride = 10, freq_patches = 8;
-  testing::RunPython("saliency_reference.py", dir / "f0.f32 16 10 8 " + dir / "utt_");
+  ASSERT_TRUE(
+      Succeeded(RunPython("audio/saliency_reference.py", dir / "f0.f32 16 10 8 " + dir / "utt_")));
   const auto profile = SaliencyProfile(f0);
-  ExpectClose(profile, ReadRaw<double>(dir / "utt_profile.f64"));
+  EXPECT_ALLCLOSE(profile, ReadRaw<double>(dir / "utt_profile.f64"), kAtol, kRtol);
   for (size_t t = 0; t < f0.size(); ++t)
     if (f0[t] == 0) EXPECT_EQ(profile[t], 0.0f);
 
   const FeatureMatrix patches = PatchSaliency(profile, patch, stride, freq_patches);
   EXPECT_EQ(patches.rows, (300 - patch) / stride + 1);
   EXPECT_EQ(patches.cols, freq_patches);
-  ExpectClose(patches.data, ReadRaw<double>(dir / "utt_patches.f64"));
+  EXPECT_ALLCLOSE(patches.data, ReadRaw<double>(dir / "utt_patches.f64"), kAtol, kRtol);
 
   // A speaker's statistics file as the baseline instead of the utterance.
   LogF0StatsAccumulator speaker;
@@ -58,8 +60,9 @@ TEST(Saliency, MatchesAppendixFormula) {
   char args[256];
   std::snprintf(args, sizeof(args), " 16 10 8 %s %.17g %.17g", (dir / "spk_").c_str(), stats.mean,
                 stats.std);
-  testing::RunPython("saliency_reference.py", dir / "f0.f32" + args);
-  ExpectClose(SaliencyProfile(f0, loaded), ReadRaw<double>(dir / "spk_profile.f64"));
+  ASSERT_TRUE(Succeeded(RunPython("audio/saliency_reference.py", dir / "f0.f32" + args)));
+  EXPECT_ALLCLOSE(SaliencyProfile(f0, loaded), ReadRaw<double>(dir / "spk_profile.f64"), kAtol,
+                  kRtol);
 }
 
 TEST(Saliency, DegenerateTracks) {

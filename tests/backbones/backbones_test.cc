@@ -15,6 +15,7 @@
 #include <string>
 
 #include "../../src/backbones/weights_util.h"
+#include "common/test_util.h"
 #include "ethead/backbones/align.h"
 #include "ethead/backbones/embed.h"
 #include "ethead/backbones/emotion2vec.h"
@@ -29,20 +30,17 @@ using namespace ethead::backbones;
 
 namespace {
 
+using ethead::testing::RunCommand;
+using ethead::testing::RunPython;
+using ethead::testing::SourcePath;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
+
 const std::string kFixtures = std::string(ETHEAD_SOURCE_DIR) + "/tests/backbones/fixtures/";
 
-double MaxAbs(const at::Tensor& a, const at::Tensor& b) {
-  EXPECT_EQ(a.sizes(), b.sizes());
-  return (a.to(at::kDouble) - b.to(at::kDouble)).abs().max().item<double>();
-}
-
-std::string TempDir(const std::string& name) {
-  fs::path p =
-      fs::temp_directory_path() / ("ethead_backbones_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
+// float32 against the float32 reference implementations: |a - e| <= kAtol +
+// kRtol |e|, kRtol about one float32 rounding unit.
+constexpr double kAtol = 1e-4, kRtol = 1e-7;
 
 template <typename Fn>
 std::string ErrorOf(Fn&& fn) {
@@ -67,12 +65,12 @@ void CheckWavLM(const std::string& name) {
   ASSERT_EQ(static_cast<int64_t>(out.hidden_states.size()), expected.size(0));
   ASSERT_EQ(out.last().size(1), model->config().NumFrames(audio.size(1)));
   for (size_t i = 0; i < out.hidden_states.size(); ++i) {
-    double err = MaxAbs(out.hidden_states[i], expected[i]);
-    EXPECT_LE(err, 1e-4) << name << " hidden state " << i;
+    EXPECT_ALLCLOSE(out.hidden_states[i], expected[i], kAtol, kRtol)
+        << name << " hidden state " << i;
     EXPECT_GT(expected[i].abs().max().item<double>(), 0.1);  // a real signal, not zeros
   }
-  EXPECT_LE(MaxAbs(out.extract_features, ref.at("extract_features")), 1e-4) << name;
-  EXPECT_LE(MaxAbs(out.last_hidden_state, ref.at("last_hidden_state")), 1e-4) << name;
+  EXPECT_ALLCLOSE(out.extract_features, ref.at("extract_features"), kAtol, kRtol) << name;
+  EXPECT_ALLCLOSE(out.last_hidden_state, ref.at("last_hidden_state"), kAtol, kRtol) << name;
 }
 
 }  // namespace
@@ -93,9 +91,9 @@ TEST(Emotion2vec, MatchesOfficialModel) {
   }
   ASSERT_EQ(static_cast<int64_t>(out.hidden_states.size()), expected.size(0));
   for (size_t i = 0; i < out.hidden_states.size(); ++i)
-    EXPECT_LE(MaxAbs(out.hidden_states[i], expected[i]), 1e-4) << "hidden state " << i;
-  EXPECT_LE(MaxAbs(out.frames(), ref.at("x")), 1e-4);
-  EXPECT_LE(MaxAbs(out.utterance(), ref.at("utterance")), 1e-4);
+    EXPECT_ALLCLOSE(out.hidden_states[i], expected[i], kAtol, kRtol) << "hidden state " << i;
+  EXPECT_ALLCLOSE(out.frames(), ref.at("x"), kAtol, kRtol);
+  EXPECT_ALLCLOSE(out.utterance(), ref.at("utterance"), kAtol, kRtol);
   EXPECT_EQ(out.frames().size(1), model->config().NumFrames(audio.size(1)));
 }
 
@@ -119,7 +117,8 @@ TEST(Backbones, WrongModelIsNamed) {
 }
 
 TEST(Backbones, TruncatedFileIsNamed) {
-  const std::string dir = TempDir("trunc");
+  const TempDir tmp;
+  const std::string& dir = tmp.path();
   const std::string src = kFixtures + "wavlm_group_postln.safetensors";
   const std::string dst = dir + "/wavlm_group_postln.safetensors";
   fs::copy_file(kFixtures + "wavlm_group_postln.json", dir + "/wavlm_group_postln.json");
@@ -129,11 +128,11 @@ TEST(Backbones, TruncatedFileIsNamed) {
   std::string e = ErrorOf([&] { LoadWavLM(dst); });
   EXPECT_FALSE(e.empty());
   EXPECT_NE(e.find(dst), std::string::npos) << e;
-  fs::remove_all(dir);
 }
 
 TEST(Backbones, MismatchesAreAllListed) {
-  const std::string dir = TempDir("mismatch");
+  const TempDir tmp;
+  const std::string& dir = tmp.path();
   io::TensorMap t = io::LoadSafeTensors(kFixtures + "emotion2vec_tiny.safetensors");
   for (auto& [k, v] : t) v = v.clone();
   t.erase("blocks.1.mlp.fc1.bias");
@@ -146,16 +145,15 @@ TEST(Backbones, MismatchesAreAllListed) {
   EXPECT_NE(e.find("1 unexpected: blocks.0.surprise"), std::string::npos) << e;
   EXPECT_NE(e.find("blocks.0.attn.proj.weight: file (3, 3), model (48, 48)"), std::string::npos)
       << e;
-  fs::remove_all(dir);
 }
 
 TEST(Backbones, MissingConfigIsNamed) {
-  const std::string dir = TempDir("nocfg");
+  const TempDir tmp;
+  const std::string& dir = tmp.path();
   fs::copy_file(kFixtures + "wavlm_layer_preln.safetensors", dir + "/w.safetensors");
   std::string e = ErrorOf([&] { LoadWavLM(dir + "/w.safetensors"); });
   EXPECT_NE(e.find("no configuration found"), std::string::npos) << e;
   EXPECT_NE(e.find("config.json"), std::string::npos) << e;
-  fs::remove_all(dir);
 }
 
 TEST(Backbones, AudioShorterThanReceptiveField) {
@@ -252,33 +250,29 @@ TEST(Backbones, ConvertedOfficialCheckpointsLoad) {
   // tools/convert_weights.py on checkpoints written the way the originals are
   // (a torch.save'd state dict + config.json; a dict with `model` and `cfg`),
   // then loaded here with the config.json it writes.
-  const std::string dir = TempDir("convert");
-  const std::string cmd = std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR +
-                          "/tests/backbones/convert_weights_test.py --make-originals " + dir;
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const TempDir tmp;
+  const std::string& dir = tmp.path();
+  ASSERT_TRUE(Succeeded(RunPython("backbones/convert_weights_test.py", "--make-originals " + dir)));
   const std::string conv =
-      std::string(ETHEAD_PYTHON) + " " + ETHEAD_SOURCE_DIR + "/tools/convert_weights.py";
-  ASSERT_EQ(std::system((conv + " --model wavlm " + dir + "/wavlm " + dir + "/wavlm_out").c_str()),
-            0);
-  ASSERT_EQ(std::system((conv + " --model emotion2vec " + dir + "/e2v/model.pt " + dir +
-                         "/e2v_out/model.safetensors")
-                            .c_str()),
-            0);
+      std::string(ETHEAD_PYTHON) + " " + SourcePath("tools/convert_weights.py");
+  ASSERT_TRUE(
+      Succeeded(RunCommand(conv + " --model wavlm " + dir + "/wavlm " + dir + "/wavlm_out")));
+  ASSERT_TRUE(Succeeded(RunCommand(conv + " --model emotion2vec " + dir + "/e2v/model.pt " + dir +
+                                   "/e2v_out/model.safetensors")));
   {
     WavLM model = LoadWavLM(dir + "/wavlm_out/model.safetensors");
     io::TensorMap ref = io::ReadNpz(kFixtures + "wavlm_group_postln.npz");
     torch::InferenceMode guard;
     auto out = model->forward(ref.at("audio"));
-    EXPECT_LE(MaxAbs(out.last(), ref.at("last_hidden_state")), 1e-4);
+    EXPECT_ALLCLOSE(out.last(), ref.at("last_hidden_state"), kAtol, kRtol);
   }
   {
     Emotion2vec model = LoadEmotion2vec(dir + "/e2v_out/model.safetensors");
     io::TensorMap ref = io::ReadNpz(kFixtures + "emotion2vec_tiny.npz");
     torch::InferenceMode guard;
     auto out = model->forward(ref.at("audio"));
-    EXPECT_LE(MaxAbs(out.frames(), ref.at("x")), 1e-4);
+    EXPECT_ALLCLOSE(out.frames(), ref.at("x"), kAtol, kRtol);
   }
-  fs::remove_all(dir);
 }
 
 TEST(Embed, LayersRatesAndErrors) {
@@ -290,18 +284,18 @@ TEST(Embed, LayersRatesAndErrors) {
   o.weights = kFixtures + "wavlm_layer_preln.safetensors";
   o.device = "cpu";
   io::TensorMap last = Embedder(o).Embed(audio.data_ptr<float>(), n);
-  EXPECT_LE(MaxAbs(last.at("features"), ref.at("last_hidden_state")[0]), 1e-4);
+  EXPECT_ALLCLOSE(last.at("features"), ref.at("last_hidden_state")[0], kAtol, kRtol);
   EXPECT_DOUBLE_EQ(last.at("frame_rate").item<double>(), 50.0);
   o.layer = "all";
   io::TensorMap all = Embedder(o).Embed(audio.data_ptr<float>(), n);
-  EXPECT_LE(MaxAbs(all.at("features"), ref.at("hidden_states").select(1, 0)), 1e-4);
+  EXPECT_ALLCLOSE(all.at("features"), ref.at("hidden_states").select(1, 0), kAtol, kRtol);
   o.layer = "1";
   o.fps = 25;
   io::TensorMap one = Embedder(o).Embed(audio.data_ptr<float>(), n);
   EXPECT_EQ(one.at("features").size(0), MotionFrames(n));
-  EXPECT_LE(MaxAbs(one.at("features"),
-                   ResampleFrames(ref.at("hidden_states")[1].narrow(0, 0, 1), MotionFrames(n))[0]),
-            1e-4);
+  EXPECT_ALLCLOSE(one.at("features"),
+                  ResampleFrames(ref.at("hidden_states")[1].narrow(0, 0, 1), MotionFrames(n))[0],
+                  kAtol, kRtol);
   o.layer = "4";
   std::string e = ErrorOf([&] { Embedder{o}; });
   EXPECT_NE(e.find("--layer 4 is out of range"), std::string::npos) << e;
@@ -316,21 +310,21 @@ TEST(Embed, LayersRatesAndErrors) {
   eo.device = "cpu";
   at::Tensor a = eref.at("audio")[1].contiguous();
   io::TensorMap r = Embedder(eo).Embed(a.data_ptr<float>(), a.size(0));
-  EXPECT_LE(MaxAbs(r.at("features"), eref.at("x")[1]), 1e-4);
-  EXPECT_LE(MaxAbs(r.at("utterance"), eref.at("utterance")[1]), 1e-4);
+  EXPECT_ALLCLOSE(r.at("features"), eref.at("x")[1], kAtol, kRtol);
+  EXPECT_ALLCLOSE(r.at("utterance"), eref.at("utterance")[1], kAtol, kRtol);
 }
 
 TEST(Config, YamlReaderAgreesWithPyYAML) {
   // The model_conf of the fixture's config.yaml, read by our reader and by
   // PyYAML (numbers PyYAML leaves as strings, like 1e-05, compared as numbers).
   const std::string yaml = kFixtures + "emotion2vec_tiny.yaml";
-  const std::string dir = TempDir("yaml");
-  const std::string cmd =
-      std::string(ETHEAD_PYTHON) +
-      " -c \"import yaml, json, sys; json.dump(yaml.safe_load(open(sys.argv[1])),"
-      " open(sys.argv[2], 'w'))\" " +
-      yaml + " " + dir + "/py.json";
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const TempDir tmp;
+  const std::string& dir = tmp.path();
+  ASSERT_TRUE(Succeeded(
+      RunCommand(std::string(ETHEAD_PYTHON) +
+                 " -c \"import yaml, json, sys; json.dump(yaml.safe_load(open(sys.argv[1])),"
+                 " open(sys.argv[2], 'w'))\" " +
+                 yaml + " " + dir + "/py.json")));
   Json py = LoadJsonFile(dir + "/py.json");
   Json ours = ethead::backbones::detail::LoadConfigFile(yaml);
   std::function<void(const Json&, const Json&, const std::string&)> same =
@@ -354,7 +348,6 @@ TEST(Config, YamlReaderAgreesWithPyYAML) {
   Emotion2vecConfig c = Emotion2vecConfig::FromModelConf(ours, yaml);
   EXPECT_EQ(c.embed_dim, py["model_conf"]["embed_dim"].get<int64_t>());
   EXPECT_EQ(c.ConvLayers().size(), 7u);
-  fs::remove_all(dir);
 }
 
 TEST(Backbones, Bfloat16RunsCloseToFloat32) {

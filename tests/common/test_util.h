@@ -1,31 +1,32 @@
-// Helpers shared by the test suites: temporary folders, running the Python
-// reference (ETHEAD_PYTHON, Debian's /usr/bin/python3 with numpy/scipy/torch),
-// and running the ethead CLI.
+// The helpers every test suite shares (the ethead_test_util library, linked
+// by ethead_add_test): scratch folders, paths into the source tree, running
+// commands and the Python references (ETHEAD_PYTHON, Debian's /usr/bin/python3
+// with numpy/scipy/torch), raw float files, and closeness checks with an
+// absolute and a relative tolerance.
 #ifndef ETHEAD_TESTS_COMMON_TEST_UTIL_H_
 #define ETHEAD_TESTS_COMMON_TEST_UTIL_H_
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
-#include <cstdio>
-#include <cstdlib>
-#include <filesystem>
+#include <cstdint>
+#include <fstream>
 #include <string>
+#include <vector>
+
+namespace at {
+class Tensor;
+}  // namespace at
 
 namespace ethead::testing {
 
-// A fresh folder under the system temp dir, removed at scope exit.
+// A fresh folder under the system temp dir, removed with everything in it at
+// scope exit.
 class TempDir {
  public:
-  TempDir() {
-    std::string tmpl = (std::filesystem::temp_directory_path() / "ethead-test-XXXXXX").string();
-    path_ = mkdtemp(tmpl.data()) ? tmpl : "";
-    if (path_.empty()) ADD_FAILURE() << "mkdtemp failed";
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
   const std::string& path() const { return path_; }
   std::string operator/(const std::string& name) const { return path_ + "/" + name; }
   std::string Path(const std::string& name) const { return *this / name; }
@@ -34,31 +35,84 @@ class TempDir {
   std::string path_;
 };
 
-inline std::string SourcePath(const std::string& rel) {
-  return std::string(ETHEAD_SOURCE_DIR) + "/" + rel;
+// <source tree>/<rel>.
+std::string SourcePath(const std::string& rel);
+
+// What a command did.
+struct CommandResult {
+  std::string command;  // the command line that ran
+  int exit_code = -1;   // its exit status; -1 when it did not exit normally or could not start
+  std::string output;   // its stdout and stderr together
+  bool ok() const { return exit_code == 0; }
+};
+
+// Runs a shell command line and waits for it.
+CommandResult RunCommand(const std::string& command);
+
+// Runs `ETHEAD_PYTHON <source>/tests/<script> <args>`, e.g.
+// RunPython("nn/nn_reference.py", in + " " + out).
+CommandResult RunPython(const std::string& script, const std::string& args = "");
+
+// For ASSERT_TRUE / EXPECT_TRUE: success when the command exited with 0; the
+// failure message holds the command, its exit status and its output.
+::testing::AssertionResult Succeeded(const CommandResult& result);
+
+// Whether `name` is a program on PATH.
+bool HaveProgram(const std::string& name);
+
+// Raw native-endian arrays, the format the audio tests exchange with their
+// Python references (np.fromfile / ndarray.tofile).
+template <typename T>
+void WriteRaw(const std::string& path, const std::vector<T>& v) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(v.data()),
+            static_cast<std::streamsize>(v.size() * sizeof(T)));
+  EXPECT_TRUE(out.good()) << "cannot write " << path;
 }
 
-// Runs a shell command; returns its exit status and fills `output` with
-// stdout and stderr together.
-inline int RunCommand(const std::string& cmd, std::string* output = nullptr) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return -1;
-  std::string out;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) out.append(buf, n);
-  int status = pclose(p);
-  if (output) *output = out;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+template <typename T>
+std::vector<T> ReadRaw(const std::string& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  EXPECT_TRUE(in) << "cannot read " << path;
+  if (!in) return {};
+  const auto size = static_cast<size_t>(in.tellg());
+  std::vector<T> v(size / sizeof(T));
+  in.seekg(0);
+  in.read(reinterpret_cast<char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(T)));
+  return v;
 }
 
-// Runs `python3 tests/<script> args...` with the reference interpreter.
-inline int RunPython(const std::string& script, const std::string& args,
-                     std::string* output = nullptr) {
-  return RunCommand(std::string(ETHEAD_PYTHON) + " " + SourcePath("tests/" + script) + " " + args,
-                    output);
-}
+// Closeness of `actual` to `expected`, element by element, as torch.allclose
+// (equal_nan=False) has it:
+//   |actual - expected| <= atol + rtol * |expected|
+// Equal infinities are close; a NaN on either side never is. The shapes must
+// be equal (no broadcasting). The message (on success too) gives the largest
+// absolute error, the largest relative error |a - e| / |e| (over elements with
+// e != 0) and the worst element, the one furthest outside (or least inside)
+// its bound, with its index, both values and the count of elements outside.
+// Tensors are compared in float64 on the CPU, whatever their dtype and device.
+::testing::AssertionResult AllClose(const at::Tensor& actual, const at::Tensor& expected,
+                                    double atol, double rtol);
+::testing::AssertionResult AllClose(const std::vector<double>& actual,
+                                    const std::vector<double>& expected, double atol, double rtol);
+::testing::AssertionResult AllClose(const std::vector<float>& actual,
+                                    const std::vector<double>& expected, double atol, double rtol);
+::testing::AssertionResult AllClose(const std::vector<float>& actual,
+                                    const std::vector<float>& expected, double atol, double rtol);
+
+// The same on flat arrays of `shape` (its product is the length of both).
+::testing::AssertionResult AllCloseFlat(const std::vector<double>& actual,
+                                        const std::vector<double>& expected,
+                                        const std::vector<int64_t>& shape, double atol,
+                                        double rtol);
 
 }  // namespace ethead::testing
+
+// EXPECT_ALLCLOSE(actual, expected, atol, rtol) << "what": a non-fatal
+// failure at the caller's line when AllClose fails; ASSERT_ALLCLOSE returns.
+#define EXPECT_ALLCLOSE(actual, expected, atol, rtol) \
+  EXPECT_TRUE(::ethead::testing::AllClose((actual), (expected), (atol), (rtol)))
+#define ASSERT_ALLCLOSE(actual, expected, atol, rtol) \
+  ASSERT_TRUE(::ethead::testing::AllClose((actual), (expected), (atol), (rtol)))
 
 #endif  // ETHEAD_TESTS_COMMON_TEST_UTIL_H_

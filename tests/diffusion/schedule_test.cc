@@ -15,20 +15,21 @@ namespace ethead::diffusion {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 TEST(Schedule, CosineMatchesReferenceFormula) {
   TempDir dir;
-  std::string log;
-  ASSERT_EQ(RunPython("diffusion/schedule_reference.py", (dir / "ref.npz") + " 500", &log), 0)
-      << log;
+  ASSERT_TRUE(Succeeded(RunPython("diffusion/schedule_reference.py", (dir / "ref.npz") + " 500")));
   io::TensorMap ref = io::ReadNpz(dir / "ref.npz");
   NoiseSchedule sched;  // the paper's default: cosine, 500 steps
   EXPECT_EQ(sched.num_steps(), 500);
   EXPECT_TRUE(at::allclose(sched.betas(), ref.at("betas"), 1e-12, 1e-12));
   EXPECT_TRUE(at::allclose(sched.alpha_bars(), ref.at("alpha_bars"), 1e-10, 1e-12));
-  for (int64_t t = 0; t <= 500; ++t)
-    EXPECT_NEAR(sched.posterior_std(t), ref.at("posterior_std")[t].item<double>(), 1e-12) << t;
+  std::vector<double> posterior_std;
+  for (int64_t t = 0; t <= 500; ++t) posterior_std.push_back(sched.posterior_std(t));
+  // float64 both: rtol about one float64 rounding unit.
+  EXPECT_ALLCLOSE(at::tensor(posterior_std, at::kDouble), ref.at("posterior_std"), 1e-12, 1e-15);
   EXPECT_DOUBLE_EQ(sched.alpha_bar(0), 1.0);
   EXPECT_LT(sched.alpha_bar(500), 1e-3);
 

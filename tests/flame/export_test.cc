@@ -6,15 +6,21 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/sequence.h"
 #include "ethead/flame/synthetic.h"
 #include "ethead/io/npy.h"
-#include "test_util.h"
 
 namespace ethead::flame {
 namespace {
+
+using ethead::testing::CommandResult;
+using ethead::testing::RunCommand;
+using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
 
 FlameSequence MakeSequence(int64_t T) {
   at::manual_seed(5);
@@ -39,7 +45,7 @@ std::string ReadError(const io::TensorMap& m, const std::string& path) {
 }
 
 TEST(FlameSequence, RoundTripAndErrors) {
-  testing::TempDir tmp;
+  TempDir tmp;
   const FlameSequence s = MakeSequence(6);
   WriteFlameSequence(tmp.Path("seq.npz"), s);
   const FlameSequence r = ReadFlameSequence(tmp.Path("seq.npz"));
@@ -76,7 +82,7 @@ TEST(FlameSequence, RoundTripAndErrors) {
 }
 
 TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
-  testing::TempDir tmp;
+  TempDir tmp;
   WriteSyntheticFlame(tmp.path(), 0);
   const int64_t T = 4;
   const FlameSequence s = MakeSequence(T);
@@ -89,21 +95,15 @@ TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
 
   const std::string cli = std::string(ETHEAD_CLI) + " export --flame " + tmp.Path("model.npz") +
                           " --input " + tmp.Path("seq.npz") + " --quiet";
-  int rc = 0;
-  std::string log = testing::RunCommand(cli + " --output " + tmp.Path("v.npy"), &rc);
-  ASSERT_EQ(rc, 0) << log;
-  log = testing::RunCommand(cli + " --zero-pose --output " + tmp.Path("z.npy"), &rc);
-  ASSERT_EQ(rc, 0) << log;
-  log = testing::RunCommand(cli + " --output " + tmp.Path("objs"), &rc);
-  ASSERT_EQ(rc, 0) << log;
-  log = testing::RunCommand(cli + " --format ply --output " + tmp.Path("plys"), &rc);
-  ASSERT_EQ(rc, 0) << log;
+  ASSERT_TRUE(Succeeded(RunCommand(cli + " --output " + tmp.Path("v.npy"))));
+  ASSERT_TRUE(Succeeded(RunCommand(cli + " --zero-pose --output " + tmp.Path("z.npy"))));
+  ASSERT_TRUE(Succeeded(RunCommand(cli + " --output " + tmp.Path("objs"))));
+  ASSERT_TRUE(Succeeded(RunCommand(cli + " --format ply --output " + tmp.Path("plys"))));
 
   auto read = [&](const std::string& what) {
-    int prc = 0;
-    const std::string out = testing::RunPython("flame/read_meshes.py", tmp.Path(what), &prc);
-    EXPECT_EQ(prc, 0) << out;
-    return nlohmann::json::parse(out);
+    const CommandResult r = RunPython("flame/read_meshes.py", tmp.Path(what));
+    EXPECT_TRUE(Succeeded(r));
+    return nlohmann::json::parse(r.output);
   };
   auto vec_of = [](const nlohmann::json& j) {
     std::vector<double> flat;
@@ -115,9 +115,10 @@ TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
   EXPECT_EQ(npy["frames"], T);
   EXPECT_EQ(npy["vertices"], 5023);
   EXPECT_EQ(npy["dtype"], "float32");
-  EXPECT_LT((vec_of(npy) - posed[0].to(at::kDouble)).abs().max().item<double>(), 1e-7);
+  // rtol 0 for the .npy, which holds the float32 values themselves.
+  EXPECT_ALLCLOSE(vec_of(npy), posed[0], 1e-7, 0.0);
   const nlohmann::json z = read("z.npy");
-  EXPECT_LT((vec_of(z) - zero[0].to(at::kDouble)).abs().max().item<double>(), 1e-7);
+  EXPECT_ALLCLOSE(vec_of(z), zero[0], 1e-7, 0.0);
   for (const char* folder : {"objs", "plys"}) {
     const nlohmann::json j = read(folder);
     EXPECT_EQ(j["frames"], T) << folder;
@@ -126,19 +127,19 @@ TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
     EXPECT_TRUE(j["all_vertex_counts_equal"].get<bool>()) << folder;
     EXPECT_EQ(j["min_face_index"], 0) << folder;
     EXPECT_EQ(j["max_face_index"], 5022) << folder;
-    EXPECT_LT((vec_of(j) - posed[0].to(at::kDouble)).abs().max().item<double>(), 1e-6) << folder;
+    // OBJ writes %.7g: 7 significant digits, a relative error <= 5e-7.
+    EXPECT_ALLCLOSE(vec_of(j), posed[0], 1e-6, 5e-7) << folder;
   }
 
   // Errors reach the user with the file named.
-  log =
-      testing::RunCommand(std::string(ETHEAD_CLI) + " export --flame " + tmp.Path("nope.npz") +
-                              " --input " + tmp.Path("seq.npz") + " --output " + tmp.Path("x.npy"),
-                          &rc);
-  EXPECT_NE(rc, 0);
-  EXPECT_NE(log.find("nope.npz"), std::string::npos) << log;
-  log = testing::RunCommand(cli + " --format npy --output " + tmp.Path("folder"), &rc);
-  EXPECT_NE(rc, 0);
-  EXPECT_NE(log.find(".npy"), std::string::npos) << log;
+  CommandResult r =
+      RunCommand(std::string(ETHEAD_CLI) + " export --flame " + tmp.Path("nope.npz") + " --input " +
+                 tmp.Path("seq.npz") + " --output " + tmp.Path("x.npy"));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("nope.npz"), std::string::npos) << r.output;
+  r = RunCommand(cli + " --format npy --output " + tmp.Path("folder"));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find(".npy"), std::string::npos) << r.output;
 }
 
 }  // namespace

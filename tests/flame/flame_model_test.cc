@@ -8,15 +8,19 @@
 
 #include <string>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/flame/regions.h"
 #include "ethead/flame/rotations.h"
 #include "ethead/flame/synthetic.h"
 #include "ethead/io/npy.h"
-#include "test_util.h"
 
 namespace ethead::flame {
 namespace {
+
+using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
 
 const SyntheticFlame& Synth() {
   static const SyntheticFlame s = MakeSyntheticFlame(7);
@@ -69,7 +73,7 @@ TEST(FlameModel, SyntheticSurfaceIsManifoldAndOpenOnlyAtTheNeck) {
 }
 
 TEST(FlameModel, SkinningMatchesNumpyReference) {
-  testing::TempDir tmp;
+  TempDir tmp;
   io::WriteNpz(tmp.Path("model.npz"), Synth().model);
   const FlameModel model = FlameModel::Load(tmp.Path("model.npz")).To(at::kCPU, at::kDouble);
 
@@ -95,26 +99,25 @@ TEST(FlameModel, SkinningMatchesNumpyReference) {
       at::stack({p.global_pose, p.neck_pose, p.jaw_pose, p.left_eye_pose, p.right_eye_pose}, 2)
           .reshape({B * T, 5, 3});
   io::WriteNpz(tmp.Path("params.npz"), params);
-  int rc = 0;
-  const std::string log = testing::RunPython(
-      "flame/flame_lbs_reference.py",
-      tmp.Path("model.npz") + " " + tmp.Path("params.npz") + " " + tmp.Path("ref.npz"), &rc);
-  ASSERT_EQ(rc, 0) << log;
+  ASSERT_TRUE(Succeeded(
+      RunPython("flame/flame_lbs_reference.py",
+                tmp.Path("model.npz") + " " + tmp.Path("params.npz") + " " + tmp.Path("ref.npz"))));
   const io::TensorMap ref = io::ReadNpz(tmp.Path("ref.npz"));
   at::Tensor ref_v = ref.at("vertices").reshape({B, T, 5023, 3});
   at::Tensor ref_j = ref.at("joints").reshape({B, T, 5, 3});
+  // Bounds in metres; rtol about one rounding unit of the dtype compared.
   const double err64 = (out.vertices - ref_v).abs().max().item<double>();
-  EXPECT_LE(err64, 1e-6) << "float64 max vertex error " << err64 << " m";
-  EXPECT_LE((out.joints - ref_j).abs().max().item<double>(), 1e-6);
+  EXPECT_ALLCLOSE(out.vertices, ref_v, 1e-6, 1e-15) << "float64 vertices";
+  EXPECT_ALLCLOSE(out.joints, ref_j, 1e-6, 1e-15) << "float64 joints";
   // The poses were large enough to matter.
   EXPECT_GT((ref_v - model.v_template()).abs().max().item<double>(), 0.02);
 
   // float32, as training and inference run it.
   const FlameModel model32 = model.To(at::kCPU, at::kFloat);
   FlameParams p32 = p;
-  const double err32 =
-      (model32.Forward(p32).vertices.to(at::kDouble) - ref_v).abs().max().item<double>();
-  EXPECT_LE(err32, 1e-5) << "float32 max vertex error " << err32 << " m";
+  const at::Tensor v32 = model32.Forward(p32).vertices;
+  const double err32 = (v32.to(at::kDouble) - ref_v).abs().max().item<double>();
+  EXPECT_ALLCLOSE(v32, ref_v, 1e-5, 1e-7) << "float32 vertices";
   std::printf("LBS vs numpy reference: max vertex error %.3g m (float64), %.3g m (float32)\n",
               err64, err32);
 }
@@ -280,7 +283,7 @@ TEST(FlameModel, LoadingErrorsNameTheProblem) {
 }
 
 TEST(FlameRegions, LoadAndErrors) {
-  testing::TempDir tmp;
+  TempDir tmp;
   const auto& r = Synth().regions;
   io::WriteNpz(tmp.Path("regions.npz"), io::TensorMap(r.begin(), r.end()));
   const FlameRegions regions = FlameRegions::Load(tmp.Path("regions.npz"));

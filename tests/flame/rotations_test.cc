@@ -1,5 +1,7 @@
 // Rotations against independent formulas: the matrix exponential of the
-// skew matrix (at::linalg_matrix_exp), orthonormality, known angles.
+// skew matrix (at::linalg_matrix_exp), orthonormality, known angles. The
+// closeness bounds are absolute (rtol 0): rotation matrix entries are at most
+// 1 in magnitude and angles at most pi, so they are relative bounds already.
 #include "ethead/flame/rotations.h"
 
 #include <ATen/ATen.h>
@@ -7,6 +9,7 @@
 
 #include <cmath>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
 
 namespace ethead::flame {
@@ -42,20 +45,20 @@ TEST(Rotations, AxisAngleMatchesMatrixExponential) {
   at::Tensor r = TestVectors();
   at::Tensor got = AxisAngleToMatrix(r);
   at::Tensor want = at::linalg_matrix_exp(SkewRef(r));
-  EXPECT_LT((got - want).abs().max().item<double>(), 1e-12);
+  EXPECT_ALLCLOSE(got, want, 1e-12, 0.0);
   // float32 keeps the small angles accurate too (no 1 - cos cancellation).
   at::Tensor got32 = AxisAngleToMatrix(r.to(at::kFloat)).to(at::kDouble);
-  EXPECT_LT((got32 - want).abs().max().item<double>(), 1e-6);
+  EXPECT_ALLCLOSE(got32, want, 1e-6, 0.0);
 }
 
 TEST(Rotations, AxisAngleRoundTrip) {
   at::Tensor r = TestVectors();
   at::Tensor back = MatrixToAxisAngle(AxisAngleToMatrix(r));
-  EXPECT_LT((back - r).abs().max().item<double>(), 1e-9);
+  EXPECT_ALLCLOSE(back, r, 1e-9, 0.0);
   // Near pi the axis sign is ambiguous; compare the rotations instead.
   at::Tensor near_pi = Rows({0.0, 0.0, kPi, kPi / std::sqrt(2.0), kPi / std::sqrt(2.0), 0.0});
   at::Tensor m = AxisAngleToMatrix(near_pi);
-  EXPECT_LT((AxisAngleToMatrix(MatrixToAxisAngle(m)) - m).abs().max().item<double>(), 1e-9);
+  EXPECT_ALLCLOSE(AxisAngleToMatrix(MatrixToAxisAngle(m)), m, 1e-9, 0.0);
   EXPECT_NEAR(MatrixToAxisAngle(m).norm(2, -1).min().item<double>(), kPi, 1e-9);
 }
 
@@ -77,7 +80,7 @@ TEST(Rotations, SixDRoundTripAndNoise) {
   at::Tensor rot = AxisAngleToMatrix(TestVectors());
   at::Tensor six = MatrixToSixD(rot);
   ASSERT_EQ(six.size(-1), 6);
-  EXPECT_LT((SixDToMatrix(six) - rot).abs().max().item<double>(), 1e-12);
+  EXPECT_ALLCLOSE(SixDToMatrix(six), rot, 1e-12, 0.0);
   // The columns are the first two columns of the matrix.
   EXPECT_TRUE(at::allclose(six.slice(-1, 0, 3), rot.select(-1, 0)));
   EXPECT_TRUE(at::allclose(six.slice(-1, 3, 6), rot.select(-1, 1)));
@@ -86,8 +89,8 @@ TEST(Rotations, SixDRoundTripAndNoise) {
   at::Tensor noisy = six * 1.7 + 0.02 * at::randn_like(six);
   at::Tensor r2 = SixDToMatrix(noisy);
   at::Tensor should_be_i = at::matmul(r2.transpose(-1, -2), r2);
-  EXPECT_LT((should_be_i - at::eye(3, at::kDouble)).abs().max().item<double>(), 1e-12);
-  EXPECT_LT((at::linalg_det(r2) - 1).abs().max().item<double>(), 1e-12);
+  EXPECT_ALLCLOSE(should_be_i, at::eye(3, at::kDouble).expand_as(should_be_i), 1e-12, 0.0);
+  EXPECT_ALLCLOSE(at::linalg_det(r2), at::ones({r2.size(0)}, at::kDouble), 1e-12, 0.0);
   EXPECT_LT(GeodesicDistance(rot, r2).max().item<double>(), 0.05);
   EXPECT_GT(GeodesicDistance(rot, r2).max().item<double>(), 1e-4);  // the noise did something
 }
@@ -101,11 +104,11 @@ TEST(Rotations, GeodesicDistanceIsTheAngle) {
       at::tensor({0.0, 1e-8, 1e-4, 0.3, 1.0, 2.0, 3.0, kPi - 1e-7, kPi}, at::kDouble);
   at::Tensor other = at::matmul(base, AxisAngleToMatrix(axis * angle.unsqueeze(1)));
   at::Tensor d = GeodesicDistance(base, other);
-  EXPECT_LT((d - angle).abs().max().item<double>(), 1e-7);
+  EXPECT_ALLCLOSE(d, angle, 1e-7, 0.0);
   // acos((tr - 1) / 2) agrees away from the ends.
   at::Tensor tr = at::matmul(base.transpose(-1, -2), other).diagonal(0, -2, -1).sum(-1);
   at::Tensor ref = at::acos(((tr - 1) / 2).clamp(-1, 1));
-  EXPECT_LT((d - ref).slice(0, 3, 7).abs().max().item<double>(), 1e-9);
+  EXPECT_ALLCLOSE(d.slice(0, 3, 7), ref.slice(0, 3, 7), 1e-9, 0.0);
 }
 
 TEST(Rotations, GeodesicGradientsFiniteAtZeroAndPi) {
@@ -129,18 +132,17 @@ TEST(Rotations, EulerAngles) {
   at::Tensor pyr =
       (at::rand({32, 3}, at::kDouble) * 2 - 1) * at::tensor({1.4, 3.0, 3.0}, at::kDouble);
   at::Tensor m = EulerToMatrix(pyr);
-  EXPECT_LT((MatrixToEuler(m) - pyr).abs().max().item<double>(), 1e-10);
+  EXPECT_ALLCLOSE(MatrixToEuler(m), pyr, 1e-10, 0.0);
   // Single-axis angles are rotations about x (pitch), y (yaw), z (roll).
   at::Tensor e = Rows({0.4, 0.0, 0.0, 0.0, 0.4, 0.0, 0.0, 0.0, 0.4});
   at::Tensor axes = at::eye(3, at::kDouble) * 0.4;
-  EXPECT_LT((EulerToMatrix(e) - at::linalg_matrix_exp(SkewRef(axes))).abs().max().item<double>(),
-            1e-12);
+  EXPECT_ALLCLOSE(EulerToMatrix(e), at::linalg_matrix_exp(SkewRef(axes)), 1e-12, 0.0);
   // Composition order: R = Ry(yaw) Rx(pitch) Rz(roll).
   at::Tensor one = at::tensor({0.2, -0.5, 0.7}, at::kDouble);
   at::Tensor want = at::matmul(at::matmul(at::linalg_matrix_exp(SkewRef(Rows({0.0, -0.5, 0.0})))[0],
                                           at::linalg_matrix_exp(SkewRef(Rows({0.2, 0.0, 0.0})))[0]),
                                at::linalg_matrix_exp(SkewRef(Rows({0.0, 0.0, 0.7})))[0]);
-  EXPECT_LT((EulerToMatrix(one) - want).abs().max().item<double>(), 1e-12);
+  EXPECT_ALLCLOSE(EulerToMatrix(one), want, 1e-12, 0.0);
 }
 
 TEST(Rotations, BadShapesThrow) {

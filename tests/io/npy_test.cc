@@ -18,6 +18,7 @@ namespace ethead::io {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 const char* kDtypes[] = {"float16", "float32", "float64", "int8", "int16",
@@ -58,8 +59,7 @@ void ExpectBitEqual(const at::Tensor& got, const at::Tensor& want, const std::st
 class NpyTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    std::string out;
-    ASSERT_EQ(RunPython("io/io_reference.py", "write-npy " + dir_.path(), &out), 0) << out;
+    ASSERT_TRUE(Succeeded(RunPython("io/io_reference.py", "write-npy " + dir_.path())));
   }
   TempDir dir_;
 };
@@ -92,8 +92,7 @@ TEST_F(NpyTest, NumpyReadsWhatWeWrote) {
   }
   WriteNpz(dir_ / "ours_stored.npz", all, /*compress=*/false);
   WriteNpz(dir_ / "ours_deflated.npz", all, /*compress=*/true);
-  std::string out;
-  EXPECT_EQ(RunPython("io/io_reference.py", "check-npy " + dir_.path(), &out), 0) << out;
+  EXPECT_TRUE(Succeeded(RunPython("io/io_reference.py", "check-npy " + dir_.path())));
 }
 
 TEST(Npz, EqualArraysGiveByteIdenticalFiles) {
@@ -137,8 +136,7 @@ TEST(NpyErrors, MissingFileAndBadArchive) {
         }
       },
       Error);
-  std::string out;
-  ASSERT_EQ(RunPython("io/io_reference.py", "write-bad " + dir.path(), &out), 0) << out;
+  ASSERT_TRUE(Succeeded(RunPython("io/io_reference.py", "write-bad " + dir.path())));
   try {
     ReadNpz(dir / "not_zip.npz");
     FAIL();

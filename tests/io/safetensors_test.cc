@@ -16,6 +16,7 @@ namespace ethead::io {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 void ExpectBytes(const at::Tensor& t, const std::string& raw, const std::string& what) {
@@ -26,11 +27,8 @@ void ExpectBytes(const at::Tensor& t, const std::string& raw, const std::string&
 
 TEST(SafeTensors, ReadsIndependentWriterBitExactly) {
   TempDir dir;
-  std::string out;
-  ASSERT_EQ(RunPython("io/io_reference.py",
-                      "write-st " + (dir / "ref.safetensors") + " " + dir.path(), &out),
-            0)
-      << out;
+  ASSERT_TRUE(Succeeded(
+      RunPython("io/io_reference.py", "write-st " + (dir / "ref.safetensors") + " " + dir.path())));
   SafeTensorsFile f(dir / "ref.safetensors");
   EXPECT_EQ(f.metadata().at("source"), "io_reference.py");
   const std::vector<std::pair<std::string, at::ScalarType>> want = {
@@ -67,16 +65,14 @@ TEST(SafeTensors, TensorsAliasTheMappingAndOutliveTheFile) {
 
 TEST(SafeTensors, IndependentReaderReadsWhatWeWrote) {
   TempDir dir;
-  std::string out;
-  ASSERT_EQ(RunPython("io/io_reference.py", "write-npy " + dir.path(), &out), 0) << out;
+  ASSERT_TRUE(Succeeded(RunPython("io/io_reference.py", "write-npy " + dir.path())));
   TensorMap m;
   for (const char* dt :
        {"float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8", "bool"}) {
     m[std::string("t.") + dt] = ReadNpy(dir / (std::string(dt) + ".npy"));
   }
   SaveSafeTensors(dir / "ours.safetensors", m, {{"format", "pt"}, {"who", "ethead"}});
-  EXPECT_EQ(RunPython("io/io_reference.py", "check-st " + (dir / "ours.safetensors"), &out), 0)
-      << out;
+  EXPECT_TRUE(Succeeded(RunPython("io/io_reference.py", "check-st " + (dir / "ours.safetensors"))));
   // and round trip, bf16 included
   m["t.bf"] = at::randn({3, 5}).to(at::kBFloat16);
   SaveSafeTensors(dir / "rt.safetensors", m);
@@ -96,8 +92,7 @@ std::string ErrorOf(const std::string& path) {
 
 TEST(SafeTensors, MalformedFilesGiveClearErrors) {
   TempDir dir;
-  std::string out;
-  ASSERT_EQ(RunPython("io/io_reference.py", "write-bad " + dir.path(), &out), 0) << out;
+  ASSERT_TRUE(Succeeded(RunPython("io/io_reference.py", "write-bad " + dir.path())));
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"missing.safetensors", "cannot open"},
       {"short.safetensors", "truncated safetensors file"},

@@ -75,20 +75,16 @@ io::TensorMap Sequence(int64_t t, uint64_t seed, const at::Tensor& shape) {
 class FolderEval : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::temp_directory_path() /
-            ("ethead_folder_eval_" + std::to_string(::getpid()) + "_" +
-             ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(root_);
     fs::create_directories(root_ / "gt");
     fs::create_directories(root_ / "pred");
   }
-  void TearDown() override { fs::remove_all(root_); }
   std::string Gt() const { return (root_ / "gt").string(); }
   std::string Pred() const { return (root_ / "pred").string(); }
   void Write(const std::string& side, const std::string& name, const io::TensorMap& m) {
     io::WriteNpz((root_ / side / (name + ".npz")).string(), m);
   }
-  fs::path root_;
+  ethead::testing::TempDir dir_;
+  fs::path root_{dir_.path()};
 };
 
 Regions TestRegions() { return {at::arange(0, 12, at::kLong), at::arange(10, 30, at::kLong)}; }

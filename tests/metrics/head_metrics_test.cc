@@ -7,6 +7,7 @@
 
 #include <cmath>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/metrics/evaluator.h"
 #include "ethead/metrics/kinetic.h"
@@ -50,10 +51,8 @@ TEST(GaussianFilter, MatchesScipyForAllLengths) {
       const auto y = GaussianFilter1d(xv, sigma, 4.0);
       const auto ref = testing::RunReference(
           "gaussian", {{"x", x}, {"sigma", at::tensor(sigma)}, {"truncate", at::tensor(4.0)}});
-      const at::Tensor want = ref.at("y");
-      for (int64_t i = 0; i < n; ++i) {
-        EXPECT_NEAR(y[i], want[i].item<double>(), 1e-12) << "n=" << n << " i=" << i;
-      }
+      // float64 both: rtol about one float64 rounding unit.
+      EXPECT_ALLCLOSE(ToTensor(y), ref.at("y"), 1e-12, 1e-15) << "n=" << n << " sigma=" << sigma;
     }
   }
 }

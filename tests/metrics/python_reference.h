@@ -4,30 +4,22 @@
 #ifndef ETHEAD_TESTS_METRICS_PYTHON_REFERENCE_H_
 #define ETHEAD_TESTS_METRICS_PYTHON_REFERENCE_H_
 
-#include <unistd.h>
-
-#include <cstdlib>
 #include <string>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/io/npy.h"
 
 namespace ethead::testing {
 
+// Throws (naming the command, with its output) when the reference fails.
 inline io::TensorMap RunReference(const std::string& mode, const io::TensorMap& inputs) {
-  char dir[] = "/tmp/ethead_metrics_ref_XXXXXX";
-  ETHEAD_CHECK(mkdtemp(dir) != nullptr, "cannot make a temporary folder");
-  const std::string in = std::string(dir) + "/in.npz", out = std::string(dir) + "/out.npz";
-  io::WriteNpz(in, inputs, /*compress=*/false);
-  const std::string cmd = StrCat(ETHEAD_PYTHON, " ", ETHEAD_SOURCE_DIR,
-                                 "/tests/metrics/reference.py ", mode, " ", in, " ", out);
-  const int rc = std::system(cmd.c_str());
-  ETHEAD_CHECK(rc == 0, "reference failed (", rc, "): ", cmd);
-  io::TensorMap result = io::ReadNpz(out);
-  std::remove(in.c_str());
-  std::remove(out.c_str());
-  rmdir(dir);
-  return result;
+  TempDir dir;
+  io::WriteNpz(dir / "in.npz", inputs, /*compress=*/false);
+  const CommandResult r =
+      RunPython("metrics/reference.py", mode + " " + (dir / "in.npz") + " " + (dir / "out.npz"));
+  ETHEAD_CHECK(r.ok(), "reference failed (", r.exit_code, "): ", r.command, "\n", r.output);
+  return io::ReadNpz(dir / "out.npz");
 }
 
 }  // namespace ethead::testing

@@ -15,6 +15,7 @@ namespace ethead::nn {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 void AddState(io::TensorMap& m, const std::string& prefix, const torch::nn::Module& mod) {
@@ -22,12 +23,9 @@ void AddState(io::TensorMap& m, const std::string& prefix, const torch::nn::Modu
   for (const auto& b : mod.named_buffers()) m[prefix + b.key()] = b.value().detach();
 }
 
-void ExpectClose(const at::Tensor& got, const at::Tensor& want, const std::string& what,
-                 double atol = 2e-5) {
-  ASSERT_EQ(got.sizes(), want.sizes()) << what;
-  const double err = (got - want).abs().max().item<double>();
-  EXPECT_LE(err, atol) << what;
-}
+// float32 against float32 PyTorch: |got - want| <= atol + rtol |want|, rtol
+// about one float32 rounding unit.
+constexpr double kAtol = 2e-5, kRtol = 1e-7;
 
 TEST(Nn, MatchesPyTorchModules) {
   torch::manual_seed(3);
@@ -79,22 +77,26 @@ TEST(Nn, MatchesPyTorchModules) {
   AddState(in, "temb.", *temb);
   TempDir dir;
   io::WriteNpz(dir / "in.npz", in);
-  std::string log;
-  ASSERT_EQ(RunPython("nn/nn_reference.py", (dir / "in.npz") + " " + (dir / "out.npz"), &log), 0)
-      << log;
+  ASSERT_TRUE(
+      Succeeded(RunPython("nn/nn_reference.py", (dir / "in.npz") + " " + (dir / "out.npz"))));
   io::TensorMap want = io::ReadNpz(dir / "out.npz");
 
   torch::NoGradGuard no_grad;
-  ExpectClose(self_attn(x, x, x, causal, pad), want.at("self"), "self-attention");
-  ExpectClose(cross_attn(x, mem, mem, align), want.at("cross"), "cross-attention");
-  ExpectClose(cross_attn(x, mem, mem, additive), want.at("cross_add"), "additive mask");
-  ExpectClose(post(x, mem, causal, align, pad), want.at("post"), "post-LN decoder");
-  ExpectClose(pre(x, mem, causal, align, pad), want.at("pre"), "pre-LN decoder");
-  ExpectClose(mlp(x), want.at("mlp"), "mlp");
-  ExpectClose(ada(x, cond), want.at("ada_seq"), "AdaLN per sequence");
-  ExpectClose(ada(x, cond_frames), want.at("ada_frame"), "AdaLN per frame");
-  ExpectClose(temb->pe, want.at("pe"), "sinusoidal table", 1e-5);
-  ExpectClose(temb(steps), want.at("temb"), "timestep embedding");
+  EXPECT_ALLCLOSE(self_attn(x, x, x, causal, pad), want.at("self"), kAtol, kRtol)
+      << "self-attention";
+  EXPECT_ALLCLOSE(cross_attn(x, mem, mem, align), want.at("cross"), kAtol, kRtol)
+      << "cross-attention";
+  EXPECT_ALLCLOSE(cross_attn(x, mem, mem, additive), want.at("cross_add"), kAtol, kRtol)
+      << "additive mask";
+  EXPECT_ALLCLOSE(post(x, mem, causal, align, pad), want.at("post"), kAtol, kRtol)
+      << "post-LN decoder";
+  EXPECT_ALLCLOSE(pre(x, mem, causal, align, pad), want.at("pre"), kAtol, kRtol)
+      << "pre-LN decoder";
+  EXPECT_ALLCLOSE(mlp(x), want.at("mlp"), kAtol, kRtol) << "mlp";
+  EXPECT_ALLCLOSE(ada(x, cond), want.at("ada_seq"), kAtol, kRtol) << "AdaLN per sequence";
+  EXPECT_ALLCLOSE(ada(x, cond_frames), want.at("ada_frame"), kAtol, kRtol) << "AdaLN per frame";
+  EXPECT_ALLCLOSE(temb->pe, want.at("pe"), 1e-5, kRtol) << "sinusoidal table";
+  EXPECT_ALLCLOSE(temb(steps), want.at("temb"), kAtol, kRtol) << "timestep embedding";
 }
 
 TEST(Nn, AlignmentMaskIsolatesFrames) {
@@ -128,7 +130,8 @@ TEST(Nn, AlignedCrossAttentionIsTheMaskedOne) {
   attn->eval();
   torch::NoGradGuard no_grad;
   const at::Tensor x = at::randn({3, T, E}), mem = at::randn({3, T, E});
-  ExpectClose(attn->ForwardAligned(mem), attn(x, mem, mem, AlignmentMask(T)), "one layer", 1e-6);
+  EXPECT_ALLCLOSE(attn->ForwardAligned(mem), attn(x, mem, mem, AlignmentMask(T)), 1e-6, kRtol)
+      << "one layer";
 
   auto layer = TransformerDecoderLayerOptions(E, 4).dim_feedforward(32).dropout(0.1);
   TransformerDecoder masked(layer, 2), aligned(layer, 2, /*final_norm=*/false,
@@ -137,8 +140,9 @@ TEST(Nn, AlignedCrossAttentionIsTheMaskedOne) {
   masked->eval();
   aligned->eval();
   const at::Tensor pad = at::arange(T).ge(T - 2).unsqueeze(0).expand({3, T});
-  ExpectClose(aligned->forward(x, mem, {}, {}, pad),
-              masked->forward(x, mem, {}, AlignmentMask(T), pad), "decoder", 1e-5);
+  EXPECT_ALLCLOSE(aligned->forward(x, mem, {}, {}, pad),
+                  masked->forward(x, mem, {}, AlignmentMask(T), pad), 1e-5, kRtol)
+      << "decoder";
   EXPECT_THROW(aligned->forward(x, mem, {}, AlignmentMask(T)), Error);
   EXPECT_THROW(aligned->forward(x, mem.narrow(1, 0, T - 1)), Error);
 

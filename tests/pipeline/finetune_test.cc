@@ -19,6 +19,7 @@ namespace {
 
 using ethead::testing::RunPython;
 using ethead::testing::SourcePath;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 const std::string kWavLM = "tests/backbones/fixtures/wavlm_group_postln.safetensors";
@@ -50,8 +51,7 @@ io::TensorMap Published(const std::string& model, const std::string& weights) {
 
 TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
   TempDir dir;
-  std::string log;
-  ASSERT_EQ(RunPython("train/make_clips.py", dir.Path("data") + " 6 3 1.5 2.5", &log), 0) << log;
+  ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir.Path("data") + " 6 3 1.5 2.5")));
   RunConfig c = FineTuneConfig();
   TrainOptions o;
   o.data = dir.Path("data");
@@ -133,8 +133,7 @@ TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
 
 TEST(FineTune, ErrorsNameTheProblem) {
   TempDir dir;
-  std::string log;
-  ASSERT_EQ(RunPython("train/make_clips.py", dir.Path("data") + " 2 3 1.5 2.0", &log), 0) << log;
+  ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir.Path("data") + " 2 3 1.5 2.0")));
   RunConfig c = FineTuneConfig();
   c.model.features.content = "mel";
   c.model.features.emotion = "prosody";

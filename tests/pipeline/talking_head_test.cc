@@ -21,15 +21,14 @@ namespace ethead::pipeline {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 class PipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    std::string log;
-    ASSERT_EQ(RunPython("train/make_clips.py", dir_->Path("data") + " 6 5 1.0 3.2", &log), 0)
-        << log;
+    ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir_->Path("data") + " 6 5 1.0 3.2")));
     train::RunConfig c = ethead::testing::TinyRunConfig();
     c.train.steps = 3;
     train::TrainOptions o;
@@ -173,14 +172,12 @@ void CheckAgainstEagerReference(const std::string& run, const std::string& devic
                                         {"lengths", sp.lengths},
                                         {"face", out.face.cpu()},
                                         {"head", out.head.cpu()}});
-    std::string log;
-    const int rc = ethead::testing::RunCommand(
+    const ethead::testing::CommandResult r = ethead::testing::RunCommand(
         std::string(ETHEAD_PYTHON) + " " +
-            ethead::testing::SourcePath("tools/bench/eager_reference.py") + " check " + ck + " " +
-            dir.Path("case.npz") + " --device " + device + " " + c.flags,
-        &log);
-    EXPECT_EQ(rc, 0) << c.sampler << " on " << device << ":\n" << log;
-    std::printf("%s", log.c_str());
+        ethead::testing::SourcePath("tools/bench/eager_reference.py") + " check " + ck + " " +
+        dir.Path("case.npz") + " --device " + device + " " + c.flags);
+    EXPECT_TRUE(Succeeded(r)) << c.sampler << " on " << device;
+    std::printf("%s", r.output.c_str());
   }
 }
 

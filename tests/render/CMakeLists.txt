@@ -1,5 +1,4 @@
 ethead_add_test(render_test SOURCES render_test.cc DEPS ethead::render ethead::flame)
-target_include_directories(render_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/flame)
 find_package(OpenCV REQUIRED COMPONENTS core videoio imgcodecs)
 target_link_libraries(render_test PRIVATE ${OpenCV_LIBS})
 target_include_directories(render_test PRIVATE ${OpenCV_INCLUDE_DIRS})

@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/regions.h"
@@ -15,10 +16,14 @@
 #include "ethead/flame/synthetic.h"
 #include "ethead/render/mesh_renderer.h"
 #include "ethead/render/preview.h"
-#include "test_util.h"
 
 namespace ethead::render {
 namespace {
+
+using ethead::testing::CommandResult;
+using ethead::testing::RunCommand;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
 
 struct Scene {
   flame::FlameModel model;
@@ -136,19 +141,17 @@ TEST(MeshRenderer, ProjectionMatchesTheRenderedSilhouette) {
 
 TEST(Preview, VideoWithAudioAndStill) {
   const Scene& s = GetScene();
-  testing::TempDir tmp;
+  TempDir tmp;
   // One second of a 440 Hz tone, written by Python's wave module.
-  int rc = 0;
   const std::string wav = tmp.Path("tone.wav");
-  std::string log = testing::RunCommand(
+  CommandResult r = RunCommand(
       std::string(ETHEAD_PYTHON) +
-          " -c \"import wave,numpy as np; x=(0.3*np.sin(2*np.pi*440*np.arange(16000)/16000)*32767)"
-          ".astype('<i2'); w=wave.open('" +
-          wav +
-          "','wb'); w.setnchannels(1); w.setsampwidth(2); w.setframerate(16000); "
-          "w.writeframes(x.tobytes()); w.close()\"",
-      &rc);
-  ASSERT_EQ(rc, 0) << log;
+      " -c \"import wave,numpy as np; x=(0.3*np.sin(2*np.pi*440*np.arange(16000)/16000)*32767)"
+      ".astype('<i2'); w=wave.open('" +
+      wav +
+      "','wb'); w.setnchannels(1); w.setsampwidth(2); w.setframerate(16000); "
+      "w.writeframes(x.tobytes()); w.close()\"");
+  ASSERT_TRUE(Succeeded(r));
   PreviewOptions opts;
   opts.size = 96;
   opts.view = View::kBoth;
@@ -166,10 +169,9 @@ TEST(Preview, VideoWithAudioAndStill) {
   while (cap.read(m)) ++frames;
   EXPECT_EQ(frames, s.verts.size(0));
   if (FfmpegAvailable()) {
-    log = testing::RunCommand("ffprobe -v error -show_entries stream=codec_type -of csv=p=0 " + out,
-                              &rc);
-    EXPECT_NE(log.find("audio"), std::string::npos) << log;
-    EXPECT_NE(log.find("video"), std::string::npos) << log;
+    r = RunCommand("ffprobe -v error -show_entries stream=codec_type -of csv=p=0 " + out);
+    EXPECT_NE(r.output.find("audio"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("video"), std::string::npos) << r.output;
   }
   // No temporary files are left beside the output.
   int entries = 0;
@@ -180,33 +182,28 @@ TEST(Preview, VideoWithAudioAndStill) {
   // The CLI end to end: model and sequence files in, video and PNG out.
   flame::WriteSyntheticFlame(tmp.Path("synth"), 0);
   flame::WriteFlameSequence(tmp.Path("seq.npz"), s.seq);
-  log = testing::RunCommand(std::string(ETHEAD_CLI) + " render --quiet --flame " +
-                                tmp.Path("synth/model.npz") + " --input " + tmp.Path("seq.npz") +
-                                " --output " + tmp.Path("cli.mp4") + " --size 64 --view side" +
-                                " --still " + tmp.Path("still.png") + " --still-frame 4",
-                            &rc);
-  ASSERT_EQ(rc, 0) << log;
+  r = RunCommand(std::string(ETHEAD_CLI) + " render --quiet --flame " +
+                 tmp.Path("synth/model.npz") + " --input " + tmp.Path("seq.npz") + " --output " +
+                 tmp.Path("cli.mp4") + " --size 64 --view side" + " --still " +
+                 tmp.Path("still.png") + " --still-frame 4");
+  ASSERT_TRUE(Succeeded(r));
   cv::Mat still = cv::imread(tmp.Path("still.png"));
   EXPECT_EQ(still.cols, 64);
   EXPECT_EQ(still.rows, 64);
   EXPECT_TRUE(std::filesystem::file_size(tmp.Path("cli.mp4")) > 1000);
   // Without ffmpeg on the PATH: a silent video and a warning that says so.
-  log =
-      testing::RunCommand("env PATH=/nonexistent " + std::string(ETHEAD_CLI) + " render --flame " +
-                              tmp.Path("synth/model.npz") + " --input " + tmp.Path("seq.npz") +
-                              " --output " + tmp.Path("silent.mp4") + " --size 32 --audio " + wav,
-                          &rc);
-  ASSERT_EQ(rc, 0) << log;
-  EXPECT_NE(log.find("ffmpeg is not installed"), std::string::npos) << log;
-  EXPECT_NE(log.find("WITHOUT audio"), std::string::npos) << log;
+  r = RunCommand("env PATH=/nonexistent " + std::string(ETHEAD_CLI) + " render --flame " +
+                 tmp.Path("synth/model.npz") + " --input " + tmp.Path("seq.npz") + " --output " +
+                 tmp.Path("silent.mp4") + " --size 32 --audio " + wav);
+  ASSERT_TRUE(Succeeded(r));
+  EXPECT_NE(r.output.find("ffmpeg is not installed"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("WITHOUT audio"), std::string::npos) << r.output;
   EXPECT_TRUE(std::filesystem::exists(tmp.Path("silent.mp4")));
-  log =
-      testing::RunCommand(std::string(ETHEAD_CLI) + " render --flame " +
-                              tmp.Path("synth/model.npz") + " --input " + tmp.Path("seq.npz") +
-                              " --output " + tmp.Path("x.mp4") + " --audio " + tmp.Path("none.wav"),
-                          &rc);
-  EXPECT_NE(rc, 0);
-  EXPECT_NE(log.find("none.wav"), std::string::npos) << log;
+  r = RunCommand(std::string(ETHEAD_CLI) + " render --flame " + tmp.Path("synth/model.npz") +
+                 " --input " + tmp.Path("seq.npz") + " --output " + tmp.Path("x.mp4") +
+                 " --audio " + tmp.Path("none.wav"));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("none.wav"), std::string::npos) << r.output;
 }
 
 }  // namespace

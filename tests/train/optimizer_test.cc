@@ -14,6 +14,7 @@ namespace ethead::train {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 TEST(Optimizer, AdamWAndClippingMatchTorch) {
@@ -43,9 +44,7 @@ TEST(Optimizer, AdamWAndClippingMatchTorch) {
       std::vector<double>{c.lr, c.beta1, c.beta2, c.eps, c.weight_decay, c.grad_clip}, at::kDouble);
   TempDir dir;
   io::WriteNpz(dir / "in.npz", in);
-  std::string log;
-  ASSERT_EQ(RunPython("train/adamw_reference.py", dir / "in.npz " + dir / "out.npz", &log), 0)
-      << log;
+  ASSERT_TRUE(Succeeded(RunPython("train/adamw_reference.py", dir / "in.npz " + dir / "out.npz")));
   const io::TensorMap ref = io::ReadNpz(dir / "out.npz");
 
   AdamW opt(params, c);

@@ -19,6 +19,7 @@ namespace ethead::train {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 namespace fs = std::filesystem;
 
@@ -27,10 +28,8 @@ class TrainTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    std::string log;
-    ASSERT_EQ(RunPython("train/make_clips.py", dir_->Path("train") + " 12 1 1.5 3.0", &log), 0)
-        << log;
-    ASSERT_EQ(RunPython("train/make_clips.py", dir_->Path("val") + " 4 2 1.5 2.5", &log), 0) << log;
+    ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir_->Path("train") + " 12 1 1.5 3.0")));
+    ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir_->Path("val") + " 4 2 1.5 2.5")));
   }
   static void TearDownTestSuite() {
     delete dir_;
@@ -109,9 +108,10 @@ TEST_F(TrainTest, WindowsCarryPrefixPaddingAndShardWithoutOverlap) {
       const at::Tensor exp_norm =
           (all.exp[k].narrow(0, from, 36 - from) - stats.face_mean.narrow(0, 0, 50)) /
           stats.face_std.narrow(0, 0, 50);
-      const at::Tensor diff =
-          (all.face[k].narrow(0, from, 36 - from).narrow(1, 0, 50) - exp_norm).abs().amax(1);
-      EXPECT_LT(diff.masked_select(real).max().item<double>(), 1e-4);
+      // float32 both: rtol about one float32 rounding unit.
+      const at::Tensor rows = real.unsqueeze(1).expand({36 - from, 50});
+      EXPECT_ALLCLOSE(all.face[k].narrow(0, from, 36 - from).narrow(1, 0, 50).masked_select(rows),
+                      exp_norm.masked_select(rows), 1e-4, 1e-7);
       if (all.first[k].item<bool>())  // a first window's prefix is left to the learned start
         EXPECT_EQ(all.face[k].narrow(0, 0, 4).abs().sum().item<double>(), 0.0);
       EXPECT_FALSE(all.padding[k].narrow(0, 0, 4).any().item<bool>());

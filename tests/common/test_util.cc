@@ -1,0 +1,177 @@
+#include "common/test_util.h"
+
+#include <ATen/ATen.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iomanip>
+#include <limits>
+#include <sstream>
+
+namespace ethead::testing {
+
+TempDir::TempDir() {
+  std::string tmpl = (std::filesystem::temp_directory_path() / "ethead-test-XXXXXX").string();
+  path_ = mkdtemp(tmpl.data()) ? tmpl : "";
+  if (path_.empty()) ADD_FAILURE() << "mkdtemp failed";
+}
+
+TempDir::~TempDir() {
+  if (path_.empty()) return;
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
+std::string SourcePath(const std::string& rel) {
+  return std::string(ETHEAD_SOURCE_DIR) + "/" + rel;
+}
+
+CommandResult RunCommand(const std::string& command) {
+  CommandResult r;
+  r.command = command;
+  // Braces, so that the stderr of every part of a compound command is caught.
+  FILE* p = popen(("{ " + command + "\n} 2>&1").c_str(), "r");
+  if (!p) {
+    r.output = "popen failed";
+    return r;
+  }
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
+  const int status = pclose(p);
+  r.exit_code = status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+CommandResult RunPython(const std::string& script, const std::string& args) {
+  return RunCommand(std::string(ETHEAD_PYTHON) + " " + SourcePath("tests/" + script) +
+                    (args.empty() ? "" : " " + args));
+}
+
+::testing::AssertionResult Succeeded(const CommandResult& result) {
+  if (result.ok()) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure()
+         << "`" << result.command << "` exited with " << result.exit_code << ":\n"
+         << result.output;
+}
+
+bool HaveProgram(const std::string& name) {
+  return RunCommand("command -v " + name + " >/dev/null").ok();
+}
+
+namespace {
+
+std::string ShapeString(const std::vector<int64_t>& shape) {
+  std::ostringstream s;
+  s << "[";
+  for (size_t i = 0; i < shape.size(); ++i) s << (i ? ", " : "") << shape[i];
+  s << "]";
+  return s.str();
+}
+
+// The multi-dimensional index of flat element `k` of a row-major `shape`.
+std::string IndexString(int64_t k, const std::vector<int64_t>& shape) {
+  std::vector<int64_t> idx(shape.size());
+  for (size_t d = shape.size(); d-- > 0;) {
+    idx[d] = shape[d] > 0 ? k % shape[d] : 0;
+    k = shape[d] > 0 ? k / shape[d] : 0;
+  }
+  return ShapeString(idx);
+}
+
+std::vector<int64_t> ShapeOf(const at::Tensor& t) {
+  return std::vector<int64_t>(t.sizes().begin(), t.sizes().end());
+}
+
+std::vector<double> ValuesOf(const at::Tensor& t) {
+  const at::Tensor c = t.detach().to(at::kCPU, at::kDouble).contiguous();
+  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
+}
+
+}  // namespace
+
+::testing::AssertionResult AllCloseFlat(const std::vector<double>& actual,
+                                        const std::vector<double>& expected,
+                                        const std::vector<int64_t>& shape, double atol,
+                                        double rtol) {
+  if (!(atol >= 0) || !(rtol >= 0))
+    return ::testing::AssertionFailure()
+           << "AllClose: atol " << atol << " and rtol " << rtol << " must be >= 0";
+  if (actual.size() != expected.size())
+    return ::testing::AssertionFailure()
+           << "AllClose: " << actual.size() << " values against " << expected.size() << " expected";
+  const size_t n = actual.size();
+  double max_abs = 0, max_rel = 0, worst_excess = 0;
+  int64_t worst = -1, outside = 0, nans = 0;
+  for (size_t k = 0; k < n; ++k) {
+    const double a = actual[k], e = expected[k];
+    const double bound = atol + rtol * std::abs(e);
+    double err = 0, excess;
+    bool close;
+    if (std::isnan(a) || std::isnan(e)) {
+      ++nans;
+      close = false;
+      excess = std::numeric_limits<double>::infinity();
+    } else if (!std::isfinite(a) || !std::isfinite(e)) {  // as torch: only equal infinities
+      close = a == e;
+      err = close ? 0 : std::numeric_limits<double>::infinity();
+      excess = close ? -bound : err;
+    } else {
+      err = std::abs(a - e);
+      close = err <= bound;
+      excess = err - bound;
+    }
+    outside += !close;
+    max_abs = std::max(max_abs, err);
+    if (e != 0 && std::isfinite(e)) max_rel = std::max(max_rel, err / std::abs(e));
+    if (worst < 0 || excess > worst_excess) {
+      worst = static_cast<int64_t>(k);
+      worst_excess = excess;
+    }
+  }
+  std::ostringstream m;
+  m << std::setprecision(4) << (outside == 0 ? "all " : "") << (outside == 0 ? n : outside)
+    << " of " << n << " elements " << (outside == 0 ? "within" : "outside")
+    << " |a - e| <= " << atol << " + " << rtol << " * |e| (shape " << ShapeString(shape)
+    << "); max abs error " << max_abs << ", max rel error " << max_rel;
+  if (nans > 0) m << "; " << nans << " NaN element(s)";
+  if (worst >= 0)
+    m << std::setprecision(17) << "; worst at " << IndexString(worst, shape) << ": actual "
+      << actual[worst] << ", expected " << expected[worst];
+  ::testing::AssertionResult r =
+      outside == 0 ? ::testing::AssertionSuccess() : ::testing::AssertionFailure();
+  r << m.str();
+  return r;
+}
+
+::testing::AssertionResult AllClose(const at::Tensor& actual, const at::Tensor& expected,
+                                    double atol, double rtol) {
+  if (!actual.defined() || !expected.defined())
+    return ::testing::AssertionFailure() << "AllClose: an undefined tensor";
+  if (actual.sizes() != expected.sizes())
+    return ::testing::AssertionFailure() << "AllClose: shape " << ShapeString(ShapeOf(actual))
+                                         << " against expected " << ShapeString(ShapeOf(expected));
+  return AllCloseFlat(ValuesOf(actual), ValuesOf(expected), ShapeOf(actual), atol, rtol);
+}
+
+::testing::AssertionResult AllClose(const std::vector<double>& actual,
+                                    const std::vector<double>& expected, double atol, double rtol) {
+  return AllCloseFlat(actual, expected, {static_cast<int64_t>(actual.size())}, atol, rtol);
+}
+
+::testing::AssertionResult AllClose(const std::vector<float>& actual,
+                                    const std::vector<double>& expected, double atol, double rtol) {
+  return AllClose(std::vector<double>(actual.begin(), actual.end()), expected, atol, rtol);
+}
+
+::testing::AssertionResult AllClose(const std::vector<float>& actual,
+                                    const std::vector<float>& expected, double atol, double rtol) {
+  return AllClose(std::vector<double>(actual.begin(), actual.end()),
+                  std::vector<double>(expected.begin(), expected.end()), atol, rtol);
+}
+
+}  // namespace ethead::testing
