@@ -1,4 +1,5 @@
-# Benchmarks: executables that print timings (not tests). See docs/audio.md.
+# Benchmarks: executables that print timings (not tests). What each one measures and how to run
+# it: bench/README.md.
 add_executable(audio_bench audio_bench.cc)
 target_link_libraries(audio_bench PRIVATE ethead::audio ethead::sndfile)
 target_compile_definitions(audio_bench PRIVATE ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
@@ -6,3 +7,6 @@ target_compile_definitions(audio_bench PRIVATE ETHEAD_SOURCE_DIR="${PROJECT_SOUR
 # Speed and full-size parity of the speech backbones. See docs/backbones.md.
 add_executable(backbones_bench backbones_bench.cc)
 target_link_libraries(backbones_bench PRIVATE ethead::backbones)
+# FLAME skinning speed on the CPU or a GPU. See docs/flame.md.
+add_executable(flame_lbs_bench lbs_bench.cc)
+target_link_libraries(flame_lbs_bench PRIVATE ethead::flame)

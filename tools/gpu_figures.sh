@@ -8,7 +8,7 @@
 #   train   configs/talking_head.json (the paper's generators; mel + prosody features in
 #           place of WavLM / emotion2vec, whose weights are not on the host) at batch 64 on
 #           actors 1-7 of an `ethead synth` corpus, validated on actor 8
-#   bench   `ethead bench` (CUDA graphs, bf16, eager) and tools/bench/eager_reference.py
+#   bench   `ethead bench` (CUDA graphs, bf16, eager) and bench/eager_reference.py
 #   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16),
 #           and both with the border blend of 4 frames
 # Environment: TRAIN_STEPS (3000), TRAIN_SECONDS (stop training then and go on from the
@@ -92,7 +92,7 @@ if has bench; then
     echo "$name: $(tr -d '\n ' < "$OUTD/bench_$name.json")"
   done
   CK=$(ls -d "$RUN"/checkpoints/step_* | tail -n 1)
-  "$PY" tools/bench/eager_reference.py bench "$CK" --device cuda --seconds 10 --ddpm-steps 100 \
+  "$PY" bench/eager_reference.py bench "$CK" --device cuda --seconds 10 --ddpm-steps 100 \
       > "$OUTD/bench_pytorch_eager.json"
   echo "pytorch eager: $(tr -d '\n ' < "$OUTD/bench_pytorch_eager.json")"
 fi

@@ -6,5 +6,3 @@ target_compile_definitions(flame_export_test PRIVATE ETHEAD_CLI="$<TARGET_FILE:e
 add_test(NAME flame_convert_test
          COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/convert_flame_test.py
                  ${PROJECT_SOURCE_DIR}/tools/convert_flame.py $<TARGET_FILE:ethead>)
-add_executable(flame_lbs_bench lbs_bench.cc)
-target_link_libraries(flame_lbs_bench PRIVATE ethead::flame)

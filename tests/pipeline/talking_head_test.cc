@@ -120,7 +120,7 @@ double MaxDiffOnRealFrames(const diffusion::GeneratedMotion& a, const diffusion:
   return worst;
 }
 
-// The C++ sampler against tools/bench/eager_reference.py: the same network
+// The C++ sampler against bench/eager_reference.py: the same network
 // written with PyTorch's own modules, the sampler coefficients computed from
 // their formulas, the same noise draws. DDPM over all 500 steps (per-step
 // noise) and DDIM with per-row seeds, on two utterances of different lengths;
@@ -173,9 +173,8 @@ void CheckAgainstEagerReference(const std::string& run, const std::string& devic
                                         {"face", out.face.cpu()},
                                         {"head", out.head.cpu()}});
     const ethead::testing::CommandResult r = ethead::testing::RunCommand(
-        std::string(ETHEAD_PYTHON) + " " +
-        ethead::testing::SourcePath("tools/bench/eager_reference.py") + " check " + ck + " " +
-        dir.Path("case.npz") + " --device " + device + " " + c.flags);
+        std::string(ETHEAD_PYTHON) + " " + ethead::testing::SourcePath("bench/eager_reference.py") +
+        " check " + ck + " " + dir.Path("case.npz") + " --device " + device + " " + c.flags);
     EXPECT_TRUE(Succeeded(r)) << c.sampler << " on " << device;
     std::printf("%s", r.output.c_str());
   }

@@ -8,7 +8,7 @@ feed-forward block, then the AdaLN-modulated output MLP. Weights are random:
 the time does not depend on them. Each configuration is captured as a CUDA
 graph and timed over many replays; at batch 256 the kernels are also profiled.
 
-    python3 tools/bench/step_profile.py [--batches 1 256] [--profile]
+    python3 bench/step_profile.py [--batches 1 256] [--profile]
 
 Modes: fp32; bf16 (autocast with the linear weights already bf16, as the C++
 bf16 graph runs them); pure_bf16 (every tensor bf16, for comparison); tf32

@@ -317,7 +317,7 @@ def bench(args):
         sync()
         return frames / ((time.perf_counter() - t0) * scale)
 
-    out = {"implementation": "eager PyTorch (tools/bench/eager_reference.py)",
+    out = {"implementation": "eager PyTorch (bench/eager_reference.py)",
            "device": str(dev), "torch": torch.__version__, "seconds": args.seconds,
            "bf16": args.bf16}
     T = g.schedule["num_steps"]
