@@ -27,3 +27,16 @@ if(ETHEAD_WITH_ESPEAK)
   set_tests_properties(cli.synth PROPERTIES PASS_REGULAR_EXPRESSION "synth_cli_test: ok"
                        ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
 endif()
+# ethead prep 3d: the cache's contents against torchaudio and the clips' pitch, and train --cache
+# against the same run computing the features on load (tests/cli/prep_test.py).
+add_test(NAME cli.prep_3d
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/prep_test.py ${_ethead}
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.prep_3d PROPERTIES PASS_REGULAR_EXPRESSION "prep_test: ok"
+                     ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+# ethead bench: the JSON of a quick CPU run (tests/cli/bench_test.py).
+add_test(NAME cli.bench
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/bench_test.py ${_ethead}
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.bench PROPERTIES PASS_REGULAR_EXPRESSION "bench_test: ok"
+                     ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
