@@ -7,6 +7,7 @@
 
 #include <cmath>
 
+#include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/data/speech_synth.h"
 #include "ethead/data/synthetic_corpus.h"
@@ -56,8 +57,12 @@ TEST(Visemes, BlendIsTheDominanceFormula) {
       {0.46, 0.70, a.dominance, a.targets[0].jaw},
       {0.70, 1.2, 0.5, rest},
       {1.2, 11.2, 0.5, rest}};
-  for (int n = 0; n < 30; ++n)
-    EXPECT_NEAR(tracks[n].jaw, Blend(segs, n / 25.0, 0.040), 1e-6) << "frame " << n;
+  std::vector<double> jaw, want;
+  for (int n = 0; n < 30; ++n) {
+    jaw.push_back(tracks[n].jaw);
+    want.push_back(Blend(segs, n / 25.0, 0.040));
+  }
+  EXPECT_ALLCLOSE(jaw, want, 1e-6, 1e-15);  // float64 both: rtol about one rounding unit
   // Inside the closure the lips are nearly closed, inside the vowel open.
   EXPECT_LT(tracks[11].jaw, 0.05);  // t = 0.44
   EXPECT_GT(tracks[15].jaw, 0.2);   // t = 0.60

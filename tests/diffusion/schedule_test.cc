@@ -68,12 +68,15 @@ TEST(Schedule, DdimWithEtaOneOnAllStepsIsDdpm) {
   dc.eta = 1.0;
   auto a = MakeSamplerSteps(sched, SamplerConfig{}), b = MakeSamplerSteps(sched, dc);
   ASSERT_EQ(a.size(), b.size());
+  std::vector<double> ca, cb;  // (c_xt, c_x0, c_noise) of every step
   for (size_t i = 0; i < a.size(); ++i) {
     EXPECT_EQ(a[i].t, b[i].t);
-    EXPECT_NEAR(a[i].c_xt, b[i].c_xt, 1e-9) << a[i].t;
-    EXPECT_NEAR(a[i].c_x0, b[i].c_x0, 1e-9) << a[i].t;
-    EXPECT_NEAR(a[i].c_noise, b[i].c_noise, 1e-9) << a[i].t;
+    ca.insert(ca.end(), {a[i].c_xt, a[i].c_x0, a[i].c_noise});
+    cb.insert(cb.end(), {b[i].c_xt, b[i].c_x0, b[i].c_noise});
   }
+  // float64 both: rtol about one float64 rounding unit.
+  EXPECT_TRUE(
+      ethead::testing::AllCloseFlat(ca, cb, {static_cast<int64_t>(a.size()), 3}, 1e-9, 1e-15));
 }
 
 TEST(Schedule, OracleDenoiserRecoversTheSample) {
