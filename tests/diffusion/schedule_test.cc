@@ -15,20 +15,21 @@ namespace ethead::diffusion {
 namespace {
 
 using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 TEST(Schedule, CosineMatchesReferenceFormula) {
   TempDir dir;
-  std::string log;
-  ASSERT_EQ(RunPython("diffusion/schedule_reference.py", (dir / "ref.npz") + " 500", &log), 0)
-      << log;
+  ASSERT_TRUE(Succeeded(RunPython("diffusion/schedule_reference.py", (dir / "ref.npz") + " 500")));
   io::TensorMap ref = io::ReadNpz(dir / "ref.npz");
   NoiseSchedule sched;  // the paper's default: cosine, 500 steps
   EXPECT_EQ(sched.num_timesteps(), 500);
   EXPECT_TRUE(at::allclose(sched.betas(), ref.at("betas"), 1e-12, 1e-12));
   EXPECT_TRUE(at::allclose(sched.alpha_bars(), ref.at("alpha_bars"), 1e-10, 1e-12));
-  for (int64_t t = 0; t <= 500; ++t)
-    EXPECT_NEAR(sched.posterior_std(t), ref.at("posterior_std")[t].item<double>(), 1e-12) << t;
+  std::vector<double> posterior_std;
+  for (int64_t t = 0; t <= 500; ++t) posterior_std.push_back(sched.posterior_std(t));
+  // float64 both: rtol about one float64 rounding unit.
+  EXPECT_ALLCLOSE(at::tensor(posterior_std, at::kDouble), ref.at("posterior_std"), 1e-12, 1e-15);
   EXPECT_DOUBLE_EQ(sched.alpha_bar(0), 1.0);
   EXPECT_LT(sched.alpha_bar(500), 1e-3);
 
@@ -67,12 +68,15 @@ TEST(Schedule, DdimWithEtaOneOnAllStepsIsDdpm) {
   dc.eta = 1.0;
   auto a = MakeSamplerSteps(sched, SamplerConfig{}), b = MakeSamplerSteps(sched, dc);
   ASSERT_EQ(a.size(), b.size());
+  std::vector<double> ca, cb;  // (c_xt, c_x0, c_noise) of every step
   for (size_t i = 0; i < a.size(); ++i) {
     EXPECT_EQ(a[i].t, b[i].t);
-    EXPECT_NEAR(a[i].c_xt, b[i].c_xt, 1e-9) << a[i].t;
-    EXPECT_NEAR(a[i].c_x0, b[i].c_x0, 1e-9) << a[i].t;
-    EXPECT_NEAR(a[i].c_noise, b[i].c_noise, 1e-9) << a[i].t;
+    ca.insert(ca.end(), {a[i].c_xt, a[i].c_x0, a[i].c_noise});
+    cb.insert(cb.end(), {b[i].c_xt, b[i].c_x0, b[i].c_noise});
   }
+  // float64 both: rtol about one float64 rounding unit.
+  EXPECT_TRUE(
+      ethead::testing::AllCloseFlat(ca, cb, {static_cast<int64_t>(a.size()), 3}, 1e-9, 1e-15));
 }
 
 TEST(Schedule, OracleDenoiserRecoversTheSample) {

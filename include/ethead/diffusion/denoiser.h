@@ -111,7 +111,7 @@ class DenoiserImpl : public torch::nn::Cloneable<DenoiserImpl> {
   // (L, L) bool, true = masked: the diagonal mask the decoder's aligned
   // cross-attention realises (motion frame i reads speech frame i). A buffer,
   // so checkpoints carry it for PyTorch's nn.TransformerDecoder (memory_mask;
-  // tools/bench/eager_reference.py) and for DiffPoseTalk-style code.
+  // bench/eager_reference.py) and for DiffPoseTalk-style code.
   at::Tensor alignment_mask;
   nn::TransformerDecoder decoder{nullptr};
   nn::AdaLayerNorm emotion_norm{nullptr};      // decoder output modulated by emotion
