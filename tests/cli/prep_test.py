@@ -65,6 +65,8 @@ try:
     assert features["fps"] == 25, features
 
     mel_cfg = json.load(open(os.path.join(src, "configs/features.json")))["mel"]
+    # The model's front end is the one configs/features.json describes (its defaults).
+    assert features["front_end"]["mel"] == mel_cfg, features["front_end"]
     assert (mel_cfg["mel_scale"], mel_cfg["window"], mel_cfg["norm"]) == ("htk", "hann", None)
     torch.set_num_threads(1)
     mel = torchaudio.transforms.MelSpectrogram(
