@@ -5,7 +5,7 @@
 #include <cstdio>
 
 #include "commands.h"
-#include "ethead/core/args.h"
+#include "ethead/core/config_args.h"
 #include "ethead/core/error.h"
 #ifdef ETHEAD_WITH_ESPEAK
 #include "ethead/data/synthetic_corpus.h"
@@ -20,8 +20,6 @@ namespace ethead::tools {
 
 int SynthMain(int argc, char** argv) {
   std::string output;
-  int64_t speakers = 4, sentences = 6, seed = 0, video_size = 224;
-  bool video = false;
   ArgParser args("ethead synth",
                  "ethead synth --output <folder> [--speakers K] [--sentences S] [--seed N] "
                  "[--video]",
@@ -31,30 +29,28 @@ int SynthMain(int argc, char** argv) {
                  "(lips, jaw), the emotion and F0 (brows, head). The same seed gives "
                  "byte-identical files. See docs/synthetic-corpus.md.");
   args.AddString("output", &output, "corpus folder (replaced if it holds an earlier corpus)", true);
-  args.AddInt("speakers", &speakers, "speakers (RAVDESS actors 01..K), 1..24; default 4");
-  args.AddInt("sentences", &sentences, "sentences in the text pool, 2..24; default 6");
-  args.AddInt("seed", &seed, "seed (default 0)");
-  args.AddFlag("video", &video, "also render videos/<clip>.mp4 (needs the renderer)");
-  args.AddInt("video-size", &video_size, "video pixels (square), default 224");
+#ifdef ETHEAD_WITH_ESPEAK
+  ConfigArgs<data::SyntheticCorpusConfig> cfg(args, "corpus config JSON (the keys below)");
+  cfg.Option("speakers", "speakers", "speakers (RAVDESS actors 01..K), 1..24");
+  cfg.Option("sentences", "sentences", "sentences in the text pool, 2..24");
+  cfg.Option("seed", "seed", "seed");
+  cfg.Flag("video", "video", true, "also render videos/<clip>.mp4 (needs the renderer)");
+  cfg.Option("video-size", "video_size", "video pixels (square)");
+#endif
   args.SetEpilog(
       "examples:\n"
       "  ethead synth --output data/synth\n"
       "  ethead synth --output data/synth-big --speakers 8 --sentences 12 --seed 1 --video\n");
   if (!args.Parse(argc, argv)) return 0;
 #ifndef ETHEAD_WITH_ESPEAK
-  (void)speakers, (void)sentences, (void)seed, (void)video, (void)video_size;
   ETHEAD_FAIL(
       "this build has no synthetic corpus generator: libespeak-ng was not found at configure "
       "time (Debian: apt-get install libespeak-ng-dev, then reconfigure)");
 #else
-  data::SyntheticCorpusConfig config;
-  config.speakers = speakers;
-  config.sentences = sentences;
-  config.seed = seed;
+  data::SyntheticCorpusConfig config = cfg.Resolve();
   config.threads = at::get_num_threads();  // the common --threads option
-  config.video = video;
-  config.video_size = video_size;
-  config.Validate();
+  const bool video = config.video;
+  const int64_t video_size = config.video_size;
   data::ClipVideoWriter writer;
 #ifdef ETHEAD_WITH_RENDER
   flame::FlameModel model;
@@ -72,6 +68,7 @@ int SynthMain(int argc, char** argv) {
     };
   }
 #else
+  (void)video_size;
   ETHEAD_CHECK(!video,
                "--video needs the preview renderer, which this build lacks (configure with "
                "EGL, OpenGL and OpenCV: -DETHEAD_WITH_RENDER=ON)");

@@ -8,6 +8,7 @@
 #include "ethead/backbones/wavlm.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
+#include "ethead/core/rates.h"
 
 namespace ethead::backbones {
 
@@ -86,9 +87,9 @@ io::TensorMap Embedder::Embed(const float* signal, int64_t n) const {
   at::Tensor chosen = impl_->Chosen(states, last);  // (1, T, C) or (L + 1, T, C)
   io::TensorMap result;
   if (impl_->e2v) result["utterance"] = (o.layer == "all" ? last : chosen)[0].mean(0).cpu();
-  if (o.fps > 0) chosen = AlignToMotion(chosen, n, 16000.0, o.fps);
+  if (o.fps > 0) chosen = AlignToMotion(chosen, n, kSpeechRate, o.fps);
   result["features"] = (o.layer == "all" ? chosen : chosen[0]).contiguous().cpu();
-  result["frame_rate"] = at::scalar_tensor(o.fps > 0 ? o.fps : 16000.0 / 320.0, at::kDouble);
+  result["frame_rate"] = at::scalar_tensor(o.fps > 0 ? o.fps : kSpeechRate / 320.0, at::kDouble);
   result["num_samples"] = at::scalar_tensor(n, at::kLong);
   return result;
 }

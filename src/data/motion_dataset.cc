@@ -13,6 +13,7 @@
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
 #include "ethead/core/random.h"
+#include "ethead/core/rates.h"
 #include "ethead/data/protocols.h"
 #include "ethead/flame/rotations.h"
 #include "ethead/flame/sequence.h"
@@ -99,12 +100,13 @@ std::vector<MotionClip> LoadClips(const std::string& root,
       const flame::FlameSequence seq = flame::ReadFlameSequence(f.motion);
       ETHEAD_CHECK(std::abs(seq.fps - featurizer.config().fps) < 1e-6, "motion at ", seq.fps,
                    " fps, the features at ", featurizer.config().fps);
-      const std::vector<float> signal = audio::LoadAudio(f.audio, 16000);
+      const std::vector<float> signal = audio::LoadAudio(f.audio, kSpeechRate);
       const int64_t n = static_cast<int64_t>(signal.size());
-      const int64_t frames = backbones::MotionFrames(n, 16000.0, seq.fps);
+      const int64_t frames = backbones::MotionFrames(n, kSpeechRate, seq.fps);
       ETHEAD_CHECK(std::abs(seq.frames() - frames) <= 1, "the motion has ", seq.frames(),
-                   " frames but its audio '", f.audio, "' lasts ", n / 16000.0, " s = ", frames,
-                   " frames at ", seq.fps, " fps");
+                   " frames but its audio '", f.audio, "' lasts ",
+                   n / static_cast<double>(kSpeechRate), " s = ", frames, " frames at ", seq.fps,
+                   " fps");
       c.exp = FitFrames(seq.exp.to(at::kFloat), frames);
       c.jaw = FitFrames(seq.jaw.to(at::kFloat), frames);
       c.neck = FitFrames(seq.neck.to(at::kFloat), frames);
@@ -144,7 +146,7 @@ int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
   Progress progress("prep 3d", static_cast<int64_t>(files.size()), "clips");
   for (const auto& f : files) {
     WithContext("clip '" + f.audio + "'", [&] {
-      const std::vector<float> signal = audio::LoadAudio(f.audio, 16000);
+      const std::vector<float> signal = audio::LoadAudio(f.audio, kSpeechRate);
       model::SpeechFeatureFrames sf =
           featurizer.Compute(signal.data(), static_cast<int64_t>(signal.size()));
       const fs::path out = fs::path(cache) / (f.name + ".npz");
@@ -276,7 +278,7 @@ WindowBatch WindowSampler::Next(int64_t batch) {
     neck.push_back(c.neck.index_select(0, index));
     if (c.audio.defined()) {
       // Audio of the L slots: 640 samples per frame at 25 fps, zeros outside.
-      const int64_t spf = 16000 / 25, total = c.audio.size(0);
+      const auto spf = static_cast<int64_t>(kSpeechRate / kMotionFps), total = c.audio.size(0);
       at::Tensor a = at::zeros({l * spf}, at::kFloat);
       const int64_t s0 = from * spf;
       const int64_t lo = std::max<int64_t>(s0, 0), hi = std::min<int64_t>(s0 + l * spf, total);

@@ -1,11 +1,12 @@
 // Command-line options bound to config keys (core/config_args.h) and the
 // batch commands' job loop (core/jobs.h).
+#include "ethead/core/config_args.h"
+
 #include <gtest/gtest.h>
 
 #include <string>
 #include <vector>
 
-#include "ethead/core/config_args.h"
 #include "ethead/core/error.h"
 #include "ethead/core/jobs.h"
 

@@ -11,10 +11,12 @@
 #include <string>
 #include <vector>
 
+#include "ethead/core/rates.h"
+
 namespace ethead::audio {
 
 // The rate the front end, the speech backbones and the models work at (Hz).
-inline constexpr int kSpeechRate = 16000;
+using ethead::kSpeechRate;
 
 // What the file held before conversion.
 struct AudioFileInfo {

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "ethead/core/rates.h"
+
 namespace ethead::audio {
 
 // A dense row-major float matrix: rows() x cols(), element (r, c) at
@@ -32,7 +34,7 @@ inline constexpr int kDefaultHopLength = 160;
 // The JSON object `mel` of configs/features.json; names and defaults as
 // torchaudio.transforms.MelSpectrogram's arguments.
 struct MelConfig {
-  int sample_rate = 16000;
+  int sample_rate = kSpeechRate;
   int n_fft = 512;
   int win_length = 400;  // <= n_fft; the window is centred in the n_fft frame
   int hop_length = kDefaultHopLength;

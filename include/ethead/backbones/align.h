@@ -11,18 +11,20 @@
 
 #include <cstdint>
 
+#include "ethead/core/rates.h"
+
 namespace ethead::backbones {
 
 // round(samples / sample_rate * fps); throws for non-positive rates.
-int64_t MotionFrames(int64_t samples, double sample_rate = 16000.0, double fps = 25.0);
+int64_t MotionFrames(int64_t samples, double sample_rate = kSpeechRate, double fps = kMotionFps);
 
 // features (B, T, C) -> (B, frames, C), linear with align_corners. T == 1
 // repeats the frame; frames must be >= 1. Differentiable, no host sync.
 at::Tensor ResampleFrames(const at::Tensor& features, int64_t frames);
 
 // Both steps for a clip of `samples` audio samples: (B, T, C) -> (B, MotionFrames, C).
-at::Tensor AlignToMotion(const at::Tensor& features, int64_t samples, double sample_rate = 16000.0,
-                         double fps = 25.0);
+at::Tensor AlignToMotion(const at::Tensor& features, int64_t samples,
+                         double sample_rate = kSpeechRate, double fps = 25.0);
 
 }  // namespace ethead::backbones
 

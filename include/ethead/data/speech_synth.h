@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "ethead/core/rates.h"
 #include "ethead/data/visemes.h"
 
 namespace ethead::data {
@@ -31,7 +32,7 @@ struct VoiceSettings {
 
 struct SynthesizedSpeech {
   std::vector<float> audio;  // (N,) mono at sample_rate, in [-1, 1]
-  int sample_rate = 16000;
+  int sample_rate = kSpeechRate;
   std::vector<PhonemeSegment> phonemes;  // contiguous, times in seconds, lead included
 };
 
@@ -42,7 +43,7 @@ struct SynthesizedSpeech {
 // the last one extended to the end. Throws ethead::Error for an unknown
 // voice, missing espeak-ng data or an empty result.
 SynthesizedSpeech SynthesizeSpeech(const std::string& ssml, const VoiceSettings& voice,
-                                   int sample_rate = 16000, double lead_s = 0.15,
+                                   int sample_rate = kSpeechRate, double lead_s = 0.15,
                                    double trail_s = 0.15);
 
 // The version string of the linked libespeak-ng (for manifests).

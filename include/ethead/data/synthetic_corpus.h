@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "ethead/core/rates.h"
 #include "ethead/data/speech_synth.h"
 #include "ethead/data/visemes.h"
 #include "ethead/flame/sequence.h"
@@ -34,7 +35,7 @@
 namespace ethead::data {
 
 inline constexpr double kCorpusFps = 25.0;
-inline constexpr int kCorpusSampleRate = 16000;
+inline constexpr int kCorpusSampleRate = kSpeechRate;
 inline constexpr int kMaxSpeakers = 24;  // RAVDESS's actor field
 
 // The built-in sentences (short, rich in bilabials and open vowels; '|' marks

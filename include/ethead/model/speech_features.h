@@ -27,6 +27,7 @@
 
 #include "ethead/audio/features.h"
 #include "ethead/core/config.h"
+#include "ethead/core/rates.h"
 
 namespace ethead::backbones {
 class Embedder;
@@ -41,7 +42,7 @@ struct SpeechFeatureConfig {
   std::string emotion2vec_weights;      // .safetensors
   std::string wavlm_layer = "last";     // hidden state: "last" or an index
   std::string emotion2vec_layer = "last";
-  double fps = 25.0;
+  double fps = kMotionFps;
   // The audio front end of the "mel" and "prosody" sources (the keys of
   // configs/features.json). Its Mel frames must divide the motion frames
   // evenly: mel_stack() of them make one motion frame.
