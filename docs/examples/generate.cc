@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
     ethead::pipeline::InferenceOptions options;
     options.device = "cpu";
     options.sampler.kind = "ddim";  // 10 steps; the paper's sampler is the default "ddpm"
-    options.sampler.steps = 10;
+    options.sampler.sampling_steps = 10;
     ethead::pipeline::TalkingHead head(argv[1], options);
     const ethead::pipeline::InferenceResult result = head.GenerateFile(argv[2]);
     ethead::flame::WriteFlameSequence(argv[3], result.sequence);

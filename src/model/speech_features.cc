@@ -28,8 +28,8 @@ int64_t MelRow(int64_t t, int64_t k, double fps, double mel_rate, int64_t rows) 
 
 void CheckUtterance(const float* signal, int64_t n, const std::string& origin) {
   audio::CheckSignal(signal, n, origin);
-  ETHEAD_CHECK(n >= kMinSamples, origin, ": too short (", n, " samples at 16 kHz; at least ",
-               kMinSamples, " (25 ms) needed)");
+  ETHEAD_CHECK(n >= kMinSamples, origin, ": too short (", n, " samples at 16 kHz; the speech ",
+               "backbones' receptive field of ", kMinSamples, " samples (25 ms) is the least)");
 }
 
 std::vector<float> LoadUtterance(const std::string& path) {
@@ -54,14 +54,13 @@ void SpeechFeatureConfig::Validate() const {
   ETHEAD_CHECK(front_end.mel.sample_rate == audio::kSpeechRate,
                "front_end.mel.sample_rate: ", "the models take ", audio::kSpeechRate,
                " Hz audio, got ", front_end.mel.sample_rate);
-  const double stack = front_end.mel.sample_rate / (front_end.mel.hop_length * fps);
-  ETHEAD_CHECK(stack >= 1 && std::abs(stack - std::round(stack)) < 1e-9,
-               "front_end.mel.hop_length: ", front_end.mel.hop_length, " samples at ",
-               front_end.mel.sample_rate, " Hz give ", stack,
-               " front-end frames per motion frame at fps ", fps, "; it must be a whole number");
+  ETHEAD_CHECK(mel_stack() >= 1, "front_end.mel.hop_length: ", front_end.mel.hop_length,
+               " samples at ", front_end.mel.sample_rate, " Hz give fewer than one front-end ",
+               "frame per motion frame at fps ", fps);
 }
 
 int64_t SpeechFeatureConfig::mel_stack() const {
+  // The nearest whole number of front-end frames: exactly 4 at the defaults.
   return std::llround(front_end.mel.sample_rate / (front_end.mel.hop_length * fps));
 }
 

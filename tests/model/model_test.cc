@@ -75,8 +75,12 @@ TEST(SpeechFeatures, TheMelStackFollowsTheFrontEndsHop) {
       for (int64_t b = 0; b < 40; ++b)
         ASSERT_EQ(out.content[t][k * 40 + b].item<float>(), ref.mel(row, b)) << t << " " << k;
     }
-  // A hop that does not divide the motion frame is refused, naming the key.
+  // A hop that does not divide the motion frame rounds: 16000 / 240 / 25 = 2.67 -> 3.
   c.front_end.mel.hop_length = 240;
+  c.Validate();
+  EXPECT_EQ(c.mel_stack(), 3);
+  // Fewer than one front-end frame per motion frame is refused, naming the key.
+  c.front_end.mel.hop_length = 1600;
   EXPECT_NE(ErrorOf([&] { c.Validate(); }).find("front_end.mel.hop_length"), std::string::npos);
   c.front_end.mel.hop_length = 160;
   c.front_end.mel.sample_rate = 8000;

@@ -1,4 +1,5 @@
-ethead_add_test(pipeline_test SOURCES talking_head_test.cc finetune_test.cc DEPS ethead::pipeline)
+ethead_add_test(pipeline_test SOURCES talking_head_test.cc finetune_test.cc
+                DEPS ethead::pipeline ethead::train ethead::backbones)
 # The installed library and its CMake package: docs/examples built against it and run.
 add_test(NAME pipeline.install_example
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR}

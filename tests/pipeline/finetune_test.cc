@@ -73,7 +73,7 @@ TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
   const auto wavlm = Published("wavlm", kWavLM), e2v = Published("emotion2vec", kEmotion2vec);
   int64_t trained = 0, fixed = 0;
   for (const auto& [name, t] : wavlm) {
-    const bool moved = changed(wavlm, kContentBackbonePrefix, name);
+    const bool moved = changed(wavlm, model::kContentBackbonePrefix, name);
     if (name.rfind("feature_extractor.", 0) == 0) {
       EXPECT_FALSE(moved) << "the convolutional feature extractor stays fixed: " << name;
       ++fixed;
@@ -84,13 +84,14 @@ TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
   }
   for (const auto& [name, t] : e2v) {
     if (name.rfind("blocks.", 0) != 0) {
-      EXPECT_FALSE(changed(e2v, kEmotionBackbonePrefix, name)) << name;
+      EXPECT_FALSE(changed(e2v, model::kEmotionBackbonePrefix, name)) << name;
       ++fixed;
     } else if (name.rfind("blocks.2.", 0) == 0 && name.find("weight") != std::string::npos) {
-      EXPECT_TRUE(changed(e2v, kEmotionBackbonePrefix, name)) << "the last block trains: " << name;
+      EXPECT_TRUE(changed(e2v, model::kEmotionBackbonePrefix, name))
+          << "the last block trains: " << name;
       ++trained;
     } else if (name.rfind("blocks.0.", 0) == 0) {
-      EXPECT_FALSE(changed(e2v, kEmotionBackbonePrefix, name)) << "blocks before it do not";
+      EXPECT_FALSE(changed(e2v, model::kEmotionBackbonePrefix, name)) << "blocks before it do not";
     }
   }
   EXPECT_GT(trained, 10);

@@ -1,4 +1,4 @@
-"""Writes a small folder of 3D clips in the DESIGN.md format for the training
+"""Writes a small folder of 3D clips in the docs/design.md format for the training
 tests: <out>/Actor_AA/<RAVDESS name>.wav (16 kHz, a voiced tone whose
 loudness and pitch move) and .npz (exp, jaw, neck, shape, fps = 25) whose
 jaw and first expression follow the loudness and whose head nods slowly.

@@ -1,5 +1,5 @@
 // Frame-rate alignment between the speech backbones (50 Hz) and the motion
-// rate (25 fps, DESIGN.md). The number of motion frames of a clip is
+// rate (25 fps, docs/design.md). The number of motion frames of a clip is
 // round(duration * fps) with duration = samples / sample_rate (halves round
 // away from zero), whatever the backbone produced; features are resampled to
 // exactly that many frames by linear interpolation with align_corners, so the

@@ -1,5 +1,5 @@
 // The 3D training data of the talking-head generators: FLAME sequences in the
-// DESIGN.md format (<clip>.npz with exp, jaw, neck, shape, fps next to
+// docs/design.md format (<clip>.npz with exp, jaw, neck, shape, fps next to
 // <clip>.wav) gathered from folder trees, their speech features (computed on
 // load or read from an `ethead prep 3d` cache), the normalisation statistics
 // of the network's motion space, and random training windows.

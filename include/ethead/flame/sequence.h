@@ -1,4 +1,4 @@
-// FLAME parameter sequences on disk (DESIGN.md: <clip>.npz with exp [T,50],
+// FLAME parameter sequences on disk (docs/design.md: <clip>.npz with exp [T,50],
 // jaw [T,3], neck [T,3] axis-angle radians, shape [100], fps) and what is
 // made from them: the mesh of every frame, and its export as one .npy or a
 // folder of .obj / .ply files.

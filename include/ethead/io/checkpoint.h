@@ -1,4 +1,4 @@
-// Checkpoint folders (DESIGN.md, "File formats"):
+// Checkpoint folders (docs/design.md, "File formats"):
 //   <dir>/model.safetensors   parameters and buffers, reference key names
 //   <dir>/optimizer.safetensors  optimiser state (absent for inference-only)
 //   <dir>/config.json         the resolved configuration that built the model

@@ -44,8 +44,7 @@ struct SpeechFeatureConfig {
   std::string emotion2vec_layer = "last";
   double fps = kMotionFps;
   // The audio front end of the "mel" and "prosody" sources (the keys of
-  // configs/features.json). Its Mel frames must divide the motion frames
-  // evenly: mel_stack() of them make one motion frame.
+  // configs/features.json). mel_stack() of its frames make one motion frame.
   audio::FeatureConfig front_end;
   template <typename V>
   void Fields(V& v) {
@@ -59,8 +58,8 @@ struct SpeechFeatureConfig {
     v("front_end", front_end);
   }
   void Validate() const;
-  // Front-end frames per motion frame: sample_rate / hop_length / fps (4 at
-  // 16 kHz, a 160-sample hop and 25 fps).
+  // Front-end frames per motion frame: sample_rate / hop_length / fps,
+  // rounded (4 at 16 kHz, a 160-sample hop and 25 fps); at least 1.
   int64_t mel_stack() const;
   bool uses_backbones() const { return content == "wavlm" || emotion == "emotion2vec"; }
 };

@@ -1,5 +1,5 @@
 // The inference facade: a trained checkpoint on a device turning speech into
-// FLAME sequences (DESIGN.md, "File formats"). Audio at any rate is resampled
+// FLAME sequences (docs/design.md, "File formats"). Audio at any rate is resampled
 // to 16 kHz; the speech features are computed once per utterance; the two
 // generators sample every 32-frame window conditioned on the last 4 frames
 // before it, with windows of many utterances batched into one denoiser call
