@@ -1,11 +1,94 @@
 #include "ethead/core/config.h"
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
 namespace ethead {
+namespace {
+
+// The deepest nesting of arrays and objects accepted in JSON text (config
+// files, --set values, safetensors headers). Real configs nest 3 or 4 levels;
+// the bound keeps hostile input (100000 '[') away from nlohmann's recursive
+// serializer and copy, which would overflow the stack.
+constexpr size_t kMaxJsonDepth = 64;
+// Values and user text quoted in error messages are cut to about this many
+// characters: a message never holds a whole file or a whole --set value.
+constexpr size_t kMaxQuoted = 200;
+
+// `s` itself when short, else its start and how much was left out.
+std::string Abbrev(const std::string& s) {
+  if (s.size() <= kMaxQuoted) return s;
+  return s.substr(0, kMaxQuoted) + "... (" + std::to_string(s.size() - kMaxQuoted) +
+         " more characters)";
+}
+
+// Appends the compact JSON of `j` to `out`, stopping soon after `out` reaches
+// kMaxQuoted characters, and below kMaxJsonDepth levels, so that neither a
+// huge nor a deep value is serialized whole.
+void DumpBounded(const Json& j, size_t depth, std::string& out) {
+  if (out.size() > kMaxQuoted) return;
+  if (depth >= kMaxJsonDepth) {
+    out += "...";
+    return;
+  }
+  if (j.is_array() || j.is_object()) {
+    out += j.is_array() ? '[' : '{';
+    bool first = true;
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      if (out.size() > kMaxQuoted) return;
+      if (!first) out += ',';
+      first = false;
+      if (j.is_object()) out += Abbrev(Json(it.key()).dump()) + ":";
+      DumpBounded(*it, depth + 1, out);
+    }
+    out += j.is_array() ? ']' : '}';
+  } else {
+    out += Abbrev(j.dump());
+  }
+}
+
+// A JSON value for an error message: compact, cut after about kMaxQuoted
+// characters.
+std::string QuoteJson(const Json& j) {
+  std::string out;
+  DumpBounded(j, 0, out);
+  if (out.size() > kMaxQuoted) {
+    out.resize(kMaxQuoted);
+    out += "...";
+  }
+  return out;
+}
+
+// Throws when JSON text nests arrays and objects deeper than kMaxJsonDepth:
+// counts brackets outside strings and comments, before nlohmann sees it.
+void CheckNesting(const std::string& text, const std::string& origin) {
+  size_t depth = 0;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (c == '"') {
+      for (++i; i < text.size() && text[i] != '"'; ++i)
+        if (text[i] == '\\') ++i;
+    } else if (c == '/' && i + 1 < text.size() && text[i + 1] == '/') {
+      i = text.find('\n', i);
+      if (i == std::string::npos) break;
+    } else if (c == '/' && i + 1 < text.size() && text[i + 1] == '*') {
+      i = text.find("*/", i + 2);
+      if (i == std::string::npos) break;
+      ++i;
+    } else if (c == '[' || c == '{') {
+      ETHEAD_CHECK(++depth <= kMaxJsonDepth, origin, ": JSON nests arrays and objects deeper than ",
+                   kMaxJsonDepth, " levels (the limit), at byte ", i);
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    }
+  }
+}
+
+}  // namespace
 
 Json ParseJson(const std::string& text, const std::string& origin) {
+  CheckNesting(text, origin);
   try {
     return Json::parse(text, nullptr, /*allow_exceptions=*/true,
                        /*ignore_comments=*/true);
@@ -23,7 +106,7 @@ Json ParseJson(const std::string& text, const std::string& origin) {
     std::string what = e.what();
     auto pos = what.find("syntax error");
     ETHEAD_FAIL(origin, ": malformed JSON at line ", line, ", column ", col, ": ",
-                pos == std::string::npos ? what : what.substr(pos));
+                Abbrev(pos == std::string::npos ? what : what.substr(pos)));
   }
 }
 
@@ -60,11 +143,11 @@ std::string JsonTypeName(const Json& j) {
 namespace {
 void MergeAt(Json& base, const Json& user, const std::string& path, const std::string& origin) {
   ETHEAD_CHECK(user.is_object(), origin, ": '", path.empty() ? "<root>" : path,
-               "' must be an object, got ", JsonTypeName(user), " ", user.dump());
+               "' must be an object, got ", JsonTypeName(user), " ", QuoteJson(user));
   for (auto it = user.begin(); it != user.end(); ++it) {
     const std::string key = path.empty() ? it.key() : path + "." + it.key();
     auto b = base.find(it.key());
-    ETHEAD_CHECK(b != base.end(), origin, ": unknown config key '", key, "'");
+    ETHEAD_CHECK(b != base.end(), origin, ": unknown config key '", Abbrev(key), "'");
     if (b->is_object() && it->is_object()) {
       MergeAt(*b, *it, key, origin);
     } else {
@@ -80,10 +163,11 @@ void MergeJson(Json& base, const Json& user, const std::string& origin) {
 
 void ApplyOverride(Json& config, const std::string& assignment) {
   auto eq = assignment.find('=');
-  ETHEAD_CHECK(eq != std::string::npos && eq > 0, "--set '", assignment,
-               "': expected key.sub=value");
+  const std::string origin = "--set '" + Abbrev(assignment) + "'";
+  ETHEAD_CHECK(eq != std::string::npos && eq > 0, origin, ": expected key.sub=value");
   const std::string key = assignment.substr(0, eq);
   const std::string text = assignment.substr(eq + 1);
+  CheckNesting(text, origin);
   Json value;
   try {
     value = Json::parse(text);
@@ -97,8 +181,8 @@ void ApplyOverride(Json& config, const std::string& assignment) {
     size_t dot = key.find('.', start);
     std::string part = key.substr(start, dot == std::string::npos ? dot : dot - start);
     walked += (walked.empty() ? "" : ".") + part;
-    ETHEAD_CHECK(node->is_object() && node->contains(part), "--set '", assignment,
-                 "': unknown config key '", walked, "'");
+    ETHEAD_CHECK(node->is_object() && node->contains(part), origin, ": unknown config key '",
+                 Abbrev(walked), "'");
     node = &(*node)[part];
     if (dot == std::string::npos) break;
     start = dot + 1;
@@ -113,14 +197,14 @@ void JsonReader::CheckNoUnknownKeys() const {
     if (!known_.count(it.key())) {
       std::string known;
       for (const auto& k : known_) known += (known.empty() ? "" : ", ") + k;
-      ETHEAD_FAIL("unknown config key '", Join(it.key().c_str()), "' (known: ", known, ")");
+      ETHEAD_FAIL("unknown config key '", Abbrev(Join(it.key().c_str())), "' (known: ", known, ")");
     }
   }
 }
 
 void ThrowTypeError(const std::string& path, const char* expected, const Json& got) {
-  ETHEAD_FAIL("config key '", path, "' expects ", expected, ", got ", JsonTypeName(got), " ",
-              got.dump());
+  ETHEAD_FAIL("config key '", Abbrev(path), "' expects ", expected, ", got ", JsonTypeName(got),
+              " ", QuoteJson(got));
 }
 
 }  // namespace detail

@@ -120,5 +120,56 @@ TEST(Config, ValidationAndMalformedJson) {
   EXPECT_NE(msg.find("cannot open config file"), std::string::npos) << msg;
 }
 
+// 100000 levels, far past the documented limit of 64 (no real config nests
+// more than 4). Unbounded, nlohmann's recursive serializer (and the message
+// that quoted the value whole) overflowed the stack on such input.
+TEST(Config, DeeplyNestedInputIsAnErrorNotACrash) {
+  const size_t n = 100000;
+  const std::string arrays(n, '[');
+  std::string objects;
+  for (size_t i = 0; i < n; ++i) objects += "{\"a\":";
+  objects += "1" + std::string(n, '}');
+  auto expect_depth_error = [](const std::string& msg, const std::string& origin) {
+    EXPECT_NE(msg.find(origin), std::string::npos) << msg.substr(0, 500);
+    EXPECT_NE(msg.find("deeper than 64 levels"), std::string::npos) << msg.substr(0, 500);
+    EXPECT_LT(msg.size(), 1000u) << msg.substr(0, 500);
+  };
+  for (const std::string& text : {arrays, objects})
+    expect_depth_error(ErrorOf([&] { ParseJson(text, "test input"); }), "test input");
+  TempDir dir;
+  io::WriteFileAtomic(dir / "deep.json", objects);
+  expect_depth_error(ErrorOf([&] { LoadJsonFile(dir / "deep.json"); }), "deep.json");
+  expect_depth_error(ErrorOf([&] { ResolveConfig<Outer>(dir / "deep.json", {}); }), "deep.json");
+  expect_depth_error(ErrorOf([&] { ResolveConfig<Outer>("", {"dims=" + arrays}); }),
+                     "--set 'dims=[[[");
+  Json j = ToJson(Outer{});
+  expect_depth_error(ErrorOf([&] { ApplyOverride(j, "mel=" + objects); }), "--set 'mel={");
+  // Brackets inside strings and comments do not count; 64 levels still parse.
+  EXPECT_NO_THROW(ParseJson("{\"s\": \"" + arrays + "\"} // " + arrays, "x"));
+  EXPECT_NO_THROW(ParseJson(std::string(64, '[') + std::string(64, ']'), "x"));
+  expect_depth_error(ErrorOf([&] { ParseJson(std::string(65, '[') + std::string(65, ']'), "x"); }),
+                     "x: JSON nests");
+}
+
+TEST(Config, LongValuesInMessagesAreCut) {
+  Json big = Json::array();
+  for (int i = 0; i < 10000; ++i) big.push_back(i);
+  std::string msg = ErrorOf([&] { ResolveConfig<Outer>("", {"mel=" + big.dump()}); });
+  EXPECT_NE(msg.find("'mel' expects object, got array [0,1,2,3"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("..."), std::string::npos) << msg;
+  EXPECT_LT(msg.size(), 800u) << msg;
+  TempDir dir;
+  io::WriteFileAtomic(dir / "arr.json", big.dump());
+  msg = ErrorOf([&] { ResolveConfig<Outer>(dir / "arr.json", {}); });
+  EXPECT_NE(msg.find("must be an object, got array [0,1,2,3"), std::string::npos) << msg;
+  EXPECT_LT(msg.size(), 800u) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {std::string(5000, 'k') + "=1"}); });
+  EXPECT_NE(msg.find("unknown config key 'kkkk"), std::string::npos) << msg;
+  EXPECT_LT(msg.size(), 1000u) << msg;
+  msg = ErrorOf([&] { ResolveConfig<Outer>("", {"name=[\"" + std::string(5000, 'x') + "\"]"}); });
+  EXPECT_NE(msg.find("'name' expects string, got array [\"xxx"), std::string::npos) << msg;
+  EXPECT_LT(msg.size(), 800u) << msg;
+}
+
 }  // namespace
 }  // namespace ethead
