@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 #include <fstream>
 
@@ -113,13 +114,23 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
     info.dtype = v["dtype"].get<std::string>();
     const auto& entry = WithContext(tw, [&]() -> const DtypeEntry& { return Lookup(info.dtype); });
     ETHEAD_CHECK(v["shape"].is_array(), tw, ": shape is not an array");
-    uint64_t numel = 1;
+    // Element count and byte size with overflow checks, as the reference
+    // implementation does (checked_mul, ValidationOverflow): unchecked,
+    // shape [2^32, 2^32] wraps to 0 elements and matches an empty span.
+    uint64_t numel = 1, nbytes = 0;
     for (const auto& d : v["shape"]) {
       ETHEAD_CHECK(d.is_number_unsigned() || (d.is_number_integer() && d.get<int64_t>() >= 0), tw,
                    ": shape entries must be non-negative integers");
-      info.shape.push_back(d.get<int64_t>());
-      numel *= d.get<uint64_t>();
+      const uint64_t n = d.get<uint64_t>();
+      ETHEAD_CHECK(n <= static_cast<uint64_t>(INT64_MAX), tw, ": shape entry ", n,
+                   " is past the largest int64");
+      info.shape.push_back(static_cast<int64_t>(n));
+      ETHEAD_CHECK(!__builtin_mul_overflow(numel, n, &numel) && numel <= uint64_t{INT64_MAX}, tw,
+                   ": shape ", v["shape"].dump(), " has more elements than int64 counts");
     }
+    ETHEAD_CHECK(!__builtin_mul_overflow(numel, static_cast<uint64_t>(entry.size), &nbytes), tw,
+                 ": shape ", v["shape"].dump(), " of ", info.dtype,
+                 " needs more bytes than 64 bits count");
     const Json& off = v["data_offsets"];
     ETHEAD_CHECK(off.is_array() && off.size() == 2 && off[0].is_number_unsigned() &&
                      off[1].is_number_unsigned(),
@@ -129,8 +140,8 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
     ETHEAD_CHECK(info.begin <= info.end && info.end <= data_size, tw, ": data_offsets [",
                  info.begin, ", ", info.end, ") out of range of the ", data_size,
                  "-byte data block");
-    ETHEAD_CHECK(info.end - info.begin == numel * entry.size, tw, ": data_offsets span ",
-                 info.end - info.begin, " bytes but shape and dtype need ", numel * entry.size);
+    ETHEAD_CHECK(info.end - info.begin == nbytes, tw, ": data_offsets span ", info.end - info.begin,
+                 " bytes but shape and dtype need ", nbytes);
     order.emplace_back(info.begin, name);
     infos_[name] = std::move(info);
   }

@@ -113,5 +113,30 @@ TEST(SafeTensors, MalformedFilesGiveClearErrors) {
   EXPECT_THROW(f.Get("b"), Error);
 }
 
+// A header alone, with 0 data bytes. The reference implementation
+// (huggingface/safetensors) computes the element count with checked_mul and
+// refuses these with ValidationOverflow: 2^32 * 2^32 elements wrap to 0 in
+// 64 bits, 2^62 float32 elements need 2^64 bytes (wrapping to 0 too).
+TEST(SafeTensors, ShapeWhoseSizeOverflowsIsRefused) {
+  TempDir dir;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {R"({"x":{"dtype":"F32","shape":[4294967296,4294967296],"data_offsets":[0,0]}})",
+       "more elements than int64 counts"},
+      {R"({"x":{"dtype":"F32","shape":[4294967296,1073741824],"data_offsets":[0,0]}})",
+       "needs more bytes"},
+      {R"({"x":{"dtype":"U8","shape":[18446744073709551615,0],"data_offsets":[0,0]}})",
+       "past the largest int64"},
+  };
+  int k = 0;
+  for (const auto& [header, needle] : cases) {
+    const std::string file = "overflow" + std::to_string(k++) + ".safetensors";
+    const uint64_t n = header.size();
+    WriteFileAtomic(dir / file, std::string(reinterpret_cast<const char*>(&n), 8) + header);
+    const std::string msg = ErrorOf(dir / file);
+    EXPECT_NE(msg.find(needle), std::string::npos) << file << ": " << msg;
+    EXPECT_NE(msg.find(file + "' tensor 'x'"), std::string::npos) << file << ": " << msg;
+  }
+}
+
 }  // namespace
 }  // namespace ethead::io
