@@ -4,8 +4,11 @@
 #include <zip.h>
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
+#include <cstdio>
 #include <cstring>
-#include <regex>
+#include <limits>
 
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
@@ -27,12 +30,79 @@ const DtypeInfo kDtypes[] = {
     {'i', 8, at::kLong}, {'u', 1, at::kByte},  {'b', 1, at::kBool},
 };
 
+// NumPy's unsigned integers wider than a byte are read into the signed type of
+// their size and then widened, so that every op works on them: uint16 ->
+// int32 and uint32 -> int64 are exact (a FLAME model.npz written straight from
+// the pkl has uint32 faces); uint64 -> int64 is exact up to 2^63 - 1, and a
+// larger value is an error. Writing keeps the signed types.
+struct WideUnsigned {
+  int size;
+  at::ScalarType storage;  // same size, signed: the bytes as read
+  at::ScalarType result;
+};
+const WideUnsigned kWideUnsigned[] = {
+    {2, at::kShort, at::kInt}, {4, at::kInt, at::kLong}, {8, at::kLong, at::kLong}};
+
+constexpr char kSupported[] = "float16/32/64, int8/16/32/64, uint8/16/32/64, bool";
+
+// CRC-32 as zip (and zlib's crc32()) computes it: reflected polynomial
+// 0xEDB88320, initial value and final xor 0xFFFFFFFF.
+uint32_t Crc32(const std::string& data) {
+  static const std::array<uint32_t, 256> kTable = [] {
+    std::array<uint32_t, 256> t{};
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  uint32_t c = 0xFFFFFFFFu;
+  for (unsigned char b : data) c = kTable[(c ^ b) & 0xFF] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+std::string Hex32(uint32_t v) {
+  char buf[16];
+  std::snprintf(buf, sizeof(buf), "0x%08x", v);
+  return buf;
+}
+
+// The dimensions of a shape tuple: "()", "(7,)", "(3, 4)". Like numpy, refuses
+// entries that are not non-negative integers; also ones past int64.
+std::vector<int64_t> ParseShape(const std::string& text, const std::string& origin) {
+  ETHEAD_CHECK(text.size() >= 2 && text.front() == '(' && text.back() == ')', origin,
+               ": malformed shape in .npy header: ", text);
+  std::vector<int64_t> shape;
+  const std::string inner = text.substr(1, text.size() - 2);
+  size_t start = 0;
+  while (start <= inner.size()) {
+    size_t comma = inner.find(',', start);
+    if (comma == std::string::npos) comma = inner.size();
+    std::string tok = inner.substr(start, comma - start);
+    tok.erase(0, tok.find_first_not_of(' '));
+    tok.erase(tok.find_last_not_of(' ') + 1);
+    const bool last = comma == inner.size();
+    if (tok.empty() && last) break;  // "()" or the trailing comma of "(7,)"
+    ETHEAD_CHECK(!tok.empty() && tok.find_first_not_of("0123456789") == std::string::npos, origin,
+                 ": .npy shape ", text, " has dimension '", tok, "', not a non-negative integer");
+    int64_t d = 0;
+    for (char c : tok)
+      ETHEAD_CHECK(!__builtin_mul_overflow(d, int64_t{10}, &d) &&
+                       !__builtin_add_overflow(d, int64_t{c - '0'}, &d),
+                   origin, ": .npy shape ", text, " has dimension ", tok,
+                   ", past the largest int64");
+    shape.push_back(d);
+    start = comma + 1;
+  }
+  return shape;
+}
+
 std::string DescrOf(at::ScalarType t) {
   for (const auto& d : kDtypes)
     if (d.type == t) return std::string(d.size == 1 ? "|" : "<") + d.kind + std::to_string(d.size);
   ETHEAD_FAIL("cannot write dtype ", c10::toString(t),
-              " to .npy (supported: float16/32/64, "
-              "int8/16/32/64, uint8, bool)");
+              " to .npy (supported: float16/32/64, int8/16/32/64, uint8, bool)");
 }
 
 // Pulls the value of 'key' out of the header dict literal.
@@ -101,30 +171,45 @@ at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
   const DtypeInfo* info = nullptr;
   for (const auto& d : kDtypes)
     if (d.kind == kind && d.size == size) info = &d;
-  ETHEAD_CHECK(info && descr.size() == 2 + std::to_string(size).size() &&
+  const WideUnsigned* wide = nullptr;
+  for (const auto& w : kWideUnsigned)
+    if (kind == 'u' && w.size == size) wide = &w;
+  ETHEAD_CHECK((info || wide) && descr.size() == 2 + std::to_string(size).size() &&
                    (order == '<' || order == '>' || order == '|' || order == '='),
-               origin, ": unsupported dtype '", descr,
-               "' (supported: float16/32/64, int8/16/32/64, uint8, bool)");
+               origin, ": unsupported dtype '", descr, "' (supported: ", kSupported, ")");
+  const at::ScalarType storage_type = wide ? wide->storage : info->type;
 
-  std::vector<int64_t> shape;
-  static const std::regex kNum("[0-9]+");
-  for (auto it = std::sregex_iterator(shape_text.begin(), shape_text.end(), kNum);
-       it != std::sregex_iterator(); ++it)
-    shape.push_back(std::stoll(it->str()));
-  int64_t numel = 1;
-  for (auto d : shape) numel *= d;
+  const std::vector<int64_t> shape = ParseShape(shape_text, origin);
+  int64_t numel = 1, total = 0;
+  for (auto d : shape)
+    ETHEAD_CHECK(!__builtin_mul_overflow(numel, d, &numel), origin, ": .npy shape ", shape_text,
+                 " has more elements than int64 counts");
+  ETHEAD_CHECK(!__builtin_mul_overflow(numel, int64_t{size}, &total), origin, ": .npy shape ",
+               shape_text, " needs more bytes than int64 counts");
 
   const size_t data_start = header_start + header_len;
-  const size_t nbytes = static_cast<size_t>(numel) * size;
+  const size_t nbytes = static_cast<size_t>(total);
   ETHEAD_CHECK(bytes.size() - data_start >= nbytes, origin, ": .npy data truncated: shape ",
                shape_text, " needs ", nbytes, " bytes, found ", bytes.size() - data_start);
 
   const bool is_fortran = fortran.find("True") != std::string::npos;
   std::vector<int64_t> storage_shape = shape;
   if (is_fortran) std::reverse(storage_shape.begin(), storage_shape.end());
-  at::Tensor t = at::empty(storage_shape, at::TensorOptions().dtype(info->type));
+  at::Tensor t = at::empty(storage_shape, at::TensorOptions().dtype(storage_type));
   std::memcpy(t.data_ptr(), bytes.data() + data_start, nbytes);
   if (order == '>' && size > 1) ByteSwap(static_cast<char*>(t.data_ptr()), numel, size);
+  if (wide && wide->size < 8) {
+    // Widen, then mask off the sign extension: int16 -1 -> 65535.
+    t = t.to(wide->result).bitwise_and((int64_t{1} << (8 * wide->size)) - 1);
+  } else if (wide) {
+    // uint64 bit patterns at or past 2^63 read as negative int64.
+    const at::Tensor over = t.lt(0);
+    if (over.any().item<bool>()) {
+      const uint64_t v = static_cast<uint64_t>(t.masked_select(over)[0].item<int64_t>());
+      ETHEAD_FAIL(origin, ": uint64 value ", v, " exceeds the int64 maximum ",
+                  std::numeric_limits<int64_t>::max(), "; uint64 arrays are read as int64");
+    }
+  }
   if (is_fortran && shape.size() > 1) {
     std::vector<int64_t> perm(shape.size());
     for (size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<int64_t>(perm.size() - 1 - i);
@@ -196,9 +281,17 @@ TensorMap ReadNpz(const std::string& path) {
       ETHEAD_CHECK(zf, where, ": cannot open member '", st.name, "': ", zip_strerror(za));
       std::string data(st.size, '\0');
       zip_int64_t got = zip_fread(zf, data.data(), st.size);
+      const std::string zmsg = got < 0 ? zip_file_strerror(zf) : "short read";
       zip_fclose(zf);
       ETHEAD_CHECK(got == static_cast<zip_int64_t>(st.size), where, ": member '", st.name,
-                   "' is corrupt or truncated");
+                   "' is corrupt or truncated (", zmsg, ")");
+      // libzip checks the CRC only on a read that reaches the end of the
+      // member; check it here, as numpy's zipfile does ("Bad CRC-32").
+      if (st.valid & ZIP_STAT_CRC) {
+        const uint32_t crc = Crc32(data);
+        ETHEAD_CHECK(crc == st.crc, where, ": member '", st.name, "' is corrupt: its CRC-32 is ",
+                     Hex32(crc), ", the archive records ", Hex32(static_cast<uint32_t>(st.crc)));
+      }
       out[name] = DecodeNpy(data, where + " member '" + name + "'");
     }
   } catch (...) {

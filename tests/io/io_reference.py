@@ -7,11 +7,14 @@ usage: io_reference.py write-npy DIR      numpy writes arrays + raw bytes
        io_reference.py write-st FILE RAWDIR   independent safetensors writer
        io_reference.py check-st FILE      independent safetensors reader
        io_reference.py write-bad DIR      malformed inputs
+       io_reference.py write-strict DIR   inputs numpy refuses, unsigned dtypes
 """
+import io
 import json
 import os
 import struct
 import sys
+import zipfile
 
 import numpy as np
 
@@ -161,6 +164,79 @@ def write_bad(d):
     open(os.path.join(d, "not_zip.npz"), "wb").write(b"PK\x03\x04 this is not a zip")
 
 
+def npy_with_header(d, name, descr, shape, data):
+    """An .npy whose header numpy's own writer formats, for any shape."""
+    f = io.BytesIO()
+    np.lib.format.write_array_header_1_0(f, {"descr": descr, "fortran_order": False,
+                                             "shape": shape})
+    path = os.path.join(d, name)
+    with open(path, "wb") as out:
+        out.write(f.getvalue() + data)
+    return path
+
+
+def expect_refused(fn, exc, text=""):
+    try:
+        fn()
+    except exc as e:
+        assert text in str(e), str(e)
+        return
+    raise AssertionError("numpy accepted it")
+
+
+def write_strict(d):
+    # Shapes no numpy array can have: a negative dimension (np.load of numpy
+    # 1.24 happens to read (-58, 50) as (58, 50), because reshape takes a
+    # negative entry as "infer", but the array constructor refuses it), and
+    # one whose byte count overflows int64.
+    npy_with_header(d, "negshape.npy", "<f4", (-58, 50), bytes(58 * 50 * 4))
+    expect_refused(lambda: np.empty((-58, 50), np.float32), ValueError, "negative dimensions")
+    p = npy_with_header(d, "hugeshape.npy", "<f4", (2 ** 62, 8), bytes(64))
+    expect_refused(lambda: np.empty((2 ** 62, 8), np.float32), ValueError, "array is too big")
+    expect_refused(lambda: np.load(p), ValueError)
+    # A stored member with one data byte flipped, and a deflated member whose
+    # recorded CRC (local header and central directory) is wrong.
+    a = np.arange(100, dtype=np.float32)
+    for name, compress in (("badcrc_stored.npz", False), ("badcrc_deflated.npz", True)):
+        path = os.path.join(d, name)
+        (np.savez_compressed if compress else np.savez)(path, ok=np.ones(3), a=a)
+        blob = bytearray(open(path, "rb").read())
+        with zipfile.ZipFile(path) as z:
+            info = z.getinfo("a.npy")
+        if compress:
+            bad = struct.pack("<I", info.CRC ^ 0x1)
+            blob[info.header_offset + 14:info.header_offset + 18] = bad
+            cd = blob.find(b"PK\x01\x02")  # central directory entries
+            while blob[cd + 46:cd + 46 + struct.unpack("<H", blob[cd + 28:cd + 30])[0]] != b"a.npy":
+                cd = blob.find(b"PK\x01\x02", cd + 4)
+                assert cd >= 0
+            blob[cd + 16:cd + 20] = bad
+        else:
+            pos = blob.find(a.tobytes())
+            assert pos >= 0
+            blob[pos + 40] ^= 0xFF
+        open(path, "wb").write(bytes(blob))
+        expect_refused(lambda: np.load(path)["a"], zipfile.BadZipFile, "Bad CRC-32")
+    # Unsigned integers wider than a byte, with their extremes; numpy's astype
+    # gives the widened values (uint16 -> int32, uint32 -> int64, uint64 -> int64).
+    u = {
+        "u16": np.array([0, 1, 32767, 32768, 65535], dtype=np.uint16),
+        "u32": np.array([[0, 1, 2], [2 ** 31 - 1, 2 ** 31, 2 ** 32 - 1]], dtype=np.uint32),
+        "u64": np.array([0, 1, 2 ** 32, 2 ** 63 - 1], dtype=np.uint64),
+        "faces": np.arange(5023 * 3, dtype=np.uint32).reshape(5023, 3)[::-1].copy(),
+        "u32be": np.array([1, 2 ** 32 - 2, 70000], dtype=">u4"),
+    }
+    wide = {"u16": np.int32, "u32": np.int64, "u64": np.int64, "faces": np.int64,
+            "u32be": np.int64}
+    np.savez(os.path.join(d, "unsigned.npz"), **u)
+    for k, a in u.items():
+        np.save(os.path.join(d, k + ".npy"), a)
+        w = a.astype(wide[k])
+        assert (w.astype(np.float64) == a.astype(np.float64)).all()
+        write_raw(d, k + "_wide", w)
+    np.save(os.path.join(d, "u64_big.npy"), np.array([5, 2 ** 63], dtype=np.uint64))
+
+
 if __name__ == "__main__":
     cmd = sys.argv[1]
     if cmd == "write-npy":
@@ -173,5 +249,7 @@ if __name__ == "__main__":
         check_st(sys.argv[2])
     elif cmd == "write-bad":
         write_bad(sys.argv[2])
+    elif cmd == "write-strict":
+        write_strict(sys.argv[2])
     else:
         sys.exit("unknown command " + cmd)

@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <functional>
 #include <thread>
 
 #include "common/test_util.h"
@@ -159,6 +160,74 @@ TEST(NpyErrors, MissingFileAndBadArchive) {
               std::string::npos)
         << e.what();
   }
+}
+
+// Inputs numpy refuses, and the unsigned dtypes (io_reference.py write-strict
+// states numpy's behaviour for each).
+class NpyStrictTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(Succeeded(RunPython("io/io_reference.py", "write-strict " + dir_.path())));
+  }
+  std::string ErrorOf(const std::function<void()>& fn) {
+    try {
+      fn();
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "";
+  }
+  TempDir dir_;
+};
+
+// numpy's astype gives the expected values: uint16 -> int32, uint32 and
+// uint64 -> int64, big-endian too; a FLAME-sized uint32 faces array.
+TEST_F(NpyStrictTest, ReadsUnsignedIntegersWidened) {
+  const TensorMap m = ReadNpz(dir_ / "unsigned.npz");
+  for (const char* k : {"u16", "u32", "u64", "faces", "u32be"}) {
+    const at::Tensor want = LoadRaw(dir_.path(), std::string(k) + "_wide");
+    ExpectBitEqual(ReadNpy(dir_ / (std::string(k) + ".npy")), want, k);
+    ExpectBitEqual(NpzGet(m, k, "unsigned.npz"), want, std::string("npz:") + k);
+  }
+  EXPECT_EQ(ReadNpy(dir_ / "u16.npy").scalar_type(), at::kInt);
+  EXPECT_EQ(ReadNpy(dir_ / "u32.npy")[1][2].item<int64_t>(), 4294967295);
+}
+
+TEST_F(NpyStrictTest, Uint64PastInt64MaxIsRefused) {
+  const std::string msg = ErrorOf([&] { ReadNpy(dir_ / "u64_big.npy"); });
+  EXPECT_NE(msg.find("u64_big.npy"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("uint64 value 9223372036854775808 exceeds the int64 maximum"),
+            std::string::npos)
+      << msg;
+}
+
+// numpy: zipfile.BadZipFile "Bad CRC-32 for file 'a.npy'".
+TEST_F(NpyStrictTest, MemberWithBadCrcIsRefused) {
+  for (const char* archive : {"badcrc_stored.npz", "badcrc_deflated.npz"}) {
+    const std::string msg = ErrorOf([&] { ReadNpz(dir_ / archive); });
+    EXPECT_NE(msg.find(archive), std::string::npos) << msg;
+    EXPECT_NE(msg.find("member 'a.npy'"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("CRC"), std::string::npos) << msg;
+  }
+}
+
+// No numpy array has a negative dimension (np.empty: "negative dimensions are
+// not allowed") or 2^62 x 8 float32 elements ("array is too big").
+TEST_F(NpyStrictTest, NegativeAndOverflowingShapesAreRefused) {
+  std::string msg = ErrorOf([&] { ReadNpy(dir_ / "negshape.npy"); });
+  EXPECT_NE(msg.find("negshape.npy"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("dimension '-58', not a non-negative integer"), std::string::npos) << msg;
+  msg = ErrorOf([&] { ReadNpy(dir_ / "hugeshape.npy"); });
+  EXPECT_NE(msg.find("hugeshape.npy"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("than int64 counts"), std::string::npos) << msg;
+  msg = ErrorOf([&] {
+    using namespace std::string_literals;
+    DecodeNpy(
+        "\x93NUMPY\x01\x00\x4a\x00{'descr': '<f4', 'fortran_order': False, 'shape': "
+        "(99999999999999999999,)}"s,
+        "text");
+  });
+  EXPECT_NE(msg.find("past the largest int64"), std::string::npos) << msg;
 }
 
 }  // namespace
