@@ -1,7 +1,9 @@
 // numpy's .npy and .npz formats, interchangeable with numpy.save / savez /
 // savez_compressed / load. Supported dtypes: float16/32/64, int8/16/32/64,
-// uint8 and bool, little- or big-endian, C or Fortran order on reading;
-// writing is little-endian C order. .npz members may be stored or deflated.
+// uint8/16/32/64 and bool, little- or big-endian, C or Fortran order on
+// reading (uint16 is read as int32, uint32 and uint64 as int64, a uint64
+// above 2^63 - 1 an error); writing is little-endian C order. .npz members
+// may be stored or deflated; their CRC-32 is checked.
 #ifndef ETHEAD_IO_NPY_H_
 #define ETHEAD_IO_NPY_H_
 
