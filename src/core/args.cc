@@ -3,7 +3,6 @@
 #include <cstdio>
 #include <sstream>
 
-#include "ethead/core/config_args.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
@@ -140,22 +139,6 @@ std::string ArgParser::Help() const {
   }
   if (!epilog_.empty()) os << "\n" << epilog_ << "\n";
   return os.str();
-}
-
-std::optional<std::string> DefaultText(const Json& defaults, const std::string& key) {
-  const Json* j = &defaults;
-  size_t start = 0;
-  while (start <= key.size()) {
-    const size_t dot = key.find('.', start);
-    const std::string part = key.substr(start, dot == std::string::npos ? dot : dot - start);
-    if (!j->is_object() || !j->contains(part)) return std::nullopt;
-    j = &(*j)[part];
-    if (dot == std::string::npos) break;
-    start = dot + 1;
-  }
-  if (!j->is_string()) return j->dump();
-  const std::string s = j->get<std::string>();
-  return s.empty() ? std::string("\"\"") : s;
 }
 
 }  // namespace ethead

@@ -4,6 +4,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "ethead/core/config_args.h"
+
 namespace ethead {
 namespace {
 
@@ -161,6 +163,35 @@ void MergeJson(Json& base, const Json& user, const std::string& origin) {
   MergeAt(base, user, "", origin);
 }
 
+namespace {
+
+// The node at the key path "a.b.c" of `j`, or null when a part is missing;
+// `walked` receives the path up to and including the first missing part.
+const Json* FindKey(const Json& j, const std::string& key, std::string* walked) {
+  const Json* node = &j;
+  size_t start = 0;
+  while (true) {
+    const size_t dot = key.find('.', start);
+    const std::string part = key.substr(start, dot == std::string::npos ? dot : dot - start);
+    *walked += (walked->empty() ? "" : ".") + part;
+    if (!node->is_object() || !node->contains(part)) return nullptr;
+    node = &(*node)[part];
+    if (dot == std::string::npos) return node;
+    start = dot + 1;
+  }
+}
+
+}  // namespace
+
+std::optional<std::string> DefaultText(const Json& defaults, const std::string& key) {
+  std::string walked;
+  const Json* j = FindKey(defaults, key, &walked);
+  if (!j) return std::nullopt;
+  if (!j->is_string()) return j->dump();
+  const std::string s = j->get<std::string>();
+  return s.empty() ? std::string("\"\"") : s;
+}
+
 void ApplyOverride(Json& config, const std::string& assignment) {
   auto eq = assignment.find('=');
   const std::string origin = "--set '" + Abbrev(assignment) + "'";
@@ -174,20 +205,10 @@ void ApplyOverride(Json& config, const std::string& assignment) {
   } catch (const Json::parse_error&) {
     value = text;  // bare words are strings: --set mel.window=hamming
   }
-  Json* node = &config;
-  size_t start = 0;
   std::string walked;
-  while (true) {
-    size_t dot = key.find('.', start);
-    std::string part = key.substr(start, dot == std::string::npos ? dot : dot - start);
-    walked += (walked.empty() ? "" : ".") + part;
-    ETHEAD_CHECK(node->is_object() && node->contains(part), origin, ": unknown config key '",
-                 Abbrev(walked), "'");
-    node = &(*node)[part];
-    if (dot == std::string::npos) break;
-    start = dot + 1;
-  }
-  *node = value;
+  const Json* node = FindKey(config, key, &walked);
+  ETHEAD_CHECK(node, origin, ": unknown config key '", Abbrev(walked), "'");
+  *const_cast<Json*>(node) = value;  // a node of `config`, which is not const
 }
 
 namespace detail {

@@ -182,10 +182,12 @@ class Run {
                                                  const at::Tensor& first);
   std::pair<at::Tensor, at::Tensor> Predict(const data::WindowBatch& cpu, const at::Tensor& face,
                                             const at::Tensor& head, const at::Tensor& content,
-                                            const at::Tensor& emotion, const at::Tensor& first);
+                                            const at::Tensor& emotion, const at::Tensor& shape,
+                                            const at::Tensor& padding, const at::Tensor& first);
   diffusion::LossTerms Losses(const data::WindowBatch& cpu, const at::Tensor& face,
                               const at::Tensor& head, const at::Tensor& face_pred,
-                              const at::Tensor& head_pred, const at::Tensor& first);
+                              const at::Tensor& head_pred, const at::Tensor& shape,
+                              const at::Tensor& padding, const at::Tensor& first);
   at::Tensor Dev(const at::Tensor& t) const { return t.to(device_, /*non_blocking=*/true); }
   void SaveCheckpoint(int64_t step);
   void Restore(const std::string& dir);
@@ -353,10 +355,12 @@ void Run::BuildModel() {
 diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   const at::Tensor face = Dev(cpu.face), head = Dev(cpu.head);
   const at::Tensor first = Dev(cpu.first).view({-1, 1, 1});
+  const at::Tensor shape = Dev(cpu.shape), padding = Dev(cpu.padding);
   const auto [content, emotion] = WindowSpeech(cpu, first);
   at::Tensor face_pred, head_pred;
-  std::tie(face_pred, head_pred) = Predict(cpu, face, head, content, emotion, first);
-  return Losses(cpu, face, head, face_pred, head_pred, first);
+  std::tie(face_pred, head_pred) =
+      Predict(cpu, face, head, content, emotion, shape, padding, first);
+  return Losses(cpu, face, head, face_pred, head_pred, shape, padding, first);
 }
 
 std::pair<at::Tensor, at::Tensor> Run::WindowSpeech(const data::WindowBatch& cpu,
@@ -389,9 +393,9 @@ std::pair<at::Tensor, at::Tensor> Run::WindowSpeech(const data::WindowBatch& cpu
 // inference). Returns the face and head predictions (B, L, D), float32.
 std::pair<at::Tensor, at::Tensor> Run::Predict(const data::WindowBatch& cpu, const at::Tensor& face,
                                                const at::Tensor& head, const at::Tensor& content,
-                                               const at::Tensor& emotion, const at::Tensor& first) {
+                                               const at::Tensor& emotion, const at::Tensor& shape,
+                                               const at::Tensor& padding, const at::Tensor& first) {
   const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
-  const at::Tensor shape = Dev(cpu.shape), padding = Dev(cpu.padding);
   const at::Tensor timesteps = Dev(cpu.timesteps);
   const int64_t b = face.size(0);
   auto& gen = model_->generator();
@@ -430,9 +434,9 @@ std::pair<at::Tensor, at::Tensor> Run::Predict(const data::WindowBatch& cpu, con
 // learned start) has no ground truth and is masked out, as are padded frames.
 diffusion::LossTerms Run::Losses(const data::WindowBatch& cpu, const at::Tensor& face,
                                  const at::Tensor& head, const at::Tensor& face_pred,
-                                 const at::Tensor& head_pred, const at::Tensor& first) {
+                                 const at::Tensor& head_pred, const at::Tensor& shape,
+                                 const at::Tensor& padding, const at::Tensor& first) {
   const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
-  const at::Tensor shape = Dev(cpu.shape), padding = Dev(cpu.padding);
   // Vertices at zero head pose, metres, through the differentiable LBS.
   const model::FlameMotion pm = model_->ToFlame(face_pred, head_pred);
   flame::FlameParams pp, gp;

@@ -68,7 +68,6 @@ class ConfigArgs {
     if (file_.empty()) file_ = file;
   }
   T Resolve() const { return ResolveConfig<T>(file_, sets_, defaults_); }
-  const std::string& file() const { return file_; }
 
  private:
   static T Defaults() {
