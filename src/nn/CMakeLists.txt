@@ -1,3 +1,3 @@
 ethead_add_component(nn
-  SOURCES attention.cc blocks.cc transformer.cc
+  SOURCES attention.cc blocks.cc transformer.cc vit.cc
   PUBLIC_DEPS ethead::core)
