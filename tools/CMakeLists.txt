@@ -1,8 +1,8 @@
 add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc prep.cc
-                      synth.cc train.cc infer.cc bench.cc)
+                      synth.cc train.cc infer.cc bench.cc masks.cc)
 target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::backbones ethead::model
                                      ethead::flame ethead::metrics ethead::data
-                                     ethead::train ethead::pipeline)
+                                     ethead::train ethead::pipeline ethead::mase)
 if(TARGET ethead_render)
   target_sources(ethead PRIVATE render.cc)
   target_link_libraries(ethead PRIVATE ethead::render)

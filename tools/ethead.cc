@@ -36,6 +36,8 @@ const Command kCommands[] = {
      ethead::tools::BenchMain},
     {"synth", "synthetic corpus: espeak-ng speech + FLAME motion (RAVDESS names)",
      ethead::tools::SynthMain},
+    {"masks", "MASE's emotion-aware audio masks of a clip, drawn N times (.npz)",
+     ethead::tools::MasksMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},
