@@ -92,14 +92,19 @@ at::Tensor ProsodyEncoderImpl::forward(const at::Tensor& saliency) {
   return x.transpose(1, 2);
 }
 
+namespace {
+// x (B, T, ...) minus its mean over time: what changes within the clip.
+at::Tensor CentredOverTime(const at::Tensor& x) { return x - x.mean(1, /*keepdim=*/true); }
+}  // namespace
+
 at::Tensor ProsodyScores(const at::Tensor& visual, const at::Tensor& prosody) {
-  const int64_t b = visual.size(0), n = visual.size(1), t = prosody.size(1);
-  ETHEAD_CHECK(
-      prosody.dim() == 3 && prosody.size(0) == b && n % t == 0 && prosody.size(2) == visual.size(2),
-      "mase masking: visual ", visual.sizes(), " and prosody ", prosody.sizes(),
-      " tokens do not match");
-  at::Tensor p = prosody.repeat_interleave(n / t, 1);  // (B, N_v, D), token n at step n / (N/T)
-  return at::cosine_similarity(visual.to(at::kFloat), p.to(at::kFloat), -1, 1e-8);
+  const int64_t b = visual.size(0), n = visual.size(1), t = prosody.size(1), d = visual.size(2);
+  ETHEAD_CHECK(prosody.dim() == 3 && prosody.size(0) == b && n % t == 0 && prosody.size(2) == d,
+               "mase masking: visual ", visual.sizes(), " and prosody ", prosody.sizes(),
+               " tokens do not match");
+  at::Tensor v = CentredOverTime(visual.to(at::kFloat).view({b, t, n / t, d}));
+  at::Tensor p = CentredOverTime(prosody.to(at::kFloat)).unsqueeze(2);  // (B, T, 1, D)
+  return at::cosine_similarity(v, p.expand_as(v), -1, 1e-8).reshape({b, n});
 }
 
 at::Tensor RankedMask(const at::Tensor& scores, int64_t k, double candidate_factor) {
@@ -127,10 +132,10 @@ at::Tensor VisibleIndices(const at::Tensor& mask, int64_t k) {
 
 at::Tensor ProsodyInfoNce(const at::Tensor& prosody, const at::Tensor& visual, double temperature) {
   const int64_t b = prosody.size(0), t = prosody.size(1), d = prosody.size(2);
-  at::Tensor v = visual.to(at::kFloat).view({b, t, -1, d}).mean(2);  // (B, T_v, D)
+  at::Tensor v = CentredOverTime(visual.to(at::kFloat).view({b, t, -1, d}).mean(2));  // (B, T, D)
+  at::Tensor p = CentredOverTime(prosody.to(at::kFloat));
   auto unit = [](const at::Tensor& x) { return x / x.norm(2, {-1}, true).clamp_min(1e-8); };
-  at::Tensor logits =
-      at::matmul(unit(prosody.to(at::kFloat)), unit(v).transpose(1, 2)) / temperature;  // (B, T, T)
+  at::Tensor logits = at::matmul(unit(p), unit(v).transpose(1, 2)) / temperature;  // (B, T, T)
   at::Tensor target = at::arange(t, logits.options().dtype(at::kLong)).repeat({b});
   return at::cross_entropy_loss(logits.reshape({b * t, t}), target);
 }

@@ -26,7 +26,7 @@ torch::nn::LayerNorm Norm(int64_t width) {
 
 // MAE initialises a patch projection like a Linear over the flattened kernel.
 void XavierFlat(const at::Tensor& w) {
-  torch::NoGradGuard no_grad;
+  c10::NoGradGuard no_grad;
   at::Tensor flat = at::empty({w.size(0), w.numel() / w.size(0)}, w.options());
   torch::nn::init::xavier_uniform_(flat);
   w.copy_(flat.view(w.sizes()));

@@ -10,7 +10,8 @@
 //
 // Visual: a light 1D convolutional encoder turns the |z| trajectory into one
 // prosody token per visual time step; a visual token's score is the cosine
-// between it (the teacher's, detached) and the prosody token of its time step;
+// between it (the teacher's, detached) and the prosody token of its time step,
+// both centred over the clip's time steps (a correlation);
 // the top round(K candidate_factor) tokens are candidates, K of them masked
 // uniformly at random. K = round(r N_v), r rising linearly over training. The
 // prosody encoder learns by an InfoNCE over the time steps of each clip (our
@@ -70,8 +71,11 @@ class ProsodyEncoderImpl : public torch::nn::Cloneable<ProsodyEncoderImpl> {
 };
 TORCH_MODULE(ProsodyEncoder);
 
-// score(n) = cosine(visual (b, n), prosody (b, n / tokens_per_step)):
-// visual (B, N_v, D), prosody (B, T_v, D) -> (B, N_v).
+// The correlation of a visual token with the clip's prosody: with x~ = x minus
+// its mean over the clip's time steps (per spatial position for the visual
+// tokens), score(t, s) = cosine(visual~ (b, t, s), prosody~ (b, t)). Static
+// content (background, identity) cancels; what moves with the prosody scores
+// high. visual (B, N_v, D) in (time, space) order, prosody (B, T_v, D) -> (B, N_v).
 at::Tensor ProsodyScores(const at::Tensor& visual, const at::Tensor& prosody);
 
 // Ranking-based mask: candidates = the round(k * candidate_factor) (at most N)
@@ -85,8 +89,9 @@ at::Tensor RandomMask(int64_t batch, int64_t n, int64_t k, const at::TensorOptio
 // masked tokens in every row, ascending -> (B, N - k) int64.
 at::Tensor VisibleIndices(const at::Tensor& mask, int64_t k);
 
-// InfoNCE over time within each clip: logits[b, i, j] = cos(prosody (b, i),
-// mean over space of visual at time j) / temperature, the positive j = i;
+// InfoNCE over time within each clip: logits[b, i, j] = cos(prosody~ (b, i),
+// v~ (b, j)) / temperature with v the mean over space of the visual tokens at
+// a time step and ~ the centring over time of ProsodyScores; positive j = i;
 // prosody (B, T_v, D), visual (B, N_v, D) (detach it: only the prosody
 // encoder learns) -> mean cross-entropy, a scalar.
 at::Tensor ProsodyInfoNce(const at::Tensor& prosody, const at::Tensor& visual, double temperature);
