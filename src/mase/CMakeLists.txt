@@ -2,5 +2,5 @@
 # at nn: the speech encoder links alone, without train, diffusion, model or
 # pipeline (tests/mase checks the link line).
 ethead_add_component(mase
-  SOURCES config.cc modules.cc masking.cc losses.cc self_distillation.cc
+  SOURCES config.cc modules.cc masking.cc losses.cc self_distillation.cc speech_encoder.cc
   PUBLIC_DEPS ethead::core ethead::io ethead::audio ethead::nn)
