@@ -1,9 +1,20 @@
-# OpenCV (video encoding of previews) is optional.
+# OpenCV is optional. With it: the preview-video encoder (render, with EGL)
+# and the video reader (video: decoding, face crop and detector for
+# `ethead prep av`, which also needs the objdetect module).
 if(ETHEAD_WITH_OPENCV)
   find_package(OpenCV QUIET COMPONENTS core imgproc videoio)
   if(NOT OpenCV_FOUND)
-    message(STATUS "ethead: OpenCV not found, preview videos disabled")
+    message(STATUS "ethead: OpenCV not found, preview videos and video reading disabled")
     set(ETHEAD_WITH_OPENCV OFF)
   endif()
 endif()
-message(STATUS "ethead: OpenCV ${ETHEAD_WITH_OPENCV}")
+set(ETHEAD_WITH_VIDEO OFF)
+if(ETHEAD_WITH_OPENCV)
+  find_package(OpenCV QUIET COMPONENTS core imgproc videoio objdetect)
+  if(OpenCV_FOUND)
+    set(ETHEAD_WITH_VIDEO ON)
+  else()
+    message(STATUS "ethead: OpenCV has no objdetect module, video reading disabled")
+  endif()
+endif()
+message(STATUS "ethead: OpenCV ${ETHEAD_WITH_OPENCV}, video reader ${ETHEAD_WITH_VIDEO}")

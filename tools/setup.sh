@@ -15,6 +15,8 @@ PACKAGES=(
   # component libraries
   libeigen3-dev libsndfile1-dev libsoxr-dev libfftw3-dev nlohmann-json3-dev
   libspdlog-dev libzip-dev zlib1g-dev libopencv-dev
+  # the Haar cascade face detector of `ethead prep av --crop detector`
+  opencv-data
   # OpenGL offscreen rendering for preview videos (EGL surfaceless / OSMesa)
   libegl-dev libegl-mesa0 libgl-dev libgles-dev libopengl-dev libosmesa6-dev
   # tests: GoogleTest, and the independent references run by /usr/bin/python3

@@ -8,10 +8,12 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/npz_reader.h"
 
 namespace ethead::io {
 namespace {
@@ -347,6 +349,68 @@ at::Tensor NpzGet(const TensorMap& arrays, const std::string& name, const std::s
   ETHEAD_CHECK(expected_dims < 0 || it->second.dim() == expected_dims, "'", path, "': array '",
                name, "' has ", it->second.dim(), " dimensions, expected ", expected_dims);
   return it->second;
+}
+
+// --- NpzReader (io/npz_reader.h) --------------------------------------------
+
+NpzReader::NpzReader(const std::string& path) : path_(path) {
+  ETHEAD_CHECK(std::filesystem::is_regular_file(path), "'", path, "': no such file");
+  int err = 0;
+  zip_t* za = zip_open(path.c_str(), ZIP_RDONLY, &err);
+  if (!za) {
+    zip_error_t zerr;
+    zip_error_init_with_code(&zerr, err);
+    std::string msg = zip_error_strerror(&zerr);
+    zip_error_fini(&zerr);
+    ETHEAD_FAIL("'", path, "': not a readable .npz (zip) archive: ", msg);
+  }
+  zip_ = za;
+  const zip_int64_t n = zip_get_num_entries(za, 0);
+  for (zip_int64_t i = 0; i < n; ++i) {
+    const char* raw = zip_get_name(za, i, 0);
+    if (!raw) continue;
+    std::string name = raw;
+    if (name.size() > 4 && name.compare(name.size() - 4, 4, ".npy") == 0)
+      name.resize(name.size() - 4);
+    index_[name] = i;
+  }
+}
+
+NpzReader::~NpzReader() {
+  if (zip_) zip_discard(static_cast<zip_t*>(zip_));
+}
+
+std::vector<std::string> NpzReader::Names() const {
+  std::vector<std::string> names;
+  for (const auto& [name, i] : index_) names.push_back(name);
+  return names;
+}
+
+bool NpzReader::Has(const std::string& name) const { return index_.count(name) > 0; }
+
+at::Tensor NpzReader::Read(const std::string& name) const {
+  const std::string where = "'" + path_ + "'";
+  auto it = index_.find(name);
+  ETHEAD_CHECK(it != index_.end(), where, ": no member '", name, "'");
+  auto* za = static_cast<zip_t*>(zip_);
+  zip_stat_t st;
+  zip_stat_init(&st);
+  ETHEAD_CHECK(zip_stat_index(za, it->second, 0, &st) == 0, where, ": cannot stat member '", name,
+               "'");
+  zip_file_t* zf = zip_fopen_index(za, it->second, 0);
+  ETHEAD_CHECK(zf, where, ": cannot open member '", name, "': ", zip_strerror(za));
+  std::string data(st.size, '\0');
+  const zip_int64_t got = zip_fread(zf, data.data(), st.size);
+  const std::string zmsg = got < 0 ? zip_file_strerror(zf) : "short read";
+  zip_fclose(zf);
+  ETHEAD_CHECK(got == static_cast<zip_int64_t>(st.size), where, ": member '", name,
+               "' is corrupt or truncated (", zmsg, ")");
+  if (st.valid & ZIP_STAT_CRC) {
+    const uint32_t crc = Crc32(data);
+    ETHEAD_CHECK(crc == st.crc, where, ": member '", name, "' is corrupt: its CRC-32 is ",
+                 Hex32(crc), ", the archive records ", Hex32(static_cast<uint32_t>(st.crc)));
+  }
+  return DecodeNpy(data, where + " member '" + name + "'");
 }
 
 }  // namespace ethead::io
