@@ -11,7 +11,10 @@
 
 namespace ethead::tools {
 
+int PrepAvMain(int argc, char** argv);  // `prep av`: tools/prep_av.cc
+
 int PrepMain(int argc, char** argv) {
+  if (argc >= 1 && std::string(argv[0]) == "av") return PrepAvMain(argc - 1, argv + 1);
   if (argc < 1 || std::string(argv[0]) != "3d") {
     std::fprintf(stderr,
                  "usage: ethead prep 3d --config <run config> --data <folder> --output <cache>\n"

@@ -38,7 +38,7 @@ std::vector<int64_t> NearestReference(const std::vector<double>& times, int64_t 
   return out;
 }
 
-TEST(VideoResample, MatchesNearestFrameForConstantAndVariableRates) {
+void MatchesNearestFrameForConstantAndVariableRates() {
   for (double src : {30.0, 24.0, 50.0, 25.0, 12.5}) {
     std::vector<double> times;
     for (int i = 0; i < 77; ++i) times.push_back(i / src);
@@ -54,7 +54,7 @@ TEST(VideoResample, MatchesNearestFrameForConstantAndVariableRates) {
   EXPECT_EQ(idx, NearestReference(times, 11, 25.0));
 }
 
-TEST(VideoCrop, CentreBoxAndClamp) {
+void CentreBoxAndClamp() {
   const Box b = CentreBox(160, 120);
   const CropRect r = ClampBox(b, 160, 120);
   EXPECT_EQ(r.x, 20);
@@ -72,7 +72,7 @@ TEST(VideoCrop, CentreBoxAndClamp) {
   EXPECT_EQ(ClampBox(Box{80, 60, 500}, 160, 120).side, 120);
 }
 
-TEST(VideoSmoothBoxes, MedianRemovesOutliersAndFillsGaps) {
+void MedianRemovesOutliersAndFillsGaps() {
   std::vector<std::optional<Box>> det(12, Box{50, 40, 30});
   det[3] = Box{90, 5, 80};  // one wild detection
   det[7] = det[8] = det[9] = std::nullopt;
@@ -119,7 +119,7 @@ int DecodeCode(const at::Tensor& rgb, double scale) {  // (S, S, 3) of the centr
   return code;
 }
 
-TEST(VideoRead, PicksTheNearestSourceFramesAndCropsTheCentre) {
+void PicksTheNearestSourceFramesAndCropsTheCentre() {
   TempDir dir;
   const std::string path = dir / "coded.avi";
   WriteCodedVideo(path, 45);
@@ -145,8 +145,9 @@ TEST(VideoRead, PicksTheNearestSourceFramesAndCropsTheCentre) {
   EXPECT_LT(px[2].item<int>(), 80);
 }
 
-TEST(VideoRead, DetectorFindsNoFaceInAPattern) {
-  if (!fs::exists(kDefaultFaceCascade)) GTEST_SKIP() << "opencv-data not installed";
+void DetectorFindsNoFaceInAPattern() {
+  ASSERT_TRUE(fs::exists(kDefaultFaceCascade))
+      << kDefaultFaceCascade << " missing: install opencv-data (tools/setup.sh)";
   TempDir dir;
   const std::string path = dir / "coded.avi";
   WriteCodedVideo(path, 20);
@@ -161,7 +162,7 @@ TEST(VideoRead, DetectorFindsNoFaceInAPattern) {
   }
 }
 
-TEST(VideoRead, UnreadableFilesNameTheFile) {
+void UnreadableFilesNameTheFile() {
   TempDir dir;
   const std::string junk = dir / "junk.mp4";
   std::ofstream(junk) << std::string(5000, 'x');
@@ -175,6 +176,38 @@ TEST(VideoRead, UnreadableFilesNameTheFile) {
   FaceCropConfig bad;
   bad.crop = "middle";
   EXPECT_THROW(bad.Validate(), Error);
+}
+
+// One process for the fast checks (each ctest test is a process of its own).
+TEST(VideoGeometry, ResamplingCropAndSmoothing) {
+  {
+    SCOPED_TRACE("MatchesNearestFrameForConstantAndVariableRates");
+    MatchesNearestFrameForConstantAndVariableRates();
+  }
+  {
+    SCOPED_TRACE("CentreBoxAndClamp");
+    CentreBoxAndClamp();
+  }
+  {
+    SCOPED_TRACE("MedianRemovesOutliersAndFillsGaps");
+    MedianRemovesOutliersAndFillsGaps();
+  }
+}
+
+// One process for the fast checks (each ctest test is a process of its own).
+TEST(VideoRead, CodedVideoDetectorAndBadFiles) {
+  {
+    SCOPED_TRACE("PicksTheNearestSourceFramesAndCropsTheCentre");
+    PicksTheNearestSourceFramesAndCropsTheCentre();
+  }
+  {
+    SCOPED_TRACE("DetectorFindsNoFaceInAPattern");
+    DetectorFindsNoFaceInAPattern();
+  }
+  {
+    SCOPED_TRACE("UnreadableFilesNameTheFile");
+    UnreadableFilesNameTheFile();
+  }
 }
 
 TEST(VideoAudio, SidecarFirstThenFfmpegAndNoTemporaryFileLeft) {
