@@ -183,8 +183,9 @@ const std::vector<std::string>& VideoFileExtensions() {
   return exts;
 }
 
-FaceVideo ReadFaceVideo(const std::string& path, const FaceCropConfig& config) {
-  config.Validate();
+namespace {
+
+FaceVideo ReadFaceVideoImpl(const std::string& path, const FaceCropConfig& config) {
   FaceVideo v;
   // Pass 1: timestamps (grab decodes but skips the colour conversion).
   std::vector<double> times;
@@ -269,6 +270,17 @@ FaceVideo ReadFaceVideo(const std::string& path, const FaceCropConfig& config) {
     cv::cvtColor(resized, out, cv::COLOR_BGR2RGB);
   });
   return v;
+}
+
+}  // namespace
+
+FaceVideo ReadFaceVideo(const std::string& path, const FaceCropConfig& config) {
+  config.Validate();
+  try {
+    return ReadFaceVideoImpl(path, config);
+  } catch (const cv::Exception& e) {  // a decoder or image error inside OpenCV
+    ETHEAD_FAIL(path, ": OpenCV failed reading the video: ", e.what());
+  }
 }
 
 }  // namespace ethead::video

@@ -205,6 +205,20 @@ void ResumeReusesFinishedShards() {
     EXPECT_NE(std::string(e.what()).find("video.face_size"), std::string::npos) << e.what();
   }
   EXPECT_EQ(io::ReadFile(shard), bytes);
+  // A run killed after its first shard: the rest is written, the first reused.
+  const std::string partial = Path("partial");
+  fs::copy(Path("cache"), partial, fs::copy_options::recursive);
+  for (const char* f : {"index.json", "shards/shard_00001.npz", "shards/shard_00001.json"})
+    fs::remove(partial + "/" + f);
+  AvPrepConfig same;
+  same.video.face_size = 32;
+  same.shard_clips = 2;
+  const AvPrepSummary s = WriteAvCache(Path("videos"), partial, same);
+  EXPECT_EQ(s.shards_reused, 1);
+  EXPECT_EQ(s.shards_written, 1);
+  EXPECT_EQ(io::ReadFile(partial + "/index.json"), io::ReadFile(Path("cache/index.json")));
+  EXPECT_EQ(io::ReadFile(partial + "/shards/shard_00001.npz"),
+            io::ReadFile(Path("cache/shards/shard_00001.npz")));
 }
 
 void BadInputsAreReportedAndSkipped() {

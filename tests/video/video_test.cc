@@ -162,6 +162,55 @@ void DetectorFindsNoFaceInAPattern() {
   }
 }
 
+// A drawn frontal face (skin ellipse, dark eyes and brows, nose, mouth), which
+// OpenCV's Haar cascade detects, of side `s` centred at (cx, cy).
+void DrawFace(cv::Mat& img, int cx, int cy, int s) {
+  cv::ellipse(img, {cx, cy}, {s * 42 / 100, s * 55 / 100}, 0, 0, 360, cv::Scalar(150, 170, 210),
+              cv::FILLED);
+  for (int side : {-1, 1}) {
+    const cv::Point eye(cx + side * s * 18 / 100, cy - s * 12 / 100);
+    cv::ellipse(img, eye, {s / 10, s / 20}, 0, 0, 360, cv::Scalar(60, 60, 70), cv::FILLED);
+    cv::circle(img, eye, s * 35 / 1000, cv::Scalar(20, 20, 20), cv::FILLED);
+    cv::line(img, {cx + side * s * 8 / 100, cy - s * 24 / 100},
+             {cx + side * s * 30 / 100, cy - s * 25 / 100}, cv::Scalar(40, 50, 60), 4);
+  }
+  cv::line(img, {cx, cy - s * 5 / 100}, {cx, cy + s * 12 / 100}, cv::Scalar(120, 140, 180), 3);
+  cv::ellipse(img, {cx, cy + s / 4}, {s * 14 / 100, s / 25}, 0, 0, 360, cv::Scalar(70, 70, 150),
+              cv::FILLED);
+}
+
+// The face moves right by 2 px a source frame; source frames 10..14 show no
+// face. The smoothed crop follows it, and frames without a face are filled.
+void DetectorFollowsAMovingFace() {
+  TempDir dir;
+  const std::string path = dir / "face.avi";
+  {
+    cv::VideoWriter w(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30.0, cv::Size(320, 240));
+    ASSERT_TRUE(w.isOpened());
+    for (int i = 0; i < 45; ++i) {
+      cv::Mat img(240, 320, CV_8UC3, cv::Scalar(50, 60, 70));
+      if (i < 10 || i > 14) DrawFace(img, 110 + 2 * i, 120, 100);
+      cv::GaussianBlur(img, img, {0, 0}, 2.0);
+      w.write(img);
+    }
+  }
+  FaceCropConfig config;
+  config.crop = "detector";
+  config.face_size = 48;
+  const FaceVideo v = ReadFaceVideo(path, config);
+  ASSERT_EQ(v.frames.size(0), 37);
+  EXPECT_GE(v.detected, 30);
+  EXPECT_LE(v.detected, 33);  // the output frames that take a source frame without a face
+  for (int64_t k = 0; k < 37; ++k) {
+    const double cx = 110 + 2 * v.source_index[k];
+    const CropRect& r = v.crops[k];
+    EXPECT_NEAR(r.x + r.side / 2.0, cx, 10) << k;
+    EXPECT_NEAR(r.y + r.side / 2.0, 120, 10) << k;
+    EXPECT_GE(r.side, 140) << k;  // the face's box (about 125 px) enlarged 1.5 x, within 240
+    EXPECT_LE(r.side, 240) << k;
+  }
+}
+
 void UnreadableFilesNameTheFile() {
   TempDir dir;
   const std::string junk = dir / "junk.mp4";
@@ -203,6 +252,10 @@ TEST(VideoRead, CodedVideoDetectorAndBadFiles) {
   {
     SCOPED_TRACE("DetectorFindsNoFaceInAPattern");
     DetectorFindsNoFaceInAPattern();
+  }
+  {
+    SCOPED_TRACE("DetectorFollowsAMovingFace");
+    DetectorFollowsAMovingFace();
   }
   {
     SCOPED_TRACE("UnreadableFilesNameTheFile");
