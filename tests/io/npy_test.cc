@@ -14,6 +14,7 @@
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/npz_reader.h"
 
 namespace ethead::io {
 namespace {
@@ -77,6 +78,20 @@ TEST_F(NpyTest, ReadsWhatNumpyWrote) {
       ExpectBitEqual(NpzGet(m, dt, archive), LoadRaw(dir_.path(), dt),
                      std::string(archive) + ":" + dt);
   }
+}
+
+// NpzReader gives the same members as ReadNpz, one at a time.
+TEST_F(NpyTest, NpzReaderReadsMembersOneAtATime) {
+  for (const char* archive : {"stored.npz", "deflated.npz"}) {
+    const NpzReader r(dir_ / archive);
+    EXPECT_EQ(r.Names().size(), std::size(kDtypes));
+    for (const char* dt : kDtypes)
+      ExpectBitEqual(r.Read(dt), LoadRaw(dir_.path(), dt), std::string(archive) + ":" + dt);
+    EXPECT_FALSE(r.Has("absent"));
+    EXPECT_THROW(r.Read("absent"), Error);
+  }
+  EXPECT_THROW(NpzReader(dir_ / "missing.npz"), Error);
+  EXPECT_THROW(NpzReader(dir_ / "float32.npy"), Error);  // not a zip archive
 }
 
 TEST_F(NpyTest, ReadsFortranOrderAndBigEndian) {
@@ -207,6 +222,17 @@ TEST_F(NpyStrictTest, MemberWithBadCrcIsRefused) {
     const std::string msg = ErrorOf([&] { ReadNpz(dir_ / archive); });
     EXPECT_NE(msg.find(archive), std::string::npos) << msg;
     EXPECT_NE(msg.find("member 'a.npy'"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("CRC"), std::string::npos) << msg;
+  }
+}
+
+TEST_F(NpyStrictTest, NpzReaderRefusesABadCrcNamingTheMember) {
+  for (const char* archive : {"badcrc_stored.npz", "badcrc_deflated.npz"}) {
+    const NpzReader r(dir_ / archive);
+    EXPECT_EQ(r.Read("ok").numel(), 3);
+    const std::string msg = ErrorOf([&] { r.Read("a"); });
+    EXPECT_NE(msg.find(archive), std::string::npos) << msg;
+    EXPECT_NE(msg.find("member 'a'"), std::string::npos) << msg;
     EXPECT_NE(msg.find("CRC"), std::string::npos) << msg;
   }
 }
