@@ -10,3 +10,6 @@ target_link_libraries(backbones_bench PRIVATE ethead::backbones)
 # FLAME skinning speed on the CPU or a GPU. See docs/flame.md.
 add_executable(flame_lbs_bench lbs_bench.cc)
 target_link_libraries(flame_lbs_bench PRIVATE ethead::flame)
+# MASE pre-training step speed, memory and MFU. See docs/mase.md.
+add_executable(mase_bench mase_bench.cc)
+target_link_libraries(mase_bench PRIVATE ethead::mase ethead::train)
