@@ -1,5 +1,5 @@
 ethead_add_component(train
-  SOURCES autocast.cc distributed.cc optimizer.cc trainer.cc
+  SOURCES autocast.cc distributed.cc optimizer.cc run_folder.cc trainer.cc
   PUBLIC_DEPS ethead::model ethead::data ethead::diffusion ethead::metrics ethead::flame)
 if(ETHEAD_NCCL_FOUND)  # cmake/nccl.cmake
   target_include_directories(ethead_train PRIVATE ${ETHEAD_NCCL_INCLUDE_DIR})

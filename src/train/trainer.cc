@@ -23,6 +23,7 @@
 #include "ethead/metrics/flame_skinner.h"
 #include "ethead/train/autocast.h"
 #include "ethead/train/distributed.h"
+#include "ethead/train/run_folder.h"
 
 namespace ethead::train {
 namespace fs = std::filesystem;
@@ -53,26 +54,6 @@ diffusion::SamplerConfig TrainLoopConfig::DefaultValSampler() {
 }
 
 namespace {
-
-std::string Hex(const at::Tensor& bytes) {
-  const at::Tensor b = bytes.contiguous().to(at::kByte);
-  static const char* digits = "0123456789abcdef";
-  std::string s;
-  s.reserve(b.numel() * 2);
-  const uint8_t* p = b.data_ptr<uint8_t>();
-  for (int64_t i = 0; i < b.numel(); ++i) {
-    s.push_back(digits[p[i] >> 4]);
-    s.push_back(digits[p[i] & 15]);
-  }
-  return s;
-}
-
-at::Tensor Unhex(const std::string& s) {
-  at::Tensor t = at::empty({static_cast<int64_t>(s.size() / 2)}, at::kByte);
-  uint8_t* p = t.data_ptr<uint8_t>();
-  for (size_t i = 0; i + 1 < s.size(); i += 2) p[i / 2] = std::stoi(s.substr(i, 2), nullptr, 16);
-  return t;
-}
 
 metrics::Regions MetricRegions(const flame::FlameRegions& r) {
   return {r.Get("lips"), r.Union({"eye_region", "forehead"})};
@@ -172,6 +153,8 @@ class Run {
   // the model, optimiser and window sampler.
   void Prepare();
   void SetUpProcess();
+  // Opens the run folder (its lock, the checkpoint to resume from) and
+  // checks a resumed run's config against the checkpoint's.
   std::string CheckRunFolder();
   void LoadData();
   void BuildModel();
@@ -199,6 +182,7 @@ class Run {
   bool lead_ = true;  // rank 0: logs and checkpoints
   c10::Device device_{c10::kCPU};
   fs::path run_;
+  std::unique_ptr<RunFolder> folder_;
   std::unique_ptr<model::SpeechFeaturizer> featurizer_;
   // Fine-tuning: the featurizer's backbones with their checkpoint prefixes.
   std::vector<std::pair<backbones::Embedder*, std::string>> tuned_;
@@ -216,14 +200,7 @@ class Run {
   std::string last_checkpoint_;
 };
 
-void Run::Log(Json record) {
-  if (!lead_) return;
-  const std::string line = record.dump() + "\n";
-  std::ofstream f(run_ / "log.jsonl", std::ios::app);
-  f << line;
-  f.flush();
-  ETHEAD_CHECK(f.good(), "cannot append to '", (run_ / "log.jsonl").string(), "'");
-}
+void Run::Log(Json record) { folder_->Log(record); }
 
 void Run::Prepare() {
   SetUpProcess();
@@ -232,9 +209,8 @@ void Run::Prepare() {
   BuildModel();
   if (!resume_from.empty()) {
     Restore(resume_from);
-  } else if (lead_) {
-    io::WriteFileAtomic((run_ / "config.json").string(), ToJson(cfg_).dump(2) + "\n");
-    fs::remove(run_ / "log.jsonl");
+  } else {
+    folder_->Start(ToJson(cfg_));
   }
   if (dist_) dist_->Broadcast(params_);  // every rank starts from rank 0's weights
 }
@@ -254,19 +230,9 @@ void Run::SetUpProcess() {
 }
 
 std::string Run::CheckRunFolder() {
-  std::string resume_from;
+  folder_ = std::make_unique<RunFolder>(run_.string(), opt_.resume, lead_);
+  const std::string resume_from = folder_->resume_from();
   if (opt_.resume) {
-    const auto list = io::ListCheckpoints(run_.string());
-    ETHEAD_CHECK(!list.empty(), "--resume: run folder '", run_.string(),
-                 "' has no checkpoint (checkpoints/step_<N>)");
-    resume_from = list.back().second;
-    // A writer killed mid-checkpoint leaves only its temporary folder.
-    if (lead_)
-      for (const auto& e : fs::directory_iterator(run_ / "checkpoints"))
-        if (e.path().filename().string().find(".tmp-") != std::string::npos) {
-          spdlog::warn("removing the unfinished checkpoint '{}'", e.path().string());
-          fs::remove_all(e.path());
-        }
     // The model and its losses are the run's; the loop settings (steps,
     // cadences) may change, e.g. to extend a finished run.
     const Json saved = LoadJsonFile((fs::path(resume_from) / "config.json").string());
@@ -281,12 +247,7 @@ std::string Run::CheckRunFolder() {
         "); resume with the run's own config: ethead train --resume --config ",
         (run_ / "config.json").string());
     cfg_.model = old.model;
-  } else {
-    ETHEAD_CHECK(io::ListCheckpoints(run_.string()).empty(), "run folder '", run_.string(),
-                 "' already holds checkpoints: pass --resume to continue it, or choose another "
-                 "--output");
   }
-  if (lead_) fs::create_directories(run_);
   return resume_from;
 }
 
@@ -480,25 +441,9 @@ void Run::SaveCheckpoint(int64_t step) {
   for (const auto& [e, prefix] : tuned_) ck.model.merge(e->State(prefix));
   ck.optimizer = optim_->StateTensors();
   ck.config = ToJson(cfg_);
-  ck.state = {{"step", step},
-              {"optimizer_steps", optim_->steps()},
-              {"sampler", sampler_->State()},
-              {"cpu_rng", Hex(at::detail::getDefaultCPUGenerator().get_state())}};
-  if (device_.is_cuda())
-    ck.state["cuda_rng"] = Hex(at::globalContext().defaultGenerator(device_).get_state());
-  const fs::path dir = run_ / "checkpoints" / io::CheckpointDirName(step);
-  io::SaveCheckpoint(dir.string(), ck);
-  last_checkpoint_ = dir.string();
-  auto list = io::ListCheckpoints(run_.string());
-  while (static_cast<int64_t>(list.size()) > cfg_.train.keep_checkpoints) {
-    // Renamed first, so a kill during the removal leaves no partial checkpoint.
-    fs::path doomed = list.front().second;
-    doomed += ".tmp-removing";
-    fs::rename(list.front().second, doomed);
-    fs::remove_all(doomed);
-    list.erase(list.begin());
-  }
-  spdlog::debug("checkpoint '{}'", dir.string());
+  ck.state = {{"step", step}, {"optimizer_steps", optim_->steps()}, {"sampler", sampler_->State()}};
+  last_checkpoint_ =
+      folder_->SaveCheckpoint(step, std::move(ck), device_, cfg_.train.keep_checkpoints);
 }
 
 void Run::Restore(const std::string& dir) {
@@ -511,27 +456,10 @@ void Run::Restore(const std::string& dir) {
   optim_->LoadState(ck.optimizer, ck.state["optimizer_steps"].get<int64_t>(),
                     dir + "/optimizer.safetensors");
   sampler_->SetState(ck.state["sampler"]);
-  // Generators are handles: a copy sets the global one's state.
-  at::Generator cpu_gen = at::detail::getDefaultCPUGenerator();
-  cpu_gen.set_state(Unhex(ck.state["cpu_rng"].get<std::string>()));
-  if (device_.is_cuda() && ck.state.contains("cuda_rng")) {
-    at::Generator cuda_gen = at::globalContext().defaultGenerator(device_);
-    cuda_gen.set_state(Unhex(ck.state["cuda_rng"].get<std::string>()));
-  }
+  RunFolder::RestoreRng(ck.state, device_, dir + "/state.json");
   last_checkpoint_ = dir;
   // The log continues where the checkpoint was taken: later records go.
-  if (lead_ && fs::exists(run_ / "log.jsonl")) {
-    std::ifstream in(run_ / "log.jsonl");
-    std::string line, kept;
-    while (std::getline(in, line)) {
-      try {
-        if (Json::parse(line).value("step", int64_t{0}) <= step_) kept += line + "\n";
-      } catch (const std::exception&) {
-        // A line cut by the kill: dropped.
-      }
-    }
-    io::WriteFileAtomic((run_ / "log.jsonl").string(), kept);
-  }
+  folder_->TruncateLog(step_);
   spdlog::info("resumed '{}' at step {}", dir, step_);
 }
 

@@ -1,4 +1,4 @@
-ethead_add_test(train_test SOURCES optimizer_test.cc trainer_test.cc distributed_unit_test.cc DEPS ethead::train ethead::io)
+ethead_add_test(train_test SOURCES optimizer_test.cc run_folder_test.cc trainer_test.cc distributed_unit_test.cc DEPS ethead::train ethead::io)
 # The CLI end to end: kill -9 and --resume; two Gloo processes vs one.
 add_test(NAME train.kill_resume
          COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/kill_resume_test.py
@@ -10,4 +10,9 @@ add_test(NAME train.distributed_gloo
                  $<TARGET_FILE:ethead> ${PROJECT_SOURCE_DIR})
 set_tests_properties(train.distributed_gloo PROPERTIES
                      PASS_REGULAR_EXPRESSION "distributed_test: ok"
+                     ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+add_test(NAME train.run_lock
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/run_lock_test.py
+                 $<TARGET_FILE:ethead> ${PROJECT_SOURCE_DIR})
+set_tests_properties(train.run_lock PROPERTIES PASS_REGULAR_EXPRESSION "run_lock_test: ok"
                      ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")

@@ -1,0 +1,78 @@
+// The run folder every trainer writes (`ethead train`, `ethead pretrain`):
+//   <run>/config.json      the resolved configuration of a fresh run
+//   <run>/log.jsonl        one JSON record per line, appended
+//   <run>/checkpoints/step_<N>/   io/checkpoint.h folders, the newest
+//                          `keep` kept
+//   <run>/run.lock         the writer's lock: {"pid", "host"}
+// One process writes a run folder at a time: the writer holds an exclusive
+// flock(2) on run.lock for its lifetime. The kernel drops the lock when the
+// process ends, however it ends (kill -9 included), so a lock file left by a
+// dead writer never blocks; a second live writer gets an ethead::Error naming
+// the folder and the owner's pid and host. The lock file itself stays (it
+// names the last writer); removing it would race with a writer taking it.
+//
+// Resuming picks the newest complete checkpoint, removes the unfinished
+// ".tmp-" folders a killed writer left, and cuts log.jsonl back to the
+// checkpoint's step, so the resumed run appends where that checkpoint was
+// taken. Checkpoints carry the CPU and CUDA default generators' states (hex
+// in state.json: "cpu_rng", "cuda_rng"), so random draws continue bit for bit.
+#ifndef ETHEAD_TRAIN_RUN_FOLDER_H_
+#define ETHEAD_TRAIN_RUN_FOLDER_H_
+
+#include <c10/core/Device.h>
+
+#include <cstdint>
+#include <string>
+
+#include "ethead/core/config.h"
+#include "ethead/io/checkpoint.h"
+
+namespace ethead::train {
+
+class RunFolder {
+ public:
+  // Opens `dir` for a run. `writer`: this process writes the folder (rank 0
+  // of a distributed run; the other ranks only read checkpoints) and takes
+  // its lock, creating the folder if needed. `resume`: the folder must hold
+  // a checkpoint (resume_from() is the newest); otherwise it must hold none.
+  // Throws naming the folder when these fail or another writer holds it.
+  RunFolder(std::string dir, bool resume, bool writer);
+  ~RunFolder();
+  RunFolder(const RunFolder&) = delete;
+  RunFolder& operator=(const RunFolder&) = delete;
+
+  const std::string& dir() const { return dir_; }
+  bool writer() const { return writer_; }
+  // The checkpoint folder to resume from; "" for a fresh run.
+  const std::string& resume_from() const { return resume_from_; }
+
+  // A fresh run: writes config.json and removes an old log.jsonl.
+  void Start(const Json& config);
+  // Appends one record to log.jsonl (flushed; a no-op for non-writers).
+  void Log(const Json& record);
+  // Drops the log records with "step" > `step` and lines cut by a kill.
+  void TruncateLog(int64_t step);
+
+  // Writes `ckpt` as checkpoints/step_<step> with the generators' states
+  // added to its state (for `device` too when it is CUDA), then removes the
+  // oldest checkpoints beyond `keep`. Returns the folder ("" for non-writers).
+  std::string SaveCheckpoint(int64_t step, io::Checkpoint ckpt, c10::Device device, int64_t keep);
+  // Sets the default generators (CPU, and `device` when it is CUDA) from a
+  // checkpoint's state.json object; errors name `origin` (its state.json).
+  static void RestoreRng(const Json& state, c10::Device device, const std::string& origin);
+  // The "cpu_rng" (and "cuda_rng" on CUDA) entries of a checkpoint state.
+  static Json RngState(c10::Device device);
+
+ private:
+  void Open(bool resume);
+  void Lock();
+
+  std::string dir_;
+  bool writer_;
+  std::string resume_from_;
+  int lock_fd_ = -1;
+};
+
+}  // namespace ethead::train
+
+#endif  // ETHEAD_TRAIN_RUN_FOLDER_H_

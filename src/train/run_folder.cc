@@ -1,0 +1,205 @@
+#include "ethead/train/run_folder.h"
+
+#include <ATen/Context.h>
+#include <ATen/core/Generator.h>
+#include <ATen/ops/empty.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "ethead/core/error.h"
+#include "ethead/core/logging.h"
+#include "ethead/io/file_util.h"
+
+namespace ethead::train {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string Hex(const at::Tensor& bytes) {
+  const at::Tensor b = bytes.contiguous().to(at::kByte);
+  static const char* digits = "0123456789abcdef";
+  std::string s;
+  s.reserve(b.numel() * 2);
+  const uint8_t* p = b.data_ptr<uint8_t>();
+  for (int64_t i = 0; i < b.numel(); ++i) {
+    s.push_back(digits[p[i] >> 4]);
+    s.push_back(digits[p[i] & 15]);
+  }
+  return s;
+}
+
+at::Tensor Unhex(const std::string& s, const char* what, const std::string& origin) {
+  ETHEAD_CHECK(s.size() % 2 == 0 && s.find_first_not_of("0123456789abcdefABCDEF") == s.npos, "'",
+               origin, "': ", what, " is not a hex string");
+  at::Tensor t = at::empty({static_cast<int64_t>(s.size() / 2)}, at::kByte);
+  uint8_t* p = t.data_ptr<uint8_t>();
+  for (size_t i = 0; i + 1 < s.size(); i += 2) p[i / 2] = std::stoi(s.substr(i, 2), nullptr, 16);
+  return t;
+}
+
+std::string HostName() {
+  char host[256] = {0};
+  if (gethostname(host, sizeof host - 1) != 0) return "unknown";
+  return host;
+}
+
+}  // namespace
+
+RunFolder::RunFolder(std::string dir, bool resume, bool writer)
+    : dir_(std::move(dir)), writer_(writer) {
+  try {
+    Open(resume);
+  } catch (...) {
+    // The destructor does not run for a constructor that throws.
+    if (lock_fd_ >= 0) close(lock_fd_);
+    throw;
+  }
+}
+
+void RunFolder::Open(bool resume) {
+  const fs::path run = dir_;
+  if (resume) {
+    ETHEAD_CHECK(!io::ListCheckpoints(dir_).empty(), "--resume: run folder '", dir_,
+                 "' has no checkpoint (checkpoints/step_<N>)");
+    if (writer_) Lock();
+    // Listed after the lock: no other writer adds one from here on.
+    resume_from_ = io::ListCheckpoints(dir_).back().second;
+    // A writer killed mid-checkpoint leaves only its temporary folder.
+    if (writer_)
+      for (const auto& e : fs::directory_iterator(run / "checkpoints"))
+        if (e.path().filename().string().find(".tmp-") != std::string::npos) {
+          spdlog::warn("removing the unfinished checkpoint '{}'", e.path().string());
+          fs::remove_all(e.path());
+        }
+  } else {
+    auto check_fresh = [&] {
+      ETHEAD_CHECK(io::ListCheckpoints(dir_).empty(), "run folder '", dir_,
+                   "' already holds checkpoints: pass --resume to continue it, or choose another "
+                   "--output");
+    };
+    // A folder with a lock file is a run folder: its writer, if one is
+    // alive, is the news. Otherwise nothing is created in a folder that
+    // holds checkpoints.
+    if (writer_ && fs::exists(run / "run.lock")) Lock();
+    check_fresh();
+    if (writer_ && lock_fd_ < 0) {
+      fs::create_directories(run);
+      Lock();
+      check_fresh();
+    }
+  }
+}
+
+RunFolder::~RunFolder() {
+  if (lock_fd_ >= 0) close(lock_fd_);  // releases the flock
+}
+
+void RunFolder::Lock() {
+  const std::string path = (fs::path(dir_) / "run.lock").string();
+  lock_fd_ = open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  ETHEAD_CHECK(lock_fd_ >= 0, "run folder '", dir_, "': cannot open the lock file '", path,
+               "': ", std::strerror(errno));
+  if (flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    close(lock_fd_);
+    lock_fd_ = -1;
+    ETHEAD_CHECK(err == EWOULDBLOCK, "run folder '", dir_, "': cannot lock '", path,
+                 "': ", std::strerror(err));
+    std::string owner = "an unknown process";
+    try {
+      const Json j = Json::parse(io::ReadFile(path));
+      owner = "pid " + std::to_string(j.at("pid").get<int64_t>()) + " on host " +
+              j.at("host").get<std::string>();
+    } catch (const std::exception&) {
+      // The owner has locked but not yet written its name.
+    }
+    ETHEAD_CHECK(false, "run folder '", dir_, "' is being written by another process (", owner,
+                 ", lock file '", path,
+                 "'): one writer per run folder; wait for it to end or choose another --output");
+  }
+  const std::string me =
+      Json{{"pid", static_cast<int64_t>(getpid())}, {"host", HostName()}}.dump() + "\n";
+  const bool ok = ftruncate(lock_fd_, 0) == 0 &&
+                  pwrite(lock_fd_, me.data(), me.size(), 0) == static_cast<ssize_t>(me.size());
+  ETHEAD_CHECK(ok, "run folder '", dir_, "': cannot write the lock file '", path,
+               "': ", std::strerror(errno));
+}
+
+void RunFolder::Start(const Json& config) {
+  if (!writer_) return;
+  const fs::path run = dir_;
+  io::WriteFileAtomic((run / "config.json").string(), config.dump(2) + "\n");
+  fs::remove(run / "log.jsonl");
+}
+
+void RunFolder::Log(const Json& record) {
+  if (!writer_) return;
+  const fs::path path = fs::path(dir_) / "log.jsonl";
+  const std::string line = record.dump() + "\n";
+  std::ofstream f(path, std::ios::app);
+  f << line;
+  f.flush();
+  ETHEAD_CHECK(f.good(), "cannot append to '", path.string(), "'");
+}
+
+void RunFolder::TruncateLog(int64_t step) {
+  const fs::path path = fs::path(dir_) / "log.jsonl";
+  if (!writer_ || !fs::exists(path)) return;
+  std::ifstream in(path);
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    try {
+      if (Json::parse(line).value("step", int64_t{0}) <= step) kept += line + "\n";
+    } catch (const std::exception&) {
+      // A line cut by the kill: dropped.
+    }
+  }
+  io::WriteFileAtomic(path.string(), kept);
+}
+
+Json RunFolder::RngState(c10::Device device) {
+  Json j = {{"cpu_rng", Hex(at::detail::getDefaultCPUGenerator().get_state())}};
+  if (device.is_cuda())
+    j["cuda_rng"] = Hex(at::globalContext().defaultGenerator(device).get_state());
+  return j;
+}
+
+void RunFolder::RestoreRng(const Json& state, c10::Device device, const std::string& origin) {
+  ETHEAD_CHECK(state.contains("cpu_rng") && state["cpu_rng"].is_string(), "'", origin,
+               "': no \"cpu_rng\" string");
+  // Generators are handles: a copy sets the global one's state.
+  at::Generator cpu_gen = at::detail::getDefaultCPUGenerator();
+  cpu_gen.set_state(Unhex(state["cpu_rng"].get<std::string>(), "cpu_rng", origin));
+  if (device.is_cuda() && state.contains("cuda_rng")) {
+    at::Generator cuda_gen = at::globalContext().defaultGenerator(device);
+    cuda_gen.set_state(Unhex(state["cuda_rng"].get<std::string>(), "cuda_rng", origin));
+  }
+}
+
+std::string RunFolder::SaveCheckpoint(int64_t step, io::Checkpoint ckpt, c10::Device device,
+                                      int64_t keep) {
+  if (!writer_) return "";
+  ckpt.state.update(RngState(device));
+  const fs::path run = dir_;
+  const fs::path dir = run / "checkpoints" / io::CheckpointDirName(step);
+  io::SaveCheckpoint(dir.string(), ckpt);
+  auto list = io::ListCheckpoints(dir_);
+  while (static_cast<int64_t>(list.size()) > keep) {
+    // Renamed first, so a kill during the removal leaves no partial checkpoint.
+    fs::path doomed = list.front().second;
+    doomed += ".tmp-removing";
+    fs::rename(list.front().second, doomed);
+    fs::remove_all(doomed);
+    list.erase(list.begin());
+  }
+  spdlog::debug("checkpoint '{}'", dir.string());
+  return dir.string();
+}
+
+}  // namespace ethead::train
