@@ -14,6 +14,8 @@ int ExportMain(int argc, char** argv);
 int EvalMain(int argc, char** argv);
 int PrepMain(int argc, char** argv);
 int TrainMain(int argc, char** argv);
+int PretrainMain(int argc, char** argv);
+int ExportEncoderMain(int argc, char** argv);
 int InferMain(int argc, char** argv);
 int BenchMain(int argc, char** argv);
 int SynthMain(int argc, char** argv);

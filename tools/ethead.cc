@@ -31,6 +31,8 @@ const Command kCommands[] = {
     {"prep", "prep 3d: speech features of 3D clips; prep av: the audio-visual cache of videos",
      ethead::tools::PrepMain},
     {"train", "train the face and head diffusion generators", ethead::tools::TrainMain},
+    {"pretrain", "pre-train MASE (audio-visual self-distillation) on a `prep av` cache",
+     ethead::tools::PretrainMain},
     {"infer", "audio files or folders -> FLAME sequences (.npz), meshes, previews",
      ethead::tools::InferMain},
     {"bench", "frames per second of the samplers and the speech features (JSON)",
