@@ -16,3 +16,11 @@ add_test(NAME train.run_lock
                  $<TARGET_FILE:ethead> ${PROJECT_SOURCE_DIR})
 set_tests_properties(train.run_lock PROPERTIES PASS_REGULAR_EXPRESSION "run_lock_test: ok"
                      ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+if(TARGET ethead_video AND ETHEAD_WITH_ESPEAK AND ETHEAD_WITH_RENDER)
+  # corpus videos -> prep av -> pretrain (kill -9, --resume), bit for bit.
+  ethead_add_test(pretrain_test SOURCES pretrain_test.cc
+                  DEPS ethead::train ethead::mase ethead::data ethead::flame ethead::io
+                       ethead::audio ethead::render)
+  add_dependencies(pretrain_test ethead)
+  target_compile_definitions(pretrain_test PRIVATE ETHEAD_CLI="$<TARGET_FILE:ethead>")
+endif()

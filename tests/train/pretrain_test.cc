@@ -1,0 +1,193 @@
+// `ethead pretrain` end to end on the tiny configuration: synthetic-corpus
+// videos rendered as `ethead synth --video` renders them (64 px) -> `ethead
+// prep av` -> pre-training. The losses fall, the teacher does not collapse,
+// a run killed with -9 and resumed ends with the same weights, optimiser and
+// generator states bit for bit as an uninterrupted run.
+#include <ATen/ATen.h>
+#include <c10/core/InferenceMode.h>
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "common/test_util.h"
+#include "ethead/audio/write.h"
+#include "ethead/core/config.h"
+#include "ethead/data/synthetic_corpus.h"
+#include "ethead/flame/flame_model.h"
+#include "ethead/flame/sequence.h"
+#include "ethead/flame/synthetic.h"
+#include "ethead/io/checkpoint.h"
+#include "ethead/io/file_util.h"
+#include "ethead/io/npy.h"
+#include "ethead/render/preview.h"
+
+namespace ethead::train {
+namespace {
+
+namespace fs = std::filesystem;
+using ethead::testing::RunCommand;
+using ethead::testing::SourcePath;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
+
+const std::string kCli = ETHEAD_CLI;
+
+// Eight clips of `ethead synth --speakers 1 --sentences 2 --video
+// --video-size 64`: every emotion once (normal intensity, statement 01,
+// repetition 01), rendered as tools/synth.cc renders them (the whole
+// 60-clip corpus would take minutes on llvmpipe).
+void BuildCache(const TempDir& root) {
+  data::SyntheticCorpusConfig config;
+  config.speakers = 1;
+  config.sentences = 2;
+  std::vector<data::ClipSpec> specs;
+  for (const data::ClipSpec& s : data::PlanCorpus(config))
+    if (s.intensity == 1 && s.statement == 1 && s.repetition == 1) specs.push_back(s);
+  ASSERT_EQ(specs.size(), 8u);
+  const std::vector<data::SyntheticClip> clips = data::GenerateClips(specs, 0, 2);
+  const flame::FlameModel model =
+      flame::FlameModel::FromArrays(flame::MakeSyntheticFlame(0).model, "synthetic FLAME");
+  io::MakeDirs(root / "videos");
+  for (const data::SyntheticClip& c : clips) {
+    const std::string wav = root / ("videos/" + c.spec.name + ".wav");
+    audio::WriteWav16(wav, c.audio, data::kCorpusSampleRate);
+    render::PreviewOptions opts;
+    opts.size = 64;
+    opts.fps = c.motion.fps;
+    opts.audio = wav;
+    opts.occlusion_reference = model.v_template();
+    render::WritePreviewVideo(root / ("videos/" + c.spec.name + ".mp4"),
+                              flame::SequenceVertices(model, c.motion, false), model.faces(), opts);
+  }
+  ASSERT_TRUE(Succeeded(RunCommand(kCli + " prep av --input " + (root / "videos") + " --output " +
+                                   (root / "cache") + " --face-size 32 --quiet")));
+}
+
+constexpr int64_t kSteps = 60;
+
+std::vector<std::string> PretrainArgs(const TempDir& root, const std::string& run, bool resume) {
+  std::vector<std::string> a = {kCli,       "pretrain", "--data", root / "cache",
+                                "--output", root / run, "--quiet"};
+  if (resume) {
+    a.push_back("--resume");
+  } else {
+    for (const char* s :
+         {"train.device=cpu", "train.batch=8", "train.log_every=1", "train.checkpoint_every=10",
+          "train.keep_checkpoints=2", "train.optimizer.warmup_steps=10"})
+      a.insert(a.end(), {"--set", s});
+    a.insert(a.end(), {"--set", "train.steps=" + std::to_string(kSteps), "--config",
+                       SourcePath("configs/mase_tiny.json")});
+  }
+  return a;
+}
+
+std::string Join(const std::vector<std::string>& a) {
+  std::string s;
+  for (const auto& x : a) s += (s.empty() ? "" : " ") + x;
+  return s;
+}
+
+pid_t Spawn(const std::vector<std::string>& args) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int null = open("/dev/null", O_WRONLY);
+    dup2(null, 1);
+    dup2(null, 2);
+    std::vector<char*> argv;
+    for (const auto& s : args) argv.push_back(const_cast<char*>(s.c_str()));
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+std::vector<Json> TrainRecords(const std::string& log) {
+  std::vector<Json> out;
+  std::ifstream f(log);
+  std::string line;
+  while (std::getline(f, line)) {
+    const Json j = Json::parse(line);
+    if (j["type"] == "train") out.push_back(j);
+  }
+  return out;
+}
+
+double MeanOf(const std::vector<Json>& r, size_t from, size_t to, const std::string& key,
+              const std::string& sub = "") {
+  double s = 0;
+  for (size_t i = from; i < to; ++i) s += (sub.empty() ? r[i][key] : r[i][key][sub]).get<double>();
+  return s / static_cast<double>(to - from);
+}
+
+// One TEST: ctest runs each TEST in a process of its own, and the cache is
+// built once.
+TEST(PretrainTest, TinyRunLearnsAndResumesBitForBit) {
+  TempDir root;
+  BuildCache(root);
+  if (HasFatalFailure()) return;
+
+  // 1. An uninterrupted run.
+  ASSERT_TRUE(Succeeded(RunCommand(Join(PretrainArgs(root, "a", false)))));
+  const std::vector<Json> log = TrainRecords(root / "a/log.jsonl");
+  ASSERT_EQ(log.size(), static_cast<size_t>(kSteps));
+  for (size_t i = 0; i < log.size(); ++i) EXPECT_EQ(log[i]["step"], static_cast<int64_t>(i + 1));
+  // The loss falls: the last 10 steps' mean against the first 10's. L_cls
+  // is not asked to: over a short run it rises while DINO's centre builds up
+  // and the teacher's entropy grows from its sharp start (docs/mase-training.md).
+  for (const char* k : {"total", "reg"})
+    EXPECT_LT(MeanOf(log, kSteps - 10, kSteps, "loss", k), 0.9 * MeanOf(log, 0, 10, "loss", k))
+        << k;
+  // No collapse: DINO's two failure modes are one prototype taking every
+  // sample (entropy -> 0, one prototype in use) and the uniform output
+  // (entropy -> ln K). docs/mase-training.md states the floor.
+  const double ln_k = std::log(64.0);  // configs/mase_tiny.json: head.out_dim 64
+  for (size_t i = kSteps - 10; i < static_cast<size_t>(kSteps); ++i) {
+    EXPECT_GT(log[i]["prototypes_used"].get<double>(), 1.0) << log[i].dump();
+    EXPECT_GT(log[i]["teacher_entropy"].get<double>(), 0.1) << log[i].dump();
+    EXPECT_LT(log[i]["teacher_entropy"].get<double>(), ln_k - 0.05) << log[i].dump();
+    EXPECT_GT(log[i]["clips_per_s"].get<double>(), 0.0);
+  }
+
+  // 2. The same run killed with -9 after a checkpoint, then resumed.
+  const pid_t pid = Spawn(PretrainArgs(root, "b", false));
+  ASSERT_GT(pid, 0);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  bool killed = false;
+  while (std::chrono::steady_clock::now() < deadline) {
+    const auto list = io::ListCheckpoints(root / "b");
+    if (!list.empty() && list.back().first >= 20) {
+      kill(pid, SIGKILL);
+      killed = true;
+      break;
+    }
+    int status = 0;
+    ASSERT_EQ(waitpid(pid, &status, WNOHANG), 0) << "the run ended before it was killed";
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(killed) << "no checkpoint at step 20 within 120 s";
+  ASSERT_TRUE(Succeeded(RunCommand(Join(PretrainArgs(root, "b", true)))));
+  const std::string final_name = "checkpoints/" + io::CheckpointDirName(kSteps);
+  for (const char* f : {"model.safetensors", "optimizer.safetensors", "state.json"})
+    EXPECT_EQ(io::ReadFile(root / ("a/" + final_name + "/" + f)),
+              io::ReadFile(root / ("b/" + final_name + "/" + f)))
+        << f << " differs after kill -9 and --resume";
+  const std::vector<Json> resumed = TrainRecords(root / "b/log.jsonl");
+  ASSERT_EQ(resumed.size(), log.size());
+  for (size_t i = 0; i < log.size(); ++i)
+    EXPECT_EQ(resumed[i]["loss"], log[i]["loss"]) << "step " << i + 1;
+}
+
+}  // namespace
+}  // namespace ethead::train
