@@ -101,9 +101,9 @@ int main(int argc, char** argv) {
     mase::MaseBatch b;
     b.mel = at::randn({batch, cfg.MelFrames(), cfg.audio.mel.n_mels}, f32) * 2.0 - 8.0;
     b.saliency = at::rand({batch, cfg.MelFrames()}, f32) * 2.0;
-    b.frames = at::randint(0, 256, {batch, cfg.window_frames, 3, cfg.visual.image_size,
-                                    cfg.visual.image_size},
-                           f32.dtype(at::kByte));
+    b.frames = at::randint(
+        0, 256, {batch, cfg.window_frames, 3, cfg.visual.image_size, cfg.visual.image_size},
+        f32.dtype(at::kByte));
 
     // The schedule's two ends: step 0 of 1 (ratio start) and step 1 of 1 (ratio end).
     for (int64_t at_step : {int64_t{0}, int64_t{1}}) {
@@ -120,8 +120,8 @@ int main(int argc, char** argv) {
         model->UpdateTeacher(at_step, 1);
       };
       ResetPeakCudaMemory(dev);
-      const double seconds = TimeSeconds(dev, step, static_cast<int>(steps),
-                                         static_cast<int>(warmup));
+      const double seconds =
+          TimeSeconds(dev, step, static_cast<int>(steps), static_cast<int>(warmup));
       const int64_t k = cfg.visual_branch ? mase::VisualMaskCount(cfg, at_step, 1) : 0;
       const double flops =
           batch * (ForwardFlops(cfg, cfg.VisualTokens()) +
@@ -134,8 +134,8 @@ int main(int argc, char** argv) {
           "\"mfu\": %.3f}\n",
           dev.str().c_str(), bf16 ? "bf16" : "fp32", static_cast<long long>(batch),
           cfg.visual_branch ? double(k) / cfg.VisualTokens() : 0.0,
-          static_cast<long long>(n_params), seconds * 1e3, batch / seconds,
-          PeakCudaMemoryMiB(dev), flops / 1e12, tflops, tflops / peak_tflops);
+          static_cast<long long>(n_params), seconds * 1e3, batch / seconds, PeakCudaMemoryMiB(dev),
+          flops / 1e12, tflops, tflops / peak_tflops);
       std::fflush(stdout);
     }
     return 0;

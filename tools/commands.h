@@ -16,6 +16,7 @@ int PrepMain(int argc, char** argv);
 int TrainMain(int argc, char** argv);
 int PretrainMain(int argc, char** argv);
 int ExportEncoderMain(int argc, char** argv);
+int ExportEncoderMain(int argc, char** argv);
 int InferMain(int argc, char** argv);
 int BenchMain(int argc, char** argv);
 int SynthMain(int argc, char** argv);

@@ -1,5 +1,6 @@
 ethead_add_component(train
-  SOURCES autocast.cc distributed.cc optimizer.cc pretrain.cc run_folder.cc trainer.cc
+  SOURCES autocast.cc distributed.cc export_encoder.cc optimizer.cc pretrain.cc run_folder.cc
+          trainer.cc
   PUBLIC_DEPS ethead::model ethead::data ethead::diffusion ethead::metrics ethead::flame
               ethead::mase)
 if(ETHEAD_NCCL_FOUND)  # cmake/nccl.cmake
