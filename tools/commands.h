@@ -17,6 +17,8 @@ int TrainMain(int argc, char** argv);
 int InferMain(int argc, char** argv);
 int BenchMain(int argc, char** argv);
 int SynthMain(int argc, char** argv);
+int ImportMain(int argc, char** argv);
+int SplitMain(int argc, char** argv);
 #ifdef ETHEAD_WITH_RENDER
 int RenderMain(int argc, char** argv);
 #endif

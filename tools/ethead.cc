@@ -36,6 +36,10 @@ const Command kCommands[] = {
      ethead::tools::BenchMain},
     {"synth", "synthetic corpus: espeak-ng speech + FLAME motion (RAVDESS names)",
      ethead::tools::SynthMain},
+    {"import", "face-tracker fits (SMIRK, EMOCA) of RAVDESS/MEAD/HDTF -> training clips",
+     ethead::tools::ImportMain},
+    {"split", "the paper's train/val/test sets (RAVDESS, out of domain) as link trees",
+     ethead::tools::SplitMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},

@@ -6,7 +6,7 @@ if(ETHEAD_WITH_ESPEAK)
   list(APPEND _data_private_deps ethead::espeak_ng)
 endif()
 ethead_add_component(data
-  SOURCES ${_data_sources} motion_dataset.cc
+  SOURCES ${_data_sources} motion_dataset.cc tracker_import.cc layouts.cc split_sets.cc
   PUBLIC_DEPS ethead::core ethead::io ethead::audio ethead::flame ethead::backbones ethead::model
   PRIVATE_DEPS ${_data_private_deps})
 if(ETHEAD_WITH_ESPEAK)

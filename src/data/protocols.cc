@@ -56,7 +56,12 @@ RavdessName ParseRavdessName(const std::string& name_or_path) {
   const std::string expect =
       "expected a RAVDESS name MM-VV-EE-II-SS-RR-AA (seven two-digit fields, e.g. "
       "03-01-05-02-01-01-12)";
-  const auto fields = SplitOn(r.stem, "-");
+  // A recording cut at a tracking gap (data/tracker_import.h) keeps its
+  // fields: "<name>_part<k>".
+  std::string base = r.stem;
+  const size_t part = base.rfind("_part");
+  if (part != std::string::npos && AllDigits(base.substr(part + 5))) base.resize(part);
+  const auto fields = SplitOn(base, "-");
   ETHEAD_CHECK(fields.size() == 7, "'", name_or_path, "': ", expect, ", got ", fields.size(),
                " field(s)");
   struct Field {

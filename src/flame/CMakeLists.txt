@@ -1,3 +1,3 @@
 ethead_add_component(flame
-  SOURCES flame_model.cc regions.cc rotations.cc sequence.cc synthetic.cc
+  SOURCES flame_model.cc regions.cc rotations.cc sequence.cc synthetic.cc motion_filters.cc
   PUBLIC_DEPS ethead::core ethead::io)
