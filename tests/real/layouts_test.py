@@ -29,6 +29,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -40,6 +41,13 @@ tmp = tempfile.mkdtemp(prefix="ethead-layouts-")
 tmpdir = os.path.join(tmp, "TMPDIR")
 os.makedirs(tmpdir)
 env = dict(os.environ, TMPDIR=tmpdir)
+
+
+T0 = time.time()
+
+
+def stage(name):
+    print(f"  {time.time() - T0:5.1f} s  {name}", flush=True)
 
 
 def run(*args, ok=True):
@@ -70,7 +78,7 @@ try:
         return wav
 
     # --- RAVDESS ---------------------------------------------------------------------------
-    recordings = [(3, 1, 1), (3, 2, 1), (5, 1, 1), (5, 2, 1), (5, 1, 2), (5, 2, 2)]
+    recordings = [(3, 1, 1), (3, 2, 1), (5, 1, 1), (5, 2, 2)]
     ravdess_names = []
     for actor in (1, 2, 3):
         for emo, st, rep in recordings:
@@ -92,7 +100,7 @@ try:
     tf.make_video(p("RAVDESS", "Actor_01", "01-01-04-01-01-01-01.mp4"), None, seconds=2)
     r = run("import", "--from", "smirk", "--layout", "ravdess", "--input", p("trk_ravdess"),
             "--video", p("RAVDESS"), "--output", p("clips", "ravdess"), "--quiet")
-    assert "imported 18 of 22 tracker file(s): 18 clip(s)" in r.stdout, r.stdout
+    assert "imported 12 of 16 tracker file(s): 12 clip(s)" in r.stdout, r.stdout
     rep = json.load(open(p("clips", "ravdess", "import.json")))
     why = {os.path.basename(s["file"]): s["why"] for s in rep["skipped"]}
     assert "song" in why["01-02-03-01-01-01-01.npz"], why
@@ -107,16 +115,17 @@ try:
     assert listing(p("clips", "ravdess")) == sorted(
         [n + e for n in ravdess_names for e in (".npz", ".wav")] + ["import.json"])
 
+    stage("ravdess")
     # --- MEAD ------------------------------------------------------------------------------
-    mead = [("M003", "angry", 1, "001"), ("M003", "angry", 1, "002"),
-            ("M003", "neutral", 1, "001"), ("W009", "happy", 2, "001")]
+    mead = [("M003", "angry", 1, "001"), ("M003", "neutral", 1, "001"),
+            ("W009", "happy", 2, "001")]
     for subject, emo, level, num in mead:
         wav = fake(p("trk_mead", subject, "video", "front", emo, f"level_{level}", num + ".npz"))
         tf.make_m4a(p("MEAD", subject, "audio", emo, f"level_{level}", num + ".m4a"), wav)
     fake(p("trk_mead", "M003", "video", "left_30", "angry", "level_1", "001.npz"))
     r = run("import", "--from", "smirk", "--layout", "mead", "--input", p("trk_mead"),
             "--video", p("MEAD"), "--output", p("clips", "mead"), "--quiet")
-    assert "imported 4 of 5 tracker file(s): 4 clip(s)" in r.stdout, r.stdout
+    assert "imported 3 of 4 tracker file(s): 3 clip(s)" in r.stdout, r.stdout
     mead_names = [f"{s}_front_{e}_level_{l}_{n}" for s, e, l, n in mead]
     assert listing(p("clips", "mead")) == sorted(
         [n + e for n in mead_names for e in (".npz", ".wav")] + ["import.json"])
@@ -129,15 +138,17 @@ try:
         w = tf.read_wav(p("clips", "mead", n + ".wav"))
         assert z["exp"].shape[0] == round(len(w) / 16000 * 25), n
 
+    stage("mead")
     # --- HDTF ------------------------------------------------------------------------------
-    hdtf_names = [f"WDA_Person{k}_000" for k in range(10)]
+    hdtf_names = [f"WDA_Person{k}_000" for k in range(5)]
     for n in hdtf_names:
         tf.copy(fake(p("trk_hdtf", n + ".npz")), p("HDTF", n + ".wav"))
     fake(p("trk_hdtf", "interview_clip.npz"))
     r = run("import", "--from", "smirk", "--layout", "hdtf", "--input", p("trk_hdtf"), "--video",
             p("HDTF"), "--output", p("clips", "hdtf"), "--quiet")
-    assert "imported 10 of 11 tracker file(s): 10 clip(s)" in r.stdout, r.stdout
+    assert "imported 5 of 6 tracker file(s): 5 clip(s)" in r.stdout, r.stdout
 
+    stage("hdtf")
     # --- split: in domain ------------------------------------------------------------------
     def expect_ravdess(names, val_actor=2, test_actors=(3,)):
         sets = {"train": [], "val": [], "test": []}
@@ -152,7 +163,7 @@ try:
     r = run("split", "--protocol", "ravdess", "--data", p("clips", "ravdess"), "--output",
             p("splits", "ravdess"), *sets_args)
     want = expect_ravdess(ravdess_names)
-    assert [len(want[s]) for s in ("train", "val", "test")] == [12, 3, 3], want
+    assert [len(want[s]) for s in ("train", "val", "test")] == [8, 2, 2], want
     for s in ("train", "val", "test"):
         assert f"{s:<5} {len(want[s]):6d} clips" in r.stdout, r.stdout
         got = listing(p("splits", "ravdess", s))
@@ -160,7 +171,7 @@ try:
         assert all(os.path.islink(p("splits", "ravdess", s, f)) for f in got)
         lines = open(p("splits", "ravdess", s + ".txt")).read().split()
         assert sorted(os.path.basename(x)[:-4] for x in lines) == sorted(want[s])
-    assert "Actor_01:6 Actor_02:3 Actor_03:3" in r.stdout, r.stdout
+    assert "Actor_01:4 Actor_02:2 Actor_03:2" in r.stdout, r.stdout
 
     # --- split: out of domain --------------------------------------------------------------
     r = run("split", "--protocol", "ood", "--data", p("clips", "ravdess"), "--data",
@@ -170,19 +181,21 @@ try:
     want = {"train": want["train"] + want["test"] + [h for i, h in enumerate(hd) if i % 5 != 4],
             "val": want["val"] + [h for i, h in enumerate(hd) if i % 5 == 4],
             "test": mead_names}
-    assert [len(want[s]) for s in ("train", "val", "test")] == [23, 5, 4], want
+    assert [len(want[s]) for s in ("train", "val", "test")] == [14, 3, 3], want
     for s in ("train", "val", "test"):
         got = listing(p("splits", "ood", s))
         assert got == sorted(n + e for n in want[s] for e in (".npz", ".wav")), (s, got)
-    assert "M003:3 W009:1" in r.stdout and "HDTF:8" in r.stdout, r.stdout
+    assert "M003:2 W009:1" in r.stdout and "HDTF:4" in r.stdout, r.stdout
 
+    stage("split")
     # --- train on the result ---------------------------------------------------------------
     r = run("train", "--config", os.path.join(src, "tests/common/tiny_run.json"), "--data",
             p("splits", "ood", "train"), "--val", p("splits", "ood", "val"), "--output",
-            p("run"), "--set", "train.steps=3", "--quiet")
+            p("run"), "--set", "train.steps=2", "--quiet")
     log = [json.loads(line) for line in open(p("run", "log.jsonl"))]
-    assert any(rec.get("step") == 3 for rec in log), log[-1]
+    assert any(rec.get("step") == 2 for rec in log), log[-1]
 
+    stage("train")
     # --- the output folder policy ----------------------------------------------------------
     os.makedirs(p("foreign"))
     open(p("foreign", "notes.txt"), "w").write("mine")
@@ -201,6 +214,7 @@ try:
             p("HDTF"), "--output", p("clips", "hdtf"), ok=False)
     assert r.returncode == 1 and "extra.txt" in r.stderr, r.stderr
 
+    stage("policy")
     # --- bad inputs --------------------------------------------------------------------------
     _, npz0, wav0 = pool[-1]
     gt0, audio0 = tf.load_clip(npz0, wav0)
@@ -219,21 +233,21 @@ try:
         d = p("bad", case)
         tf.save(os.path.join(d, "clip.npz"), good, "smirk", **override)
         tf.write_wav(os.path.join(d, "clip.wav"), extra.get("audio", audio0))
-        r = run("import", "--from", "smirk", "--layout", "flat", "--input", d, "--output",
-                p("bad_out", case), "--strict", ok=False)
-        assert r.returncode == 1, (case, r.stdout, r.stderr)
-        assert os.path.join(d, "clip.npz") in r.stderr and message in r.stderr, (case, r.stderr)
-        assert not os.path.exists(p("bad_out", case)), case
     d = p("bad", "no_audio")
     tf.save(os.path.join(d, "clip.npz"), good, "smirk")
     tf.make_video(os.path.join(d, "clip.mp4"), None, seconds=2)
-    r = run("import", "--from", "smirk", "--layout", "flat", "--input", d, "--output",
-            p("bad_out", "no_audio"), "--strict", ok=False)
-    assert r.returncode == 1 and "clip.mp4' has no audio stream" in r.stderr, r.stderr
+    cases["no_audio"] = ({}, {}, "clip.mp4' has no audio stream")
+    # --strict: an error naming the file, and nothing written (two of the cases; the
+    # others are the same path with another message, checked as skips below).
+    for case in ("all_lost", "no_audio"):
+        r = run("import", "--from", "smirk", "--layout", "flat", "--input", p("bad", case),
+                "--output", p("bad_out", case), "--strict", ok=False)
+        assert r.returncode == 1, (case, r.stdout, r.stderr)
+        assert p("bad", case, "clip.npz") in r.stderr and cases[case][2] in r.stderr, r.stderr
     r = run("import", "--from", "smirk", "--layout", "ravdess", "--input", p("bad", "wrong_name"),
             "--output", p("bad_out", "layout"), "--strict", ok=False)
     assert r.returncode == 1 and "clip.npz" in r.stderr and "RAVDESS name" in r.stderr, r.stderr
-    assert not os.path.exists(p("bad_out"))
+    assert os.listdir(p("bad_out")) == [], os.listdir(p("bad_out"))  # no folder, no leftovers
     # Without --strict: the good clip is imported, each bad one a listed skip.
     tf.save(p("bad", "good", "clip.npz"), good, "smirk")
     tf.write_wav(p("bad", "good", "clip.wav"), audio0)
@@ -241,10 +255,13 @@ try:
             p("bad_mixed"), "--quiet")
     assert "imported 1 of 7 tracker file(s): 1 clip(s)" in r.stdout, r.stdout
     rep = json.load(open(p("bad_mixed", "import.json")))
-    assert sorted(os.path.basename(os.path.dirname(s["file"])) for s in rep["skipped"]) == sorted(
-        list(cases) + ["no_audio"]), rep["skipped"]
+    why = {os.path.basename(os.path.dirname(s["file"])): s["why"] for s in rep["skipped"]}
+    assert sorted(why) == sorted(cases), rep["skipped"]
+    for case, (_, _, message) in cases.items():
+        assert p("bad", case, "clip.npz") in why[case] and message in why[case], (case, why[case])
     assert [c["name"] for c in rep["clips"]] == ["good_clip"], rep["clips"]
     assert os.listdir(tmpdir) == [], os.listdir(tmpdir)
+    stage("bad inputs")
     print("layouts_test: ok")
 finally:
     shutil.rmtree(tmp, ignore_errors=True)

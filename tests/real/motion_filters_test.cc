@@ -7,6 +7,9 @@
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 
+#include <string>
+#include <vector>
+
 #include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/io/npy.h"
@@ -31,26 +34,41 @@ void ExpectClose(const at::Tensor& got, const at::Tensor& want, double atol, con
 
 TEST(MotionFilters, MatchScipy) {
   at::manual_seed(3);
-  for (auto [t, window, order] :
-       {std::tuple<int64_t, int64_t, int64_t>{60, 9, 2}, {31, 5, 3}, {12, 11, 2}}) {
+  struct Case {
+    int64_t t, window, order;
+    at::Tensor aa, x, positions;
+  };
+  std::vector<Case> cases = {{60, 9, 2}, {31, 5, 3}, {12, 11, 2}};
+  io::TensorMap in;
+  for (size_t k = 0; k < cases.size(); ++k) {
+    Case& c = cases[k];
     // A smooth head motion plus noise, within 1 rad of identity.
-    const at::Tensor time = at::arange(t, at::kDouble).unsqueeze(1) / 30.0;
-    const at::Tensor aa = 0.4 * at::sin(time * at::tensor({1.3, 2.1, 0.7}, at::kDouble) + 0.5) +
-                          0.02 * at::randn({t, 3}, at::kDouble);
-    const at::Tensor x = at::randn({t, 4}, at::kDouble).cumsum(0);
+    const at::Tensor time = at::arange(c.t, at::kDouble).unsqueeze(1) / 30.0;
+    c.aa = 0.4 * at::sin(time * at::tensor({1.3, 2.1, 0.7}, at::kDouble) + 0.5) +
+           0.02 * at::randn({c.t, 3}, at::kDouble);
+    c.x = at::randn({c.t, 4}, at::kDouble).cumsum(0);
     // 30 fps sources sampled at 25 fps, past both ends.
-    const at::Tensor positions = (at::arange(-2, t + 3, at::kDouble) * 30.0 / 25.0);
-    const io::TensorMap ref = Reference({{"x", x},
-                                         {"aa", aa},
-                                         {"positions", positions},
-                                         {"window", at::tensor(window)},
-                                         {"order", at::tensor(order)}});
-    ExpectClose(SavitzkyGolay(x, window, order), ref.at("savgol"), 1e-9, "savgol");
-    ExpectClose(InterpolateRows(x, positions), ref.at("interp"), 1e-12, "interp");
-    ExpectClose(SlerpRows(aa, positions), ref.at("slerp"), 1e-9, "slerp");
-    ExpectClose(SmoothRotations(aa, window, order), ref.at("smooth_rot"), 1e-9, "smooth_rot");
-    ExpectClose(StepAngles(aa), ref.at("step_angles"), 1e-7, "step_angles");
-    ExpectClose(RelativeRotation(aa.narrow(0, 0, 1), aa), ref.at("relative"), 1e-9, "relative");
+    c.positions = at::arange(-2, c.t + 3, at::kDouble) * 30.0 / 25.0;
+    const std::string p = "c" + std::to_string(k) + "_";
+    in[p + "x"] = c.x;
+    in[p + "aa"] = c.aa;
+    in[p + "positions"] = c.positions;
+    in[p + "window"] = at::tensor(c.window);
+    in[p + "order"] = at::tensor(c.order);
+  }
+  const io::TensorMap ref = Reference(in);
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const Case& c = cases[k];
+    const std::string p = "c" + std::to_string(k) + "_";
+    SCOPED_TRACE(p);
+    ExpectClose(SavitzkyGolay(c.x, c.window, c.order), ref.at(p + "savgol"), 1e-9, "savgol");
+    ExpectClose(InterpolateRows(c.x, c.positions), ref.at(p + "interp"), 1e-12, "interp");
+    ExpectClose(SlerpRows(c.aa, c.positions), ref.at(p + "slerp"), 1e-9, "slerp");
+    ExpectClose(SmoothRotations(c.aa, c.window, c.order), ref.at(p + "smooth_rot"), 1e-9,
+                "smooth_rot");
+    ExpectClose(StepAngles(c.aa), ref.at(p + "step_angles"), 1e-7, "step_angles");
+    ExpectClose(RelativeRotation(c.aa.narrow(0, 0, 1), c.aa), ref.at(p + "relative"), 1e-9,
+                "relative");
   }
 }
 

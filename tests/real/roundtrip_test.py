@@ -114,15 +114,24 @@ try:
         check_clip(out, name, gt, start=start, samples=s1 - s0, label="split ")
 
     # --- SMIRK, long gaps drop -----------------------------------------------------------
+    # (through --config: the config import.json recorded, with long_gap changed)
+    config = dict(report["config"], long_gap="drop")
+    with open(os.path.join(tmp, "drop.json"), "w") as f:
+        json.dump(config, f)
     out_drop = os.path.join(tmp, "out_drop")
     r = run("import", "--from", "smirk", "--layout", "flat", "--input",
-            os.path.join(tmp, "trk_smirk"), "--output", out_drop, "--set", "long_gap=drop",
-            "--quiet")
+            os.path.join(tmp, "trk_smirk"), "--output", out_drop, "--config",
+            os.path.join(tmp, "drop.json"), "--quiet")
     assert "imported 4 of 5 tracker file(s): 4 clip(s)" in r.stdout, r.stdout
     report = json.load(open(os.path.join(out_drop, "import.json")))
     assert [os.path.basename(s["file"]) for s in report["skipped"]] == [long_stem + ".npz"]
     assert "long_gap" in report["skipped"][0]["why"], report["skipped"]
     assert not any(f.startswith(long_stem) for f in os.listdir(out_drop))
+    assert report["config"] == config, (report["config"], config)
+    r = run("import", "--from", "smirk", "--layout", "flat", "--input",
+            os.path.join(tmp, "trk_smirk"), "--output", os.path.join(tmp, "x"), "--set",
+            "long_gap=sometimes", ok=False)
+    assert r.returncode == 1 and "long_gap" in r.stderr and "sometimes" in r.stderr, r.stderr
 
     # --- neck relative to the median pose --------------------------------------------------
     out_rel = os.path.join(tmp, "out_rel")
