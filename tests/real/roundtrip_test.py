@@ -113,6 +113,11 @@ try:
         s1 = min(int(round((b + 1) / 30.0 * tf.RATE)), len(audio))
         check_clip(out, name, gt, start=start, samples=s1 - s0, label="split ")
 
+    # The parts keep their RAVDESS fields: the protocol parses them (all actor 1: training).
+    r = run("split", "--protocol", "ravdess", "--data", out, "--output", os.path.join(tmp, "sp"),
+            "--set", "ravdess.validation_actor=2", "--set", "ravdess.test_actors=[3]")
+    assert "train      6 clips" in r.stdout and "Actor_01:6" in r.stdout, r.stdout
+
     # --- SMIRK, long gaps drop -----------------------------------------------------------
     # (through --config: the config import.json recorded, with long_gap changed)
     config = dict(report["config"], long_gap="drop")

@@ -17,8 +17,8 @@
 // RAVDESS names are "MM-VV-EE-II-SS-RR-AA" (modality, vocal channel, emotion,
 // intensity, statement, repetition, actor), e.g. 03-01-05-02-01-01-12; paths
 // and extensions are ignored, and so is a "_part<k>" suffix (the parts of a
-// recording that `ethead import` cut at a long tracking gap). Names that do not parse are errors naming the
-// name and the field.
+// recording that `ethead import` cut at a long tracking gap). Names that do
+// not parse are errors naming the name and the field.
 #ifndef ETHEAD_DATA_PROTOCOLS_H_
 #define ETHEAD_DATA_PROTOCOLS_H_
 
