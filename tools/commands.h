@@ -21,6 +21,8 @@ int InferMain(int argc, char** argv);
 int BenchMain(int argc, char** argv);
 int SynthMain(int argc, char** argv);
 int MasksMain(int argc, char** argv);
+int ImportMain(int argc, char** argv);
+int SplitMain(int argc, char** argv);
 #ifdef ETHEAD_WITH_RENDER
 int RenderMain(int argc, char** argv);
 #endif

@@ -44,6 +44,10 @@ const Command kCommands[] = {
      ethead::tools::SynthMain},
     {"masks", "MASE's emotion-aware audio masks of a clip, drawn N times (.npz)",
      ethead::tools::MasksMain},
+    {"import", "face-tracker fits (SMIRK, EMOCA) of RAVDESS/MEAD/HDTF -> training clips",
+     ethead::tools::ImportMain},
+    {"split", "the paper's train/val/test sets (RAVDESS, out of domain) as link trees",
+     ethead::tools::SplitMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},

@@ -12,7 +12,7 @@ if(TARGET ethead_video)
   list(APPEND _data_public_deps ethead::video)
 endif()
 ethead_add_component(data
-  SOURCES ${_data_sources} motion_dataset.cc
+  SOURCES ${_data_sources} motion_dataset.cc tracker_import.cc layouts.cc split_sets.cc
   PUBLIC_DEPS ethead::core ethead::io ethead::audio ethead::flame ethead::backbones ethead::model
               ${_data_public_deps}
   PRIVATE_DEPS ${_data_private_deps})
