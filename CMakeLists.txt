@@ -27,6 +27,7 @@ list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(GNUInstallDirs)
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 include(vendor)        # must come first: extends the search prefixes
+include(sanitize)      # before any target: its flags apply to all of them
 include(torch)
 include(nccl)
 include(eigen)
@@ -59,6 +60,10 @@ add_subdirectory(src/pipeline)
 add_subdirectory(tools)
 if(ETHEAD_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+
+if(ETHEAD_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 if(ETHEAD_BUILD_TESTS)

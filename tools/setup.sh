@@ -7,6 +7,9 @@ set -euo pipefail
 PACKAGES=(
   # toolchain
   build-essential cmake ninja-build pkg-config clang-format git
+  # the sanitizer and fuzzing stage (tools/sanitize_ci.sh): clang with its
+  # ASan/UBSan/libFuzzer runtimes, llvm-symbolizer for readable stack traces
+  clang libclang-rt-14-dev llvm
   # LibTorch 1.13 (CPU) and a fast BLAS: without OpenBLAS Debian's LibTorch
   # falls back to the reference BLAS and runs ~15x slower
   libtorch-dev libopenblas-dev

@@ -305,9 +305,11 @@ TensorMap ReadNpz(const std::string& path) {
 void WriteNpz(const std::string& path, const TensorMap& arrays, bool compress) {
   std::vector<std::string> images;
   images.reserve(arrays.size());
-  for (const auto& [name, t] : arrays)
+  for (const auto& [name, t] : arrays) {
+    const at::Tensor& tensor = t;  // C++17 lambdas cannot capture a structured binding
     images.push_back(
-        WithContext("'" + path + "' member '" + name + "'", [&] { return EncodeNpy(t); }));
+        WithContext("'" + path + "' member '" + name + "'", [&] { return EncodeNpy(tensor); }));
+  }
   WriteAtomicWith(path, [&](const std::string& tmp) {
     int err = 0;
     zip_t* za = zip_open(tmp.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &err);
