@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <memory>
 
 #include "ethead/core/error.h"
@@ -16,7 +17,7 @@
 namespace ethead::audio {
 namespace {
 
-// Frames per block read from the file; bounds the interleaved buffer.
+// Samples (all channels) per block read from the file; bounds the interleaved buffer.
 constexpr sf_count_t kBlockFrames = 1 << 16;
 
 struct SndfileCloser {
@@ -107,18 +108,26 @@ std::vector<float> Load(const std::string& path, int target_rate, AudioFileInfo*
   const bool resample = sfinfo.samplerate != target_rate;
   std::vector<float> out;
   if (sfinfo.frames > 0 && sfinfo.frames != SF_COUNT_MAX) {
-    out.reserve(
-        static_cast<size_t>(std::ceil(double(sfinfo.frames) * target_rate / sfinfo.samplerate)) +
-        16);
+    // The header's frame count is a claim: reserve no more than the file
+    // could hold at one byte a frame (a file that holds more, as FLAC
+    // silence can, only grows the vector), so that a few bytes announcing
+    // 2^40 frames do not allocate terabytes.
+    std::error_code ec;
+    const auto bytes = std::filesystem::file_size(path, ec);
+    const double frames = std::min(double(sfinfo.frames), ec ? 0.0 : double(bytes));
+    out.reserve(static_cast<size_t>(std::ceil(frames * target_rate / sfinfo.samplerate)) + 16);
   }
   std::unique_ptr<StreamResampler> resampler;
   if (resample) resampler = std::make_unique<StreamResampler>(sfinfo.samplerate, target_rate, &out);
 
-  std::vector<float> block(static_cast<size_t>(kBlockFrames) * channels);
-  std::vector<float> mono(kBlockFrames);
+  // A block holds kBlockFrames samples of all channels together (up to 1024
+  // channels: a header must not make us allocate 256 MB for a small file).
+  const sf_count_t block_frames = std::max<sf_count_t>(1, kBlockFrames / channels);
+  std::vector<float> block(static_cast<size_t>(block_frames) * channels);
+  std::vector<float> mono(static_cast<size_t>(block_frames));
   int64_t total = 0;
   while (true) {
-    const sf_count_t got = sf_readf_float(file.get(), block.data(), kBlockFrames);
+    const sf_count_t got = sf_readf_float(file.get(), block.data(), block_frames);
     if (got <= 0) break;
     const float scale = 1.0f / channels;
     for (sf_count_t i = 0; i < got; ++i) {

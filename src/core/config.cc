@@ -204,6 +204,13 @@ void ApplyOverride(Json& config, const std::string& assignment) {
     value = Json::parse(text);
   } catch (const Json::parse_error&) {
     value = text;  // bare words are strings: --set mel.window=hamming
+    // JSON strings are UTF-8; other bytes would make every later dump() of
+    // the config (messages, config.json of a run) throw nlohmann's type_error.
+    try {
+      (void)value.dump();
+    } catch (const Json::type_error&) {
+      ETHEAD_FAIL(origin, ": the value is not valid UTF-8 text");
+    }
   }
   std::string walked;
   const Json* node = FindKey(config, key, &walked);

@@ -196,7 +196,8 @@ at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
   std::vector<int64_t> storage_shape = shape;
   if (is_fortran) std::reverse(storage_shape.begin(), storage_shape.end());
   at::Tensor t = at::empty(storage_shape, at::TensorOptions().dtype(storage_type));
-  std::memcpy(t.data_ptr(), bytes.data() + data_start, nbytes);
+  // An empty array has no storage (data_ptr() is null): memcpy must not see it.
+  if (nbytes > 0) std::memcpy(t.data_ptr(), bytes.data() + data_start, nbytes);
   if (order == '>' && size > 1) ByteSwap(static_cast<char*>(t.data_ptr()), numel, size);
   if (wide && wide->size < 8) {
     // Widen, then mask off the sign extension: int16 -1 -> 65535.
@@ -277,6 +278,20 @@ TensorMap ReadNpz(const std::string& path) {
       std::string name = st.name;
       if (name.size() > 4 && name.compare(name.size() - 4, 4, ".npy") == 0)
         name.resize(name.size() - 4);
+      // The sizes in the archive are claims: check them against what the
+      // member can hold before allocating for it (a few bytes declaring
+      // 4 GB must not allocate 4 GB). Deflate expands at most 1032:1.
+      ETHEAD_CHECK((st.valid & ZIP_STAT_SIZE) && (st.valid & ZIP_STAT_COMP_SIZE) &&
+                       (st.valid & ZIP_STAT_COMP_METHOD),
+                   where, ": member '", name, "' has no recorded size");
+      ETHEAD_CHECK(st.comp_method == ZIP_CM_STORE || st.comp_method == ZIP_CM_DEFLATE, where,
+                   ": member '", name, "' uses compression method ", st.comp_method,
+                   " (.npz members are stored or deflated)");
+      const zip_uint64_t most =
+          st.comp_method == ZIP_CM_STORE ? st.comp_size : st.comp_size * 1032 + 1024;
+      ETHEAD_CHECK(st.size <= most && st.comp_size <= bytes.size(), where, ": member '", name,
+                   "' is corrupt: it declares ", st.size, " bytes from ", st.comp_size,
+                   " compressed bytes in a ", bytes.size(), "-byte archive");
       zip_file_t* zf = zip_fopen_index(za, i, 0);
       ETHEAD_CHECK(zf, where, ": cannot open member '", st.name, "': ", zip_strerror(za));
       std::string data(st.size, '\0');

@@ -5,9 +5,13 @@
 #include "ethead/audio/decode.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <fstream>
+#include <new>
 
 #include "common/test_util.h"
 #include "ethead/core/config.h"
@@ -167,6 +171,56 @@ TEST(Decode, ErrorsNameTheFileAndProblem) {
   std::vector<float> bad = {0.1f, std::nanf("")};
   EXPECT_THROW(CheckSignal(bad.data(), 2, "x"), Error);
   EXPECT_THROW(CheckSignal(bad.data(), 0, "x"), Error);
+}
+
+#if defined(__SANITIZE_ADDRESS__)
+#define ETHEAD_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define ETHEAD_TEST_ASAN 1
+#endif
+#endif
+
+// fuzz_wav (fuzz/corpus/wav/oom-flac-announces-20-hours.flac): a 380-byte FLAC
+// header announcing 20 hours of 7 channels at 284 kHz made LoadAudio reserve
+// 4 GB for its output before decoding anything. A child process whose
+// address space may grow by 1 GB at most decodes it: the reservation then
+// fails with std::bad_alloc (exit 2); the bounded one ends in the file's
+// ethead::Error (exit 1). ASan's shadow memory needs an unlimited address
+// space, so there the fuzzer's replay of the corpus (-malloc_limit_mb) checks it.
+TEST(Decode, AnnouncedLengthDoesNotDriveTheAllocation) {
+#ifdef ETHEAD_TEST_ASAN
+  GTEST_SKIP() << "RLIMIT_AS does not work under AddressSanitizer";
+#else
+  const std::string path =
+      std::string(ETHEAD_SOURCE_DIR) + "/fuzz/corpus/wav/oom-flac-announces-20-hours.flac";
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    long pages = 0;
+    std::ifstream("/proc/self/statm") >> pages;
+    const rlim_t now = static_cast<rlim_t>(pages) * static_cast<rlim_t>(sysconf(_SC_PAGESIZE));
+    const rlimit lim = {now + (rlim_t{1} << 30), now + (rlim_t{1} << 30)};
+    int code = 5;
+    if (setrlimit(RLIMIT_AS, &lim) != 0) _exit(6);
+    try {
+      LoadAudio(path);
+      code = 0;
+    } catch (const Error& e) {
+      code = std::string(e.what()).find(path) != std::string::npos ? 1 : 3;
+    } catch (const std::bad_alloc&) {
+      code = 2;
+    } catch (...) {
+      code = 4;
+    }
+    _exit(code);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1)
+      << "0: decoded, 2: std::bad_alloc, 3: an Error not naming the file, 4: another exception";
+#endif
 }
 
 }  // namespace

@@ -171,5 +171,20 @@ TEST(Config, LongValuesInMessagesAreCut) {
   EXPECT_LT(msg.size(), 800u) << msg;
 }
 
+// Found by fuzz_config (fuzz/corpus/config/crash-set-invalid-utf8): a bare
+// --set value that is not UTF-8 became a JSON string nlohmann cannot
+// serialize, so the type error's message (and a run's config.json) threw
+// nlohmann's type_error, not an ethead::Error.
+TEST(Config, SetValueMustBeUtf8) {
+  Json j = ToJson(Outer{});
+  const std::string msg = ErrorOf([&] { ApplyOverride(j, "name=ab\x9b\x91"); });
+  EXPECT_NE(msg.find("--set 'name=ab"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("not valid UTF-8"), std::string::npos) << msg;
+  EXPECT_EQ(j["name"], "default");
+  ApplyOverride(j, "name=M\xc3\xbcller");  // UTF-8 words stay strings
+  EXPECT_EQ(j["name"], "M\xc3\xbcller");
+  EXPECT_EQ(FromJson<Outer>(j).name, "M\xc3\xbcller");
+}
+
 }  // namespace
 }  // namespace ethead

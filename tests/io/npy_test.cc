@@ -230,5 +230,34 @@ TEST_F(NpyStrictTest, NegativeAndOverflowingShapesAreRefused) {
   EXPECT_NE(msg.find("past the largest int64"), std::string::npos) << msg;
 }
 
+// Inputs the fuzzers found (fuzz/corpus/, docs/fuzzing.md).
+std::string CorpusFile(const std::string& name) {
+  return std::string(ETHEAD_SOURCE_DIR) + "/fuzz/corpus/" + name;
+}
+
+// fuzz_npz: 460 bytes whose central directory declares a 4 GB member; the
+// reader allocated what the archive claimed before reading a byte of it.
+TEST(NpzFuzzFindings, DeclaredSizesAreCheckedBeforeAllocating) {
+  const std::string path = CorpusFile("npz/oom-member-declares-4gb.npz");
+  std::string msg;
+  try {
+    ReadNpz(path);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  EXPECT_NE(msg.find("is corrupt: it declares 41271953"), std::string::npos) << msg;
+}
+
+// fuzz_npy under UBSan: numpy's empty arrays (shape (0, 5)) have no storage,
+// and DecodeNpy passed its null data pointer to memcpy (undefined behaviour,
+// reported by the sanitizer build, tools/sanitize_test.sh).
+TEST(NpyFuzzFindings, EmptyArrayIsRead) {
+  const at::Tensor t = ReadNpy(CorpusFile("npy/seed-empty.npy"));
+  EXPECT_EQ(t.sizes(), (at::IntArrayRef{0, 5}));
+  EXPECT_EQ(t.scalar_type(), at::kFloat);
+  EXPECT_EQ(DecodeNpy(EncodeNpy(t), "again").sizes(), (at::IntArrayRef{0, 5}));
+}
+
 }  // namespace
 }  // namespace ethead::io
