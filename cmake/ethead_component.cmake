@@ -25,6 +25,13 @@ function(ethead_add_test name)
   target_compile_definitions(${name} PRIVATE
     ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     ETHEAD_PYTHON="${ETHEAD_PYTHON}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+  # The sanitizer build runs the executables itself (tools/sanitize_test.sh):
+  # listing the tests at build time would start each one under ASan there.
+  if(ETHEAD_SANITIZE)
+    set(_discovery PRE_TEST)
+  else()
+    set(_discovery POST_BUILD)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE ${_discovery}
                        PROPERTIES ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
 endfunction()

@@ -46,7 +46,7 @@ at::Tensor LoadRaw(const std::string& dir, const std::string& name) {
   at::Tensor t = at::empty(meta["shape"].get<std::vector<int64_t>>(),
                            at::TensorOptions().dtype(FromNumpyName(meta["dtype"])));
   EXPECT_EQ(raw.size(), static_cast<size_t>(t.numel() * t.element_size())) << name;
-  std::memcpy(t.data_ptr(), raw.data(), raw.size());
+  if (!raw.empty()) std::memcpy(t.data_ptr(), raw.data(), raw.size());  // empty: no storage
   return t;
 }
 
@@ -54,6 +54,7 @@ void ExpectBitEqual(const at::Tensor& got, const at::Tensor& want, const std::st
   ASSERT_EQ(got.scalar_type(), want.scalar_type()) << what;
   ASSERT_EQ(got.sizes(), want.sizes()) << what;
   at::Tensor g = got.contiguous(), w = want.contiguous();
+  if (w.numel() == 0) return;  // empty tensors have no storage (null data_ptr)
   EXPECT_EQ(std::memcmp(g.data_ptr(), w.data_ptr(), w.numel() * w.element_size()), 0) << what;
 }
 
