@@ -10,6 +10,9 @@
 # build-sanitize/fuzz/<target>.log. Exit status 0: no finding; 1: a finding
 # (its input, the stack and the reproducer command are printed).
 # FUZZ_NO_BUILD=1 skips the build step (tools/sanitize_ci.sh builds first).
+# FUZZ_FORK=1 runs libFuzzer's fork mode (-fork=1), which goes on after a
+# finding and keeps every one (the long runs of docs/fuzzing.md); without it
+# the first finding ends the run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 targets=$(cd fuzz && ls fuzz_*.cc | grep -v fuzz_util | sed 's/^fuzz_//; s/\.cc$//')
@@ -44,21 +47,31 @@ timeout=20
 [ "$target" != flame_model ] || timeout=120
 # -rss_limit_mb: more than that is a finding (an OOM); -malloc_limit_mb is the
 # same bound on one allocation. -timeout: one input running longer is one.
+fork=()
+if [ "${FUZZ_FORK:-0}" = 1 ]; then
+  fork=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1)
+fi
 rc=0
 nice -n 19 "$SANITIZE_DIR/fuzz/fuzz_$target" "$work/corpus/$target" "fuzz/corpus/$target" \
   -max_total_time="$seconds" -rss_limit_mb=2048 -malloc_limit_mb=2048 -timeout=$timeout \
-  -print_final_stats=1 -artifact_prefix="$work/findings/$target/" "${dict[@]}" "$@" \
+  -print_final_stats=1 -artifact_prefix="$work/findings/$target/" "${dict[@]}" "${fork[@]}" "$@" \
   >"$log" 2>&1 || rc=$?
 stat() { sed -n "s/^stat::$1: *//p" "$log" | tail -1; }
-last() { { grep -o "$1" "$log" || true; } | tail -1 | cut -d' ' -f2; }
+last() { { grep -o "$1" "$log" || true; } | tail -1 | sed 's/^[^ ]* //'; }
 cov=$(last 'cov: [0-9]*')
 ft=$(last 'ft: [0-9]*')
 corpus=$(last 'corp: [0-9]*/[0-9a-zA-Z]*')
 # slow-unit-* files are inputs over 10 s: reported, not findings (-timeout is).
+execs=$(stat number_of_executed_units)
+rate=$(stat average_exec_per_sec)
+if [ -z "$execs" ]; then  # fork mode: "#<executions>: cov: ... time: <s>s job: ..."
+  execs=$(last '^#[0-9]*' | tr -d '#')
+  elapsed=$(last 'time: [0-9]*')
+  rate=$(awk -v n="${execs:-0}" -v t="${elapsed:-0}" 'BEGIN { if (t > 0) printf "%d", n / t }')
+fi
 findings=$(find "$work/findings/$target" -type f ! -name 'slow-unit-*' | wc -l)
 slow=$(find "$work/findings/$target" -type f -name 'slow-unit-*' | wc -l)
-echo "fuzz $target: ${seconds} s, $(stat number_of_executed_units) executions," \
-  "$(stat average_exec_per_sec) exec/s, coverage ${cov:-?} edges (${ft:-?} features)," \
+echo "fuzz $target: ${seconds} s, ${execs:-?} executions, ${rate:-?} exec/s, coverage ${cov:-?} edges (${ft:-?} features)," \
   "corpus ${corpus:-?} (units/bytes), peak RSS $(stat peak_rss_mb) MB," \
   "findings ${findings} (exit ${rc}), slow units ${slow}"
 if [ "$rc" -ne 0 ] || [ "$findings" -ne 0 ]; then

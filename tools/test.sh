@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Builds ethead and runs the whole test suite (CI runs exactly this). The
-# build must print no compiler warning: a fresh build in CI shows every one.
+# Builds ethead and runs the whole test suite (CI runs exactly this), then the
+# sanitizer and fuzzing stage. The build must print no compiler warning: a
+# fresh build in CI shows every one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/check_format.sh
@@ -13,3 +14,9 @@ if grep -q "warning:" "$log"; then
   exit 1
 fi
 ctest --test-dir "${BUILD_DIR:-build}" --output-on-failure --parallel "$(nproc)" --timeout 900
+# The sanitizer and fuzzing stage (docs/fuzzing.md): a clang ASan + UBSan
+# build of the unit tests of core, io, audio, flame and metrics, and 60 s of
+# each fuzz target. SANITIZE=0 skips it in a local run; CI never does.
+if [ "${SANITIZE:-1}" != 0 ]; then
+  tools/sanitize_ci.sh
+fi

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The sanitizer and fuzzing stage of CI (tools/test.sh runs it after ctest):
+# builds build-sanitize/ (clang, ASan + UBSan + libFuzzer coverage), runs the
+# unit tests of core, io, audio, flame and metrics under the sanitizers, then
+# every fuzz target for FUZZ_SECONDS (default 60), two at a time on the two
+# cores. Each kept crash input in fuzz/corpus/ is re-run first, as a
+# regression test. Prints the minutes each part took.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+FUZZ_SECONDS=${FUZZ_SECONDS:-60}
+. tools/sanitize_env.sh
+t0=$(date +%s)
+ethead_configure_sanitize
+targets=$(tools/fuzz.sh --list)
+tests=(test_util_test core_test io_test audio_decode_test audio_mel_test audio_f0_test
+       audio_f0_praat_test audio_saliency_test flame_rotations_test flame_model_test metrics_test)
+# shellcheck disable=SC2046
+nice ninja -C "$SANITIZE_DIR" "${tests[@]}" $(printf 'fuzz_%s ' $targets) \
+  >"$SANITIZE_DIR/ci.build.log" 2>&1 ||
+  { grep -B5 -A30 -m1 -E "error|FAILED" "$SANITIZE_DIR/ci.build.log" >&2; exit 1; }
+t1=$(date +%s)
+SANITIZE_NO_BUILD=1 tools/sanitize_test.sh "${tests[@]}"
+t2=$(date +%s)
+# shellcheck disable=SC2086
+printf '%s\n' $targets | FUZZ_NO_BUILD=1 xargs -P 2 -I{} tools/fuzz.sh {} "$FUZZ_SECONDS"
+t3=$(date +%s)
+minutes() { awk -v s="$1" 'BEGIN { printf "%.1f", s / 60 }'; }
+echo "sanitize_ci: build $(minutes $((t1 - t0))) min, sanitizer tests $(minutes $((t2 - t1))) min," \
+  "fuzzing $(minutes $((t3 - t2))) min, total $(minutes $((t3 - t0))) min"
