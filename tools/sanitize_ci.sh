@@ -2,12 +2,13 @@
 # The sanitizer and fuzzing stage of CI (tools/test.sh runs it after ctest):
 # builds build-sanitize/ (clang, ASan + UBSan + libFuzzer coverage), runs the
 # unit tests of core, io, audio, flame and metrics under the sanitizers, then
-# every fuzz target for FUZZ_SECONDS (default 60), two at a time on the two
-# cores. Each kept crash input in fuzz/corpus/ is re-run first, as a
+# every fuzz target for FUZZ_SECONDS (default 60), FUZZ_JOBS (default 2) at a
+# time. Each kept crash input in fuzz/corpus/ is re-run first, as a
 # regression test. Prints the minutes each part took.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FUZZ_SECONDS=${FUZZ_SECONDS:-60}
+FUZZ_JOBS=${FUZZ_JOBS:-2}  # fuzz targets at a time (the machine's two cores)
 . tools/sanitize_env.sh
 t0=$(date +%s)
 ethead_configure_sanitize
@@ -22,7 +23,7 @@ t1=$(date +%s)
 SANITIZE_NO_BUILD=1 tools/sanitize_test.sh "${tests[@]}"
 t2=$(date +%s)
 # shellcheck disable=SC2086
-printf '%s\n' $targets | FUZZ_NO_BUILD=1 xargs -P 2 -I{} tools/fuzz.sh {} "$FUZZ_SECONDS"
+printf '%s\n' $targets | FUZZ_NO_BUILD=1 xargs -P "$FUZZ_JOBS" -I{} tools/fuzz.sh {} "$FUZZ_SECONDS"
 t3=$(date +%s)
 minutes() { awk -v s="$1" 'BEGIN { printf "%.1f", s / 60 }'; }
 echo "sanitize_ci: build $(minutes $((t1 - t0))) min, sanitizer tests $(minutes $((t2 - t1))) min," \

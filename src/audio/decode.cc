@@ -164,6 +164,9 @@ std::vector<float> Load(const std::string& path, int target_rate, AudioFileInfo*
     }
   }
   if (resampler) resampler->Finish(total);
+  // Far above the target rate, a short file holds less than one output sample.
+  ETHEAD_CHECK(!out.empty(), "empty audio: ", total, " frames at ", sfinfo.samplerate,
+               " Hz give no sample at ", target_rate, " Hz");
   // Resampling may overshoot full scale slightly, float files may exceed it.
   for (float& s : out) s = std::clamp(s, -1.0f, 1.0f);
   return out;

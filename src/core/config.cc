@@ -109,6 +109,10 @@ Json ParseJson(const std::string& text, const std::string& origin) {
     auto pos = what.find("syntax error");
     ETHEAD_FAIL(origin, ": malformed JSON at line ", line, ", column ", col, ": ",
                 Abbrev(pos == std::string::npos ? what : what.substr(pos)));
+  } catch (const Json::exception& e) {
+    // Valid syntax nlohmann still refuses: a number past double's range
+    // ("number overflow parsing '1e3082'", out_of_range.406).
+    ETHEAD_FAIL(origin, ": unreadable JSON: ", Abbrev(e.what()));
   }
 }
 

@@ -223,5 +223,23 @@ TEST(Decode, AnnouncedLengthDoesNotDriveTheAllocation) {
 #endif
 }
 
+// fuzz_wav (fuzz/corpus/wav/crash-51-frames-at-537-mhz.wav): 51 frames at
+// 536871912 Hz resample to no sample at 16 kHz; LoadAudio returned the empty
+// signal its contract says it refuses.
+TEST(Decode, NoOutputSampleIsAnError) {
+  const std::string path =
+      std::string(ETHEAD_SOURCE_DIR) + "/fuzz/corpus/wav/crash-51-frames-at-537-mhz.wav";
+  std::string msg;
+  try {
+    LoadAudio(path);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  EXPECT_NE(msg.find("empty audio: 51 frames at 536871912 Hz give no sample at 16000 Hz"),
+            std::string::npos)
+      << msg;
+}
+
 }  // namespace
 }  // namespace ethead::audio

@@ -186,5 +186,15 @@ TEST(Config, SetValueMustBeUtf8) {
   EXPECT_EQ(FromJson<Outer>(j).name, "M\xc3\xbcller");
 }
 
+// Found by fuzz_checkpoint (fuzz/corpus/checkpoint/crash-number-overflow-1e3082):
+// valid JSON syntax whose number is past double's range threw nlohmann's
+// out_of_range out of ParseJson, naming no file.
+TEST(Config, NumberPastDoubleRangeIsAnError) {
+  const std::string msg = ErrorOf([&] { ParseJson("{\"step\": 1e3082}", "state.json"); });
+  EXPECT_NE(msg.find("state.json: unreadable JSON"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("number overflow"), std::string::npos) << msg;
+  EXPECT_EQ(ParseJson("{\"step\": 1e308}", "x")["step"].get<double>(), 1e308);
+}
+
 }  // namespace
 }  // namespace ethead
