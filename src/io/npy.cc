@@ -186,6 +186,12 @@ at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
                  " has more elements than int64 counts");
   ETHEAD_CHECK(!__builtin_mul_overflow(numel, int64_t{size}, &total), origin, ": .npy shape ",
                shape_text, " needs more bytes than int64 counts");
+  // LibTorch computes the strides with empty dimensions counted as 1: a shape
+  // such as (0, 870190507, 77047862, 740) has no element but overflows them.
+  int64_t span = size;
+  for (auto d : shape)
+    ETHEAD_CHECK(!__builtin_mul_overflow(span, std::max<int64_t>(d, 1), &span), origin,
+                 ": .npy shape ", shape_text, " overflows int64 strides");
 
   const size_t data_start = header_start + header_len;
   const size_t nbytes = static_cast<size_t>(total);

@@ -131,6 +131,14 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
     ETHEAD_CHECK(!__builtin_mul_overflow(numel, static_cast<uint64_t>(entry.size), &nbytes), tw,
                  ": shape ", v["shape"].dump(), " of ", info.dtype,
                  " needs more bytes than 64 bits count");
+    // LibTorch computes the strides with empty dimensions counted as 1: a
+    // shape such as [0, 2^40, 2^40] has no element but overflows them.
+    uint64_t span = static_cast<uint64_t>(entry.size);
+    for (int64_t n : info.shape)
+      ETHEAD_CHECK(
+          !__builtin_mul_overflow(span, static_cast<uint64_t>(std::max<int64_t>(n, 1)), &span) &&
+              span <= uint64_t{INT64_MAX},
+          tw, ": shape ", v["shape"].dump(), " overflows int64 strides");
     const Json& off = v["data_offsets"];
     ETHEAD_CHECK(off.is_array() && off.size() == 2 && off[0].is_number_unsigned() &&
                      off[1].is_number_unsigned(),

@@ -260,5 +260,20 @@ TEST(NpyFuzzFindings, EmptyArrayIsRead) {
   EXPECT_EQ(DecodeNpy(EncodeNpy(t), "again").sizes(), (at::IntArrayRef{0, 5}));
 }
 
+// fuzz_npy (crash-empty-shape-overflows-strides.npy): shape (0, 870190507,
+// 77047862, 740) has no element, but LibTorch's strides (empty dimensions
+// counted as 1) overflow int64; at::empty threw a c10::Error naming no file.
+TEST(NpyFuzzFindings, EmptyShapeWhoseStridesOverflowIsRefused) {
+  const std::string path = CorpusFile("npy/crash-empty-shape-overflows-strides.npy");
+  std::string msg;
+  try {
+    ReadNpy(path);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  EXPECT_NE(msg.find("overflows int64 strides"), std::string::npos) << msg;
+}
+
 }  // namespace
 }  // namespace ethead::io

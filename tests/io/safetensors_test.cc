@@ -22,6 +22,7 @@ using ethead::testing::TempDir;
 void ExpectBytes(const at::Tensor& t, const std::string& raw, const std::string& what) {
   at::Tensor c = t.contiguous();
   ASSERT_EQ(static_cast<size_t>(c.numel() * c.element_size()), raw.size()) << what;
+  if (raw.empty()) return;  // empty tensors have no storage (null data_ptr)
   EXPECT_EQ(std::memcmp(c.data_ptr(), raw.data(), raw.size()), 0) << what;
 }
 
@@ -136,6 +137,22 @@ TEST(SafeTensors, ShapeWhoseSizeOverflowsIsRefused) {
     EXPECT_NE(msg.find(needle), std::string::npos) << file << ": " << msg;
     EXPECT_NE(msg.find(file + "' tensor 'x'"), std::string::npos) << file << ": " << msg;
   }
+}
+
+// The class of an input fuzz_npy found in .npy (docs/fuzzing.md): a shape with
+// an empty dimension has no element, so the element count passes, but
+// LibTorch's strides (empty dimensions counted as 1) overflow; its c10::Error
+// named no file.
+TEST(SafeTensors, EmptyShapeWhoseStridesOverflowIsRefused) {
+  TempDir dir;
+  const std::string header =
+      R"({"t":{"dtype":"F32","shape":[0,1099511627776,1099511627776],"data_offsets":[0,0]}})";
+  std::string bytes(8, '\0');
+  for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((header.size() >> (8 * i)) & 0xff);
+  WriteFileAtomic(dir / "strides.safetensors", bytes + header);
+  const std::string msg = ErrorOf(dir / "strides.safetensors");
+  EXPECT_NE(msg.find("strides.safetensors"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("overflows int64 strides"), std::string::npos) << msg;
 }
 
 }  // namespace
