@@ -2,13 +2,13 @@
 # The sanitizer and fuzzing stage of CI (tools/test.sh runs it after ctest):
 # builds build-sanitize/ (clang, ASan + UBSan + libFuzzer coverage), runs the
 # unit tests of core, io, audio, flame and metrics under the sanitizers, then
-# every fuzz target for FUZZ_SECONDS (default 60), FUZZ_JOBS (default 2) at a
+# every fuzz target for FUZZ_SECONDS (default 60), FUZZ_JOBS (default 4) at a
 # time. Each kept crash input in fuzz/corpus/ is re-run first, as a
 # regression test. Prints the minutes each part took.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FUZZ_SECONDS=${FUZZ_SECONDS:-60}
-FUZZ_JOBS=${FUZZ_JOBS:-2}  # fuzz targets at a time (the machine's two cores)
+FUZZ_JOBS=${FUZZ_JOBS:-4}  # fuzz targets at a time: 8 targets in two rounds (docs/fuzzing.md)
 . tools/sanitize_env.sh
 t0=$(date +%s)
 ethead_configure_sanitize
