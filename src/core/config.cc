@@ -109,6 +109,10 @@ Json ParseJson(const std::string& text, const std::string& origin) {
     auto pos = what.find("syntax error");
     ETHEAD_FAIL(origin, ": malformed JSON at line ", line, ", column ", col, ": ",
                 Abbrev(pos == std::string::npos ? what : what.substr(pos)));
+  } catch (const Json::exception& e) {
+    // Valid syntax nlohmann still refuses: a number past double's range
+    // ("number overflow parsing '1e3082'", out_of_range.406).
+    ETHEAD_FAIL(origin, ": unreadable JSON: ", Abbrev(e.what()));
   }
 }
 
@@ -204,6 +208,13 @@ void ApplyOverride(Json& config, const std::string& assignment) {
     value = Json::parse(text);
   } catch (const Json::parse_error&) {
     value = text;  // bare words are strings: --set mel.window=hamming
+    // JSON strings are UTF-8; other bytes would make every later dump() of
+    // the config (messages, config.json of a run) throw nlohmann's type_error.
+    try {
+      (void)value.dump();
+    } catch (const Json::type_error&) {
+      ETHEAD_FAIL(origin, ": the value is not valid UTF-8 text");
+    }
   }
   std::string walked;
   const Json* node = FindKey(config, key, &walked);

@@ -47,7 +47,7 @@ at::Tensor LoadRaw(const std::string& dir, const std::string& name) {
   at::Tensor t = at::empty(meta["shape"].get<std::vector<int64_t>>(),
                            at::TensorOptions().dtype(FromNumpyName(meta["dtype"])));
   EXPECT_EQ(raw.size(), static_cast<size_t>(t.numel() * t.element_size())) << name;
-  std::memcpy(t.data_ptr(), raw.data(), raw.size());
+  if (!raw.empty()) std::memcpy(t.data_ptr(), raw.data(), raw.size());  // empty: no storage
   return t;
 }
 
@@ -55,6 +55,7 @@ void ExpectBitEqual(const at::Tensor& got, const at::Tensor& want, const std::st
   ASSERT_EQ(got.scalar_type(), want.scalar_type()) << what;
   ASSERT_EQ(got.sizes(), want.sizes()) << what;
   at::Tensor g = got.contiguous(), w = want.contiguous();
+  if (w.numel() == 0) return;  // empty tensors have no storage (null data_ptr)
   EXPECT_EQ(std::memcmp(g.data_ptr(), w.data_ptr(), w.numel() * w.element_size()), 0) << what;
 }
 
@@ -254,6 +255,50 @@ TEST_F(NpyStrictTest, NegativeAndOverflowingShapesAreRefused) {
         "text");
   });
   EXPECT_NE(msg.find("past the largest int64"), std::string::npos) << msg;
+}
+
+// Inputs the fuzzers found (fuzz/corpus/, docs/fuzzing.md).
+std::string CorpusFile(const std::string& name) {
+  return std::string(ETHEAD_SOURCE_DIR) + "/fuzz/corpus/" + name;
+}
+
+// fuzz_npz: 460 bytes whose central directory declares a 4 GB member; the
+// reader allocated what the archive claimed before reading a byte of it.
+TEST(NpzFuzzFindings, DeclaredSizesAreCheckedBeforeAllocating) {
+  const std::string path = CorpusFile("npz/oom-member-declares-4gb.npz");
+  std::string msg;
+  try {
+    ReadNpz(path);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  EXPECT_NE(msg.find("is corrupt: it declares 41271953"), std::string::npos) << msg;
+}
+
+// fuzz_npy under UBSan: numpy's empty arrays (shape (0, 5)) have no storage,
+// and DecodeNpy passed its null data pointer to memcpy (undefined behaviour,
+// reported by the sanitizer build, tools/sanitize_test.sh).
+TEST(NpyFuzzFindings, EmptyArrayIsRead) {
+  const at::Tensor t = ReadNpy(CorpusFile("npy/seed-empty.npy"));
+  EXPECT_EQ(t.sizes(), (at::IntArrayRef{0, 5}));
+  EXPECT_EQ(t.scalar_type(), at::kFloat);
+  EXPECT_EQ(DecodeNpy(EncodeNpy(t), "again").sizes(), (at::IntArrayRef{0, 5}));
+}
+
+// fuzz_npy (crash-empty-shape-overflows-strides.npy): shape (0, 870190507,
+// 77047862, 740) has no element, but LibTorch's strides (empty dimensions
+// counted as 1) overflow int64; at::empty threw a c10::Error naming no file.
+TEST(NpyFuzzFindings, EmptyShapeWhoseStridesOverflowIsRefused) {
+  const std::string path = CorpusFile("npy/crash-empty-shape-overflows-strides.npy");
+  std::string msg;
+  try {
+    ReadNpy(path);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  EXPECT_NE(msg.find("overflows int64 strides"), std::string::npos) << msg;
 }
 
 }  // namespace
