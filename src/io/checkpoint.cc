@@ -8,6 +8,7 @@
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/safetensors.h"
+#include "ethead/io/tensor_checks.h"
 
 namespace ethead::io {
 
@@ -25,6 +26,7 @@ Checkpoint LoadCheckpoint(const std::string& dir, bool with_optimizer) {
     ETHEAD_CHECK(std::filesystem::is_directory(dir), "no such checkpoint folder");
     Checkpoint c;
     c.model = LoadSafeTensors(dir + "/model.safetensors");
+    CheckAllFinite(c.model, "'" + dir + "/model.safetensors'");  // a NaN weight samples NaN
     const std::string opt = dir + "/optimizer.safetensors";
     if (with_optimizer && std::filesystem::exists(opt)) c.optimizer = LoadSafeTensors(opt);
     c.config = LoadJsonFile(dir + "/config.json");

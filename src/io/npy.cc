@@ -9,9 +9,11 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/npy_header.h"
 
 namespace ethead::io {
 namespace {
@@ -218,13 +220,12 @@ at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
   return t;
 }
 
-std::string EncodeNpy(const at::Tensor& tensor) {
-  at::Tensor t = tensor.detach().to(at::kCPU).contiguous();
+std::string NpyHeader(at::ScalarType dtype, at::IntArrayRef sizes) {
   std::string shape = "(";
-  for (int64_t i = 0; i < t.dim(); ++i) shape += (i ? ", " : "") + std::to_string(t.size(i));
-  shape += t.dim() == 1 ? ",)" : ")";
-  std::string header = "{'descr': '" + DescrOf(t.scalar_type()) +
-                       "', 'fortran_order': False, 'shape': " + shape + ", }";
+  for (size_t i = 0; i < sizes.size(); ++i) shape += (i ? ", " : "") + std::to_string(sizes[i]);
+  shape += sizes.size() == 1 ? ",)" : ")";
+  std::string header =
+      "{'descr': '" + DescrOf(dtype) + "', 'fortran_order': False, 'shape': " + shape + ", }";
   // Pad so that the data starts on a 64-byte boundary, header ends in '\n'.
   size_t prefix = 10;
   size_t total = prefix + header.size() + 1;
@@ -243,6 +244,12 @@ std::string EncodeNpy(const at::Tensor& tensor) {
   for (size_t i = 0; i < (major == 1 ? 2u : 4u); ++i)
     out += static_cast<char>((hl >> (8 * i)) & 0xff);
   out += header;
+  return out;
+}
+
+std::string EncodeNpy(const at::Tensor& tensor) {
+  at::Tensor t = tensor.detach().to(at::kCPU).contiguous();
+  std::string out = NpyHeader(t.scalar_type(), t.sizes());
   out.append(static_cast<const char*>(t.data_ptr()), t.numel() * t.element_size());
   return out;
 }
@@ -256,6 +263,7 @@ void WriteNpy(const std::string& path, const at::Tensor& tensor) {
 TensorMap ReadNpz(const std::string& path) {
   const std::string where = "'" + path + "'";
   const std::string bytes = ReadFile(path);  // also gives the "no such file" error
+  ETHEAD_CHECK(!bytes.empty(), where, ": empty file (0 bytes), not an .npz archive");
   zip_error_t zerr;
   zip_error_init(&zerr);
   zip_source_t* src = zip_source_buffer_create(bytes.data(), bytes.size(), 0, &zerr);
@@ -279,7 +287,13 @@ TensorMap ReadNpz(const std::string& path) {
         name.resize(name.size() - 4);
       zip_file_t* zf = zip_fopen_index(za, i, 0);
       ETHEAD_CHECK(zf, where, ": cannot open member '", st.name, "': ", zip_strerror(za));
-      std::string data(st.size, '\0');
+      std::string data;
+      try {
+        data.resize(st.size);
+      } catch (const std::exception&) {  // bad_alloc, or length_error past max_size()
+        ETHEAD_FAIL(where, ": member '", st.name, "' declares ", st.size,
+                    " bytes uncompressed, more than this machine can hold");
+      }
       zip_int64_t got = zip_fread(zf, data.data(), st.size);
       const std::string zmsg = got < 0 ? zip_file_strerror(zf) : "short read";
       zip_fclose(zf);
