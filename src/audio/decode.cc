@@ -12,6 +12,8 @@
 
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
+#include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::audio {
 namespace {
@@ -81,6 +83,7 @@ class StreamResampler {
 
 std::vector<float> Load(const std::string& path, int target_rate, AudioFileInfo* info) {
   ETHEAD_CHECK(target_rate > 0, "target sample rate must be positive, got ", target_rate);
+  io::CheckInputFile(path);  // a FIFO or device would block or never end
   {
     FILE* probe = std::fopen(path.c_str(), "rb");
     ETHEAD_CHECK(probe, "cannot open audio file: ", std::strerror(errno));
@@ -93,6 +96,12 @@ std::vector<float> Load(const std::string& path, int target_rate, AudioFileInfo*
                ")");
   ETHEAD_CHECK(sfinfo.channels > 0 && sfinfo.samplerate > 0, "invalid header: ", sfinfo.channels,
                " channels at ", sfinfo.samplerate, " Hz");
+  // Real recordings lie far inside these; a header outside them is corrupt.
+  ETHEAD_CHECK(sfinfo.samplerate >= 1000 && sfinfo.samplerate <= 768000,
+               "the header's sample rate ", sfinfo.samplerate,
+               " Hz is outside [1000, 768000] Hz (corrupt header?)");
+  ETHEAD_CHECK(sfinfo.channels <= 64, "the header declares ", sfinfo.channels,
+               " channels, more than 64 (corrupt header?)");
   ETHEAD_CHECK(sfinfo.frames != 0, "empty audio: the file holds no samples");
   if (info) {
     info->frames = sfinfo.frames;

@@ -7,6 +7,8 @@
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
+#include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::audio {
 namespace fs = std::filesystem;
@@ -61,32 +63,30 @@ Features FeatureExtractor::ComputeFile(const std::string& path) const {
 std::vector<FileJob> PlanAudioJobs(const std::string& input, const std::string& output) {
   std::error_code ec;
   ETHEAD_CHECK(fs::exists(input, ec), "input '", input, "' does not exist");
+  io::CheckNoAlias(output, {input});
   std::vector<FileJob> jobs;
   if (!fs::is_directory(input, ec)) {
+    io::CheckInputFile(input);
     std::string out = output;
-    if (fs::is_directory(output, ec) || (!output.empty() && output.back() == '/'))
+    if (fs::is_directory(output, ec) || (!output.empty() && output.back() == '/')) {
+      io::CheckOutputFolder(output);
       out = (fs::path(output) / fs::path(input).stem()).string() + ".npz";
+    } else {
+      io::CheckOutputFile(output);
+    }
     jobs.push_back({input, out});
     return jobs;
   }
   ETHEAD_CHECK(!fs::exists(output, ec) || fs::is_directory(output, ec), "input '", input,
                "' is a folder, so output '", output, "' must be a folder too");
-  const auto& exts = AudioFileExtensions();
-  for (fs::recursive_directory_iterator
-           it(input, fs::directory_options::follow_directory_symlink, ec),
-       end;
-       it != end; it.increment(ec)) {
-    if (ec) break;
-    if (!it->is_regular_file(ec)) continue;
-    std::string ext = it->path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
-    if (std::find(exts.begin(), exts.end(), ext) == exts.end()) continue;
-    // Lexical: a symlinked subfolder stays inside the mirrored output.
-    fs::path rel = it->path().lexically_relative(input);
+  io::CheckOutputFolder(output);
+  // Symlinked folders are followed, each real folder once (io::ListFiles);
+  // the output mirrors the path below `input` as listed.
+  for (const std::string& file : io::ListFiles(input, AudioFileExtensions())) {
+    fs::path rel = fs::path(file).lexically_relative(input);
     rel.replace_extension(".npz");
-    jobs.push_back({it->path().string(), (fs::path(output) / rel).string()});
+    jobs.push_back({file, (fs::path(output) / rel).string()});
   }
-  ETHEAD_CHECK(!ec, "listing folder '", input, "': ", ec.message());
   std::sort(jobs.begin(), jobs.end(),
             [](const FileJob& a, const FileJob& b) { return a.input < b.input; });
   ETHEAD_CHECK(!jobs.empty(), "folder '", input, "' holds no audio files");

@@ -121,6 +121,9 @@ bool ArgParser::Parse(int argc, char** argv) {
   for (const auto& o : options_)
     ETHEAD_CHECK(!o.required || o.seen, program_, ": missing required option --", o.name,
                  " (see --help)");
+  for (const auto& o : options_)
+    ETHEAD_CHECK(o.name != "threads" || !o.seen || (threads_ >= 1 && threads_ <= 4096), program_,
+                 ": --threads must be in [1, 4096], got ", threads_);
   InitLogging(log_level_);
   if (quiet_) Progress::SetQuiet(true);
   ConfigureThreads(static_cast<int>(threads_));

@@ -1,6 +1,11 @@
 #include "ethead/core/config.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -87,13 +92,32 @@ void CheckNesting(const std::string& text, const std::string& origin) {
   }
 }
 
+// Throws naming the key when an integer exceeds the signed 64-bit range:
+// every integer key is int64_t, and nlohmann would hand 2^63 over as a
+// negative number.
+void CheckIntegerRange(const Json& j, const std::string& key, const std::string& origin) {
+  if (j.is_number_unsigned()) {
+    ETHEAD_CHECK(j.get<uint64_t>() <= static_cast<uint64_t>(INT64_MAX), origin, ": key '",
+                 Abbrev(key), "' is ", j.get<uint64_t>(),
+                 ", outside the integer range [-9223372036854775808, 9223372036854775807]");
+  } else if (j.is_object()) {
+    for (auto it = j.begin(); it != j.end(); ++it)
+      CheckIntegerRange(*it, key.empty() ? it.key() : key + "." + it.key(), origin);
+  } else if (j.is_array()) {
+    for (size_t i = 0; i < j.size(); ++i)
+      CheckIntegerRange(j[i], key + "[" + std::to_string(i) + "]", origin);
+  }
+}
+
 }  // namespace
 
 Json ParseJson(const std::string& text, const std::string& origin) {
   CheckNesting(text, origin);
   try {
-    return Json::parse(text, nullptr, /*allow_exceptions=*/true,
-                       /*ignore_comments=*/true);
+    Json j = Json::parse(text, nullptr, /*allow_exceptions=*/true,
+                         /*ignore_comments=*/true);
+    CheckIntegerRange(j, "", origin);
+    return j;
   } catch (const Json::parse_error& e) {
     // nlohmann reports a byte offset; turn it into line and column.
     size_t line = 1, col = 1;
@@ -113,11 +137,15 @@ Json ParseJson(const std::string& text, const std::string& origin) {
 }
 
 Json LoadJsonFile(const std::string& path) {
+  struct stat st;
+  ETHEAD_CHECK(::stat(path.c_str(), &st) == 0, "cannot open JSON file '", path,
+               "': ", std::strerror(errno));
+  ETHEAD_CHECK(S_ISREG(st.st_mode), "JSON file '", path, "' is not a regular file");
   std::ifstream in(path, std::ios::binary);
-  ETHEAD_CHECK(in, "cannot open config file '", path, "'");
+  ETHEAD_CHECK(in, "cannot open JSON file '", path, "': ", std::strerror(errno));
   std::ostringstream ss;
   ss << in.rdbuf();
-  return ParseJson(ss.str(), "config file '" + path + "'");
+  return ParseJson(ss.str(), "JSON file '" + path + "'");
 }
 
 std::string JsonTypeName(const Json& j) {
@@ -205,6 +233,7 @@ void ApplyOverride(Json& config, const std::string& assignment) {
   } catch (const Json::parse_error&) {
     value = text;  // bare words are strings: --set mel.window=hamming
   }
+  CheckIntegerRange(value, key, origin);
   std::string walked;
   const Json* node = FindKey(config, key, &walked);
   ETHEAD_CHECK(node, origin, ": unknown config key '", Abbrev(walked), "'");

@@ -18,6 +18,7 @@
 #include "ethead/flame/rotations.h"
 #include "ethead/flame/sequence.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::data {
 namespace fs = std::filesystem;
@@ -47,16 +48,41 @@ constexpr double kStdFloor = 1e-4;
 
 std::vector<ClipFiles> ListClips(const std::string& root) {
   ETHEAD_CHECK(fs::is_directory(root), "data folder '", root, "' does not exist");
+  std::vector<std::string> exts = audio::AudioFileExtensions();
+  exts.push_back(".npz");
   std::vector<ClipFiles> clips;
-  for (const auto& e :
-       fs::recursive_directory_iterator(root, fs::directory_options::follow_directory_symlink)) {
-    if (!e.is_regular_file() || e.path().extension() != ".npz") continue;
-    const std::string audio = FindAudio(e.path());
-    if (audio.empty()) continue;
-    fs::path rel = e.path().lexically_relative(root);
+  std::vector<std::string> lone_npz, lone_audio, used_audio;
+  const std::vector<std::string> files = io::ListFiles(root, exts);
+  for (const std::string& file : files) {
+    const fs::path p(file);
+    if (p.extension() != ".npz") continue;
+    const std::string audio = FindAudio(p);
+    if (audio.empty()) {
+      lone_npz.push_back(file);
+      continue;
+    }
+    used_audio.push_back(fs::path(audio).lexically_normal().string());
+    fs::path rel = p.lexically_relative(root);
     rel.replace_extension();
-    clips.push_back({rel.generic_string(), e.path().string(), audio});
+    clips.push_back({rel.generic_string(), file, audio});
   }
+  std::sort(used_audio.begin(), used_audio.end());
+  for (const std::string& file : files) {
+    if (fs::path(file).extension() == ".npz") continue;
+    if (!std::binary_search(used_audio.begin(), used_audio.end(),
+                            fs::path(file).lexically_normal().string()))
+      lone_audio.push_back(file);
+  }
+  // Reported, not silently dropped: a clip whose partner file is missing.
+  auto report = [&](const std::vector<std::string>& lone, const char* what) {
+    if (lone.empty()) return;
+    std::string names;
+    for (size_t i = 0; i < lone.size() && i < 5; ++i) names += (i ? ", '" : "'") + lone[i] + "'";
+    if (lone.size() > 5) names += StrCat(", ... (", lone.size(), " in all)");
+    spdlog::warn("data folder '{}': {} file(s) skipped, {}: {}", root, lone.size(), what, names);
+  };
+  report(lone_npz, "a .npz with no audio file of the same name beside it (not a clip)");
+  report(lone_audio, "audio with no <clip>.npz motion beside it");
   std::sort(clips.begin(), clips.end(),
             [](const ClipFiles& a, const ClipFiles& b) { return a.name < b.name; });
   ETHEAD_CHECK(!clips.empty(), "data folder '", root,
@@ -142,23 +168,25 @@ std::vector<MotionClip> LoadClips(const std::string& root,
 int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
                           const model::SpeechFeaturizer& featurizer) {
   const auto files = ListClips(root);
-  fs::create_directories(cache);
+  io::CheckNoAlias(cache, {root});
+  // Built aside and moved into place whole; features.json (written last) marks
+  // a cache, so an existing folder is replaced only when it is one.
+  io::AtomicDirectory dir(cache);
   Progress progress("prep 3d", static_cast<int64_t>(files.size()), "clips");
   for (const auto& f : files) {
     WithContext("clip '" + f.audio + "'", [&] {
       const std::vector<float> signal = audio::LoadAudio(f.audio, kSpeechRate);
       model::SpeechFeatureFrames sf =
           featurizer.Compute(signal.data(), static_cast<int64_t>(signal.size()));
-      const fs::path out = fs::path(cache) / (f.name + ".npz");
+      const fs::path out = dir.Path(f.name + ".npz");
       fs::create_directories(out.parent_path());
       io::WriteNpz(out.string(), {{"content", sf.content}, {"emotion", sf.emotion}});
     });
     progress.Advance();
   }
   progress.Finish();
-  // Written last: a cache without it is incomplete and is refused.
-  io::WriteFileAtomic((fs::path(cache) / "features.json").string(),
-                      ToJson(featurizer.config()).dump(2) + "\n");
+  io::WriteFileAtomic(dir.Path("features.json"), ToJson(featurizer.config()).dump(2) + "\n");
+  dir.Commit();
   return static_cast<int64_t>(files.size());
 }
 

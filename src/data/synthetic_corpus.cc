@@ -27,6 +27,7 @@
 #include "ethead/flame/synthetic.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/npy.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::data {
 namespace {
@@ -528,12 +529,8 @@ CorpusSummary WriteSyntheticCorpus(const std::string& output, const SyntheticCor
   ETHEAD_CHECK(!config.video || video, output,
                ": videos were requested but no video writer is available");
   namespace fs = std::filesystem;
-  if (fs::exists(output)) {
-    ETHEAD_CHECK(fs::is_directory(output), output, ": exists and is not a folder");
-    ETHEAD_CHECK(fs::is_empty(output) || fs::exists(fs::path(output) / "manifest.json"), output,
-                 ": exists, is not empty and is not a synthetic corpus (no manifest.json); "
-                 "refusing to replace it");
-  }
+  // Before any work: only a new, empty or earlier corpus folder is replaced.
+  io::CheckOutputFolder(output, "manifest.json");
   const auto start = std::chrono::steady_clock::now();
   const std::vector<ClipSpec> plan = PlanCorpus(config);
   const int64_t n = static_cast<int64_t>(plan.size());

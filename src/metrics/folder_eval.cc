@@ -11,6 +11,7 @@
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
 #include "ethead/io/npy.h"
+#include "ethead/io/output_policy.h"
 #include "tensor_util.h"
 
 namespace ethead::metrics {
@@ -21,19 +22,14 @@ namespace {
 std::map<std::string, std::string> NpzFiles(const std::string& dir, const char* side) {
   std::error_code ec;
   ETHEAD_CHECK(fs::is_directory(dir, ec), side, " folder '", dir, "' does not exist");
-  // Clips anywhere below the folder (symlinked folders followed), named by
-  // their path relative to it without the extension, so nested layouts (e.g.
-  // Actor_NN/ subfolders) match between ground truth and prediction.
+  // Clips anywhere below the folder (symlinked folders followed, each real
+  // folder once), named by their path relative to it without the extension,
+  // so nested layouts (e.g. Actor_NN/ subfolders) match between ground truth
+  // and prediction.
   std::map<std::string, std::string> out;
   const fs::path root(dir);
-  for (auto it = fs::recursive_directory_iterator(
-           root, fs::directory_options::follow_directory_symlink, ec);
-       !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
-    if (!it->is_regular_file() || it->path().extension() != ".npz") continue;
-    out[it->path().lexically_relative(root).replace_extension().generic_string()] =
-        it->path().string();
-  }
-  ETHEAD_CHECK(!ec, side, " folder '", dir, "': ", ec.message());
+  for (const std::string& file : io::ListFiles(dir, {".npz"}))
+    out[fs::path(file).lexically_relative(root).replace_extension().generic_string()] = file;
   ETHEAD_CHECK(!out.empty(), side, " folder '", dir, "' holds no .npz sequence file");
   return out;
 }

@@ -59,7 +59,9 @@ try:
     assert len(clips) == 4, clips
     written = sorted(os.path.relpath(os.path.join(d, f), cache)
                      for d, _, files in os.walk(cache) for f in files)
-    assert written == sorted([c + ".npz" for c in clips] + ["features.json"]), written
+    # .ethead-output: the marker of a folder ethead wrote (docs/reliability.md).
+    assert written == sorted([c + ".npz" for c in clips] + ["features.json", ".ethead-output"]), \
+        written
     features = json.load(open(os.path.join(cache, "features.json")))
     assert features["content"] == "mel" and features["emotion"] == "prosody", features
     assert features["fps"] == 25, features

@@ -117,7 +117,8 @@ TEST(Config, ValidationAndMalformedJson) {
   EXPECT_NE(msg.find("bad.json"), std::string::npos) << msg;
   EXPECT_NE(msg.find("malformed JSON at line 3"), std::string::npos) << msg;
   msg = ErrorOf([&] { ResolveConfig<Outer>(dir / "absent.json", {}); });
-  EXPECT_NE(msg.find("cannot open config file"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("cannot open JSON file"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("absent.json': No such file"), std::string::npos) << msg;
 }
 
 // 100000 levels, far past the documented limit of 64 (no real config nests

@@ -307,7 +307,9 @@ TEST(SyntheticCorpus, RefusesToReplaceAFolderThatIsNotACorpus) {
     WriteSyntheticCorpus(dir / "out", c);
     FAIL() << "no error";
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("not a synthetic corpus"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not written by ethead (no manifest.json"),
+              std::string::npos)
+        << e.what();
   }
   EXPECT_EQ(io::ReadFile(dir / "out/precious.txt"), "keep me");
 }
