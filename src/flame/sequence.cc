@@ -3,15 +3,20 @@
 #include <ATen/ATen.h>
 #include <c10/core/InferenceMode.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <memory>
 #include <vector>
 
 #include "ethead/core/error.h"
 #include "ethead/core/progress.h"
+#include "ethead/flame/mesh_export.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/npy.h"
+#include "ethead/io/npy_header.h"
+#include "ethead/io/tensor_checks.h"
 
 namespace ethead::flame {
 namespace {
@@ -38,6 +43,9 @@ FlameSequence ReadFlameSequence(const std::string& path) {
   s.exp = Member(m, "exp", path, -1, kNumExpression);
   const int64_t T = s.exp.size(0);
   ETHEAD_CHECK(T > 0, path, ": member 'exp' has no frames");
+  ETHEAD_CHECK(T <= kMaxSequenceFrames, path, ": member 'exp' declares ", T,
+               " frames, more than the limit of ", kMaxSequenceFrames,
+               " (4 hours at 25 fps; docs/reliability.md)");
   s.jaw = Member(m, "jaw", path, T, 3);
   s.neck = Member(m, "neck", path, T, 3);
   at::Tensor shape = io::NpzGet(m, "shape", path);
@@ -183,6 +191,62 @@ void ExportMeshes(const at::Tensor& vertices, const at::Tensor& faces, const std
   }
   progress.Finish();
   dir.Commit();
+}
+
+void ExportSequenceMeshes(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
+                          int64_t chunk_frames, const std::string& path, MeshFormat format) {
+  ETHEAD_CHECK(chunk_frames > 0, "chunk_frames must be positive, got ", chunk_frames);
+  const int64_t T = seq.frames();
+  const at::Tensor neck = zero_pose ? at::Tensor() : seq.neck;
+  const at::Tensor faces = model.faces();
+  Progress progress("exporting meshes", T, "frames");
+  // One chunk of frames skinned at a time: memory stays O(chunk), whatever T.
+  auto for_each_chunk = [&](const std::function<void(int64_t t0, const at::Tensor& v)>& sink) {
+    for (int64_t t0 = 0; t0 < T; t0 += chunk_frames) {
+      const int64_t t1 = std::min(T, t0 + chunk_frames);
+      const at::Tensor v =
+          SkinFrames(model, seq.exp.slice(0, t0, t1), seq.jaw.slice(0, t0, t1),
+                     neck.defined() ? neck.slice(0, t0, t1) : neck, seq.shape, chunk_frames)
+              .vertices.to(at::kFloat)
+              .contiguous();
+      io::CheckFinite(
+          v, path + ": vertices of frames " + std::to_string(t0) + ".." + std::to_string(t1 - 1));
+      sink(t0, v);
+      progress.Advance(t1 - t0);
+    }
+  };
+  if (format == MeshFormat::kNpy) {
+    io::WriteAtomicWith(path, [&](const std::string& tmp) {
+      std::unique_ptr<FILE, int (*)(FILE*)> f(std::fopen(tmp.c_str(), "wb"), &std::fclose);
+      ETHEAD_CHECK(f, "cannot create '", tmp, "': ", std::strerror(errno));
+      const std::string header = io::NpyHeader(at::kFloat, {T, model.num_vertices(), 3});
+      bool ok = std::fwrite(header.data(), 1, header.size(), f.get()) == header.size();
+      for_each_chunk([&](int64_t, const at::Tensor& v) {
+        const size_t bytes = static_cast<size_t>(v.numel()) * sizeof(float);
+        ok = ok && std::fwrite(v.data_ptr<float>(), 1, bytes, f.get()) == bytes;
+        ETHEAD_CHECK(ok, "write to '", tmp, "' failed: ", std::strerror(errno));
+      });
+      ok = ok && std::fflush(f.get()) == 0;
+      ETHEAD_CHECK(ok && std::fclose(f.release()) == 0, "write to '", tmp,
+                   "' failed: ", std::strerror(errno));
+    });
+  } else {
+    io::AtomicDirectory dir(path);
+    const char* ext = format == MeshFormat::kObj ? "obj" : "ply";
+    for_each_chunk([&](int64_t t0, const at::Tensor& v) {
+      for (int64_t k = 0; k < v.size(0); ++k) {
+        char name[64];
+        std::snprintf(name, sizeof(name), "frame_%06lld.%s", static_cast<long long>(t0 + k), ext);
+        if (format == MeshFormat::kObj) {
+          WriteObj(dir.Path(name), v[k], faces);
+        } else {
+          WritePly(dir.Path(name), v[k], faces);
+        }
+      }
+    });
+    dir.Commit();
+  }
+  progress.Finish();
 }
 
 }  // namespace ethead::flame

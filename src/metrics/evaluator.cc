@@ -25,6 +25,7 @@ void MetricsConfig::Validate() const {
   ETHEAD_CHECK(kinetic_up_axis == "y" || kinetic_up_axis == "z",
                "kinetic_up_axis must be 'y' or 'z', got '", kinetic_up_axis, "'");
   ETHEAD_CHECK(fid_eps >= 0 && fid_std_eps >= 0, "fid_eps and fid_std_eps must be >= 0");
+  ETHEAD_CHECK(fid_min_sequences >= 2, "fid_min_sequences must be >= 2, got ", fid_min_sequences);
 }
 
 Regions Regions::FromNpz(const io::TensorMap& arrays, const std::string& path) {
@@ -177,6 +178,11 @@ MetricSet Evaluator::Aggregate(const std::vector<const Record*>& records) const 
     const FidResult f = FidK(pred, gt, FidOptions{config_.fid_eps, config_.fid_std_eps});
     m.fid_k = f.fid;
     m.fid_eps_retry = f.eps_retry;
+    m.fid_reliable = m.fid_sequences >= config_.fid_min_sequences;
+    if (!m.fid_reliable)
+      m.notes.push_back(StrCat("FID_k over ", m.fid_sequences, " sequences, fewer than ",
+                               config_.fid_min_sequences,
+                               " (fid_min_sequences): unreliable, marked †"));
   } else if (m.head_sequences > 0) {
     m.notes.push_back(StrCat("FID_k needs at least 2 sequences of >= ", kKineticMinFrames,
                              " frames, got ", m.fid_sequences));
@@ -223,6 +229,7 @@ Json SetToJson(const MetricSet& m) {
   j["ba_sequences"] = m.ba_sequences;
   j["ba_excluded"] = m.ba_excluded;
   j["fid_sequences"] = m.fid_sequences;
+  j["fid_reliable"] = m.fid_reliable;
   j["fid_excluded"] = m.fid_excluded;
   j["fid_eps_retry"] = m.fid_eps_retry;
   j["notes"] = m.notes;
@@ -239,7 +246,7 @@ std::string Cell(const std::optional<double>& v, double unit) {
 std::string Row(const std::string& label, const MetricSet& m) {
   return StrCat("| ", label, " | ", m.sequences, " | ", m.frames, " | ", Cell(m.lve, 1e-5), " | ",
                 Cell(m.eve, 1e-6), " | ", Cell(m.fdd, 1e-7), " | ", Cell(m.ba, 1e-1), " | ",
-                Cell(m.fid_k, 1e-2), " |\n");
+                Cell(m.fid_k, 1e-2), m.fid_k && !m.fid_reliable ? " †" : "", " |\n");
 }
 
 }  // namespace
@@ -268,6 +275,12 @@ std::string MetricsReport::ToMarkdown() const {
                          : " FDD: mean of |D_gt - D_pred|.\n";
   for (const auto& n : all.notes) s += "\n- " + n;
   if (!all.notes.empty()) s += "\n";
+  bool flagged = all.fid_k && !all.fid_reliable;
+  for (const auto& [emotion, m] : per_emotion) flagged = flagged || (m.fid_k && !m.fid_reliable);
+  if (flagged)
+    s += StrCat("\n† FID_k over fewer than ", config.fid_min_sequences,
+                " sequences: a Fréchet distance of so few samples is dominated by sampling "
+                "noise; compare only rows without †.\n");
   return s;
 }
 

@@ -13,6 +13,7 @@
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/io/checkpoint.h"
+#include "ethead/io/tensor_checks.h"
 
 namespace ethead::pipeline {
 
@@ -26,14 +27,18 @@ at::Tensor ShapeBesideAudio(const std::string& audio_path) {
   std::filesystem::path p = audio_path;
   p.replace_extension(".npz");
   if (!std::filesystem::exists(p)) return {};
+  at::Tensor shape;
   try {
     const io::TensorMap m = io::ReadNpz(p.string());
     auto it = m.find("shape");
-    if (it != m.end() && it->second.numel() == flame::kNumShape) return it->second;
+    if (it != m.end() && it->second.numel() == flame::kNumShape) shape = it->second;
   } catch (const Error& e) {
     spdlog::warn("'{}': not used for the shape: {}", p.string(), e.what());
   }
-  return {};
+  // A readable shape with a NaN is the subject's shape gone bad, not a
+  // different file: an error, never a sequence of NaN.
+  io::CheckFinite(shape, "'" + p.string() + "': member 'shape'");
+  return shape;
 }
 
 struct TalkingHead::Impl {
@@ -54,6 +59,10 @@ TalkingHead::TalkingHead(const std::string& checkpoint, InferenceOptions options
   impl_->checkpoint = io::ResolveCheckpoint(checkpoint);
   impl_->model = std::make_unique<model::TalkingHeadModel>(
       model::TalkingHeadModel::Load(impl_->checkpoint, impl_->device));
+  const int64_t window = impl_->model->config().window;
+  ETHEAD_CHECK(options.sampler.border_blend <= window, "border_blend (--border-blend) ",
+               options.sampler.border_blend, " exceeds the checkpoint's window of ", window,
+               " frames");
   impl_->featurizer = impl_->model->MakeFeaturizer(options.device);
   impl_->flame_cpu = impl_->model->config().flame.LoadModel();
   if (options.vertices) impl_->flame_dev = impl_->flame_cpu.To(impl_->device);
@@ -128,6 +137,12 @@ std::vector<InferenceResult> TalkingHead::GenerateBatch(const std::vector<Uttera
     for (size_t k = i0; k < i1; ++k) {
       InferenceResult& r = results[order[k]];
       r.sequence = std::move(seqs[k - i0]);
+      // Checked before anything is written or reported (a NaN weight, an
+      // overflow): one synchronisation per utterance.
+      const std::string what = "utterance " + std::to_string(order[k]) + ": generated ";
+      io::CheckFinite(r.sequence.exp, what + "'exp'");
+      io::CheckFinite(r.sequence.jaw, what + "'jaw'");
+      io::CheckFinite(r.sequence.neck, what + "'neck'");
       if (opt.vertices)
         r.vertices = flame::SkinFrames(impl_->flame_dev, r.sequence.exp, r.sequence.jaw,
                                        r.sequence.neck, r.sequence.shape)

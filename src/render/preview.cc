@@ -3,9 +3,13 @@
 #include <ATen/ATen.h>
 #include <c10/core/InferenceMode.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -17,6 +21,7 @@
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::render {
 namespace {
@@ -84,31 +89,65 @@ void WritePng(const std::string& path, const at::Tensor& rgb) {
   io::WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
 }
 
+void ValidatePreviewOptions(const PreviewOptions& options) {
+  ETHEAD_CHECK(options.size >= 16 && options.size <= 4096, "video size ", options.size,
+               " pixels is outside [16, 4096]");
+  ETHEAD_CHECK(std::isfinite(options.fps) && options.fps > 0 && options.fps <= 1000,
+               "video frame rate ", options.fps, " is outside (0, 1000] fps");
+  if (!options.audio.empty()) io::CheckInputFile(options.audio);
+}
+
+int64_t CountVideoFrames(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::file_size(path, ec) == 0 || ec) return -1;
+  cv::VideoCapture cap(path);
+  if (!cap.isOpened()) return -1;
+  int64_t n = 0;
+  cv::Mat frame;
+  while (cap.read(frame)) ++n;  // decodes every frame: proves the stream whole
+  return n;
+}
+
 bool WritePreviewVideo(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces,
                        const PreviewOptions& options) {
-  ETHEAD_CHECK(options.fps > 0, "WritePreviewVideo: fps must be positive, got ", options.fps);
-  if (!options.audio.empty())
-    ETHEAD_CHECK(std::filesystem::exists(options.audio), options.audio, ": audio file not found");
+  ValidatePreviewOptions(options);
+  ETHEAD_CHECK(vertices.dim() == 3 && vertices.size(2) == 3 && vertices.size(0) > 0, path,
+               ": vertices must be (T, V, 3) with T > 0, got ", vertices.sizes());
   const std::string parent = std::filesystem::path(path).parent_path().string();
   if (!parent.empty()) io::MakeDirs(parent);
+  io::CheckOutputFile(path);
   const int views = options.view == View::kBoth ? 2 : 1;
-  const std::string silent = path + ".video-tmp.mp4";
+  const int64_t frames = vertices.size(0);
+  // Temporaries beside the output, ending in .mp4 (OpenCV and ffmpeg pick the
+  // container from the extension), removed on every way out.
+  const std::string stem = path + ".tmp-" + std::to_string(::getpid());
+  const std::string silent = stem + "-video.mp4", muxed_tmp = stem + "-mux.mp4";
+  struct Cleanup {
+    std::vector<std::string> paths;
+    ~Cleanup() {
+      std::error_code ec;
+      for (const auto& p : paths) std::filesystem::remove(p, ec);
+    }
+  } cleanup{{silent, muxed_tmp}};
   {
     cv::VideoWriter writer(silent, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), options.fps,
                            cv::Size(options.size * views, options.size));
-    ETHEAD_CHECK(writer.isOpened(), path,
-                 ": OpenCV cannot open an MPEG-4 video writer (is "
-                 "OpenCV built with FFmpeg?)");
-    try {
-      RenderSequence(vertices, faces, options,
-                     [&](int64_t, const at::Tensor& rgb) { writer.write(ToBgr(rgb)); });
-    } catch (...) {
-      writer.release();
-      std::filesystem::remove(silent);
-      throw;
-    }
+    ETHEAD_CHECK(writer.isOpened(), path, ": OpenCV cannot open an MPEG-4 video writer for '",
+                 silent, "' (", options.size * views, "x", options.size, " at ", options.fps,
+                 " fps; is OpenCV built with FFmpeg?)");
+    RenderSequence(vertices, faces, options,
+                   [&](int64_t, const at::Tensor& rgb) { writer.write(ToBgr(rgb)); });
+    writer.release();
   }
+  // OpenCV reports no write error (a full disk leaves a file without its moov
+  // atom): success only for a video that opens and holds every frame.
+  const int64_t written = CountVideoFrames(silent);
+  ETHEAD_CHECK(written == frames, path, ": the encoded video is unreadable or incomplete (",
+               written < 0 ? std::string("cannot be opened")
+                           : std::to_string(written) + " of " + std::to_string(frames) + " frames",
+               "; disk full?)");
   bool muxed = options.audio.empty();
+  std::string result = silent;
   if (!options.audio.empty()) {
     if (!FfmpegAvailable()) {
       spdlog::warn(
@@ -116,23 +155,23 @@ bool WritePreviewVideo(const std::string& path, const at::Tensor& vertices, cons
           "{} -c:v copy -c:a aac -shortest out.mp4",
           path, path, options.audio);
     } else {
-      const std::string tmp = path + ".mux-tmp.mp4";
       const int rc =
           RunQuiet("ffmpeg -y -loglevel error -i " + ShellQuote(silent) + " -i " +
                    ShellQuote(options.audio) +
-                   " -map 0:v:0 -map 1:a:0 -c:v copy -c:a aac -shortest " + ShellQuote(tmp));
-      if (rc == 0) {
-        std::filesystem::rename(tmp, path);
-        std::filesystem::remove(silent);
+                   " -map 0:v:0 -map 1:a:0 -c:v copy -c:a aac -shortest " + ShellQuote(muxed_tmp));
+      // -shortest may end the video with the audio, a frame or two early.
+      const int64_t n = rc == 0 ? CountVideoFrames(muxed_tmp) : -1;
+      if (rc == 0 && n > 0 && n >= frames - 2) {
+        result = muxed_tmp;
         muxed = true;
       } else {
-        std::filesystem::remove(tmp);
-        spdlog::warn("ffmpeg could not mux {} into {} (exit {}): the video has no sound",
-                     options.audio, path, rc);
+        spdlog::warn("ffmpeg could not mux {} into {} (exit {}, {} frames): the video has no sound",
+                     options.audio, path, rc, n);
       }
     }
   }
-  if (std::filesystem::exists(silent)) std::filesystem::rename(silent, path);
+  ETHEAD_CHECK(std::rename(result.c_str(), path.c_str()) == 0, "cannot move '", result, "' to '",
+               path, "': ", std::strerror(errno));
   return muxed;
 }
 

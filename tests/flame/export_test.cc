@@ -99,6 +99,10 @@ TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
   ASSERT_TRUE(Succeeded(RunCommand(cli + " --zero-pose --output " + tmp.Path("z.npy"))));
   ASSERT_TRUE(Succeeded(RunCommand(cli + " --output " + tmp.Path("objs"))));
   ASSERT_TRUE(Succeeded(RunCommand(cli + " --format ply --output " + tmp.Path("plys"))));
+  // Streamed in chunks of 3 frames (two chunks for T = 4): every frame as skinned at once.
+  ASSERT_TRUE(Succeeded(RunCommand(cli + " --chunk 3 --output " + tmp.Path("c.npy"))));
+  EXPECT_ALLCLOSE(io::ReadNpy(tmp.Path("c.npy")).to(at::kDouble), posed.to(at::kDouble), 1e-6,
+                  1e-6);
 
   auto read = [&](const std::string& what) {
     const CommandResult r = RunPython("flame/read_meshes.py", tmp.Path(what));

@@ -46,7 +46,7 @@ def main():
         out = {"frames": arr.shape[0], "vertices": arr.shape[1], "dims": arr.shape[2],
                "dtype": str(arr.dtype), "frame0": arr[0].tolist()}
     else:
-        files = sorted(os.listdir(path))
+        files = sorted(f for f in os.listdir(path) if not f.startswith("."))  # .ethead-output
         reader = read_obj if files[0].endswith(".obj") else read_ply
         v, f = reader(os.path.join(path, files[0]))
         counts = [reader(os.path.join(path, name))[0].shape[0] for name in files]

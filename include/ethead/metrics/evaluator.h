@@ -47,6 +47,11 @@ struct MetricsConfig {
   bool kinetic_float32 = true;  // round features to float32 like kinetic.py
   double fid_eps = 1e-5;
   double fid_std_eps = 1e-10;
+  // FID_k over fewer sequences is kept but flagged unreliable (JSON
+  // fid_reliable false, a note, † in the table): the Fréchet distance of
+  // sample means and covariances of the 9 kinetic features is biased as 1/N
+  // (Chong & Forsyth 2020), and per-emotion subsets are small (docs/metrics.md).
+  int64_t fid_min_sequences = 25;
   bool per_emotion = false;
 
   template <typename V>
@@ -63,6 +68,7 @@ struct MetricsConfig {
     v("kinetic_float32", kinetic_float32);
     v("fid_eps", fid_eps);
     v("fid_std_eps", fid_std_eps);
+    v("fid_min_sequences", fid_min_sequences);
     v("per_emotion", per_emotion);
   }
   void Validate() const;
@@ -105,6 +111,7 @@ struct MetricSet {
   int64_t ba_sequences = 0;              // sequences that entered BA
   std::vector<std::string> ba_excluded;  // no beat in GT or prediction
   int64_t fid_sequences = 0;
+  bool fid_reliable = true;               // fid_sequences >= MetricsConfig::fid_min_sequences
   std::vector<std::string> fid_excluded;  // shorter than kKineticMinFrames
   bool fid_eps_retry = false;
   std::vector<std::string> notes;

@@ -33,7 +33,16 @@ void RenderSequence(const at::Tensor& vertices, const at::Tensor& faces,
                     const PreviewOptions& options,
                     const std::function<void(int64_t t, const at::Tensor& rgb)>& sink);
 
-// Writes the preview video of vertices (T, V, 3) to `path` (.mp4), atomically.
+// Throws naming the bad value unless size is in [16, 4096], fps in (0, 1000]
+// and the audio (when given) a regular file: callers check before any work.
+void ValidatePreviewOptions(const PreviewOptions& options);
+
+// Frames a video file decodes to (every frame read back), -1 when it cannot be
+// opened: how a written video is checked before success is reported.
+int64_t CountVideoFrames(const std::string& path);
+
+// Writes the preview video of vertices (T, V, 3) to `path` (.mp4), atomically,
+// and reads it back: throws unless every frame decodes (a full disk).
 // Returns false when audio was requested but could not be muxed (ffmpeg
 // missing or failing; the video is then written without sound and a warning
 // logged).
