@@ -3,6 +3,7 @@
 #include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
 
+#include <cmath>
 #include <cstdio>
 #include <functional>
 #include <string>
@@ -48,6 +49,11 @@ int BenchMain(int argc, char** argv) {
   args.AddFlag("no-overlap", &no_overlap,
                "with graphs, run the face and head windows one after the other");
   if (!args.Parse(argc, argv)) return 0;
+  ETHEAD_CHECK(std::isfinite(seconds) && seconds >= 0.1 && seconds <= 3600, "--seconds ", seconds,
+               " is outside [0.1, 3600]");
+  ETHEAD_CHECK(utterances >= 1 && utterances <= 4096, "--utterances ", utterances,
+               " is outside [1, 4096]");
+  ETHEAD_CHECK(ddpm_steps >= 0, "--ddpm-steps ", ddpm_steps, " is negative");
   const c10::Device dev = ParseDevice(device);
   model::TalkingHeadConfig cfg;
   std::unique_ptr<model::TalkingHeadModel> model;

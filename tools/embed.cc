@@ -11,6 +11,7 @@
 #include "ethead/core/args.h"
 #include "ethead/core/jobs.h"
 #include "ethead/io/npy.h"
+#include "ethead/io/output_policy.h"
 #include "ethead/model/speech_features.h"
 
 namespace ethead::tools {
@@ -48,11 +49,13 @@ int EmbedMain(int argc, char** argv) {
   const backbones::Embedder embedder(o);
   const auto jobs = audio::PlanAudioJobs(input, output);
   JobRunner runner("ethead embed", static_cast<int64_t>(jobs.size()));
+  const std::string folder = io::OutputFolderOf(input, output);
   for (const auto& job : jobs)
     runner.Run(job, [&] {
       const std::vector<float> signal = model::LoadUtterance(job.input);
       const io::TensorMap result =
           embedder.Embed(signal.data(), static_cast<int64_t>(signal.size()));
+      if (!folder.empty()) io::ClaimOutputFolder(folder, "ethead embed");
       const auto parent = std::filesystem::path(job.output).parent_path();
       if (!parent.empty()) std::filesystem::create_directories(parent);
       io::WriteNpz(job.output, result);

@@ -1,6 +1,9 @@
 // ethead: the command-line front end. `ethead <command> --help` for details.
+#include <c10/util/Exception.h>
+
 #include <cstdio>
 #include <cstring>
+#include <new>
 #include <string>
 
 #include "commands.h"
@@ -74,6 +77,15 @@ int main(int argc, char** argv) {
     try {
       ethead::InitLogging();
       return c.main(argc - 2, argv + 2);
+    } catch (const std::bad_alloc&) {
+      std::fprintf(stderr,
+                   "ethead %s: error: out of memory: a size declared by an input or an option "
+                   "is too large for this machine (limits: docs/reliability.md)\n",
+                   c.name);
+      return 1;
+    } catch (const c10::Error& e) {  // LibTorch: its message without the C++ stack trace
+      std::fprintf(stderr, "ethead %s: error: %s\n", c.name, e.what_without_backtrace());
+      return 1;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "ethead %s: error: %s\n", c.name, e.what());
       return 1;

@@ -10,6 +10,7 @@
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/regions.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 #include "ethead/metrics/flame_skinner.h"
 #include "ethead/metrics/folder_eval.h"
 
@@ -42,6 +43,14 @@ int EvalMain(int argc, char** argv) {
       "      --output report.json --markdown report.md --per-emotion\n");
   if (!args.Parse(argc, argv)) return 0;
   const auto config = cfg.Resolve();
+  // Both reports checked before any work, so a bad --markdown cannot fail
+  // after the JSON is written.
+  io::CheckOutputFile(output);
+  io::CheckNoAlias(output, {flame_path, regions_path, gt, pred});
+  if (!markdown.empty()) {
+    io::CheckOutputFile(markdown);
+    io::CheckNoAlias(markdown, {flame_path, regions_path, gt, pred, output});
+  }
   const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
   const flame::FlameRegions regions = flame::FlameRegions::Load(regions_path, model.num_vertices());
   const metrics::Regions r{regions.Get("lips"), regions.Union({"eye_region", "forehead"})};

@@ -6,7 +6,9 @@
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/flame/flame_model.h"
+#include "ethead/flame/mesh_export.h"
 #include "ethead/flame/sequence.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::tools {
 
@@ -33,6 +35,7 @@ int ExportMain(int argc, char** argv) {
       "  ethead export --flame model.npz --input clip.npz --output clip_vertices.npy\n"
       "  ethead export --flame model.npz --input clip.npz --output clip_ply --format ply\n");
   if (!args.Parse(argc, argv)) return 0;
+  ETHEAD_CHECK(chunk >= 1 && chunk <= 4096, "--chunk ", chunk, " frames is outside [1, 4096]");
   const bool is_npy = output.size() > 4 && output.compare(output.size() - 4, 4, ".npy") == 0;
   if (format.empty()) format = is_npy ? "npy" : "obj";
   const flame::MeshFormat fmt = flame::ParseMeshFormat(format);
@@ -40,12 +43,19 @@ int ExportMain(int argc, char** argv) {
                "--format npy needs an --output ending "
                "in .npy, got '",
                output, "'");
+  // Outputs checked before any work: never an input, never someone else's
+  // folder (docs/reliability.md).
+  io::CheckNoAlias(output, {flame_path, input});
+  if (fmt == flame::MeshFormat::kNpy) {
+    io::CheckOutputFile(output);
+  } else {
+    io::CheckOutputFolder(output);
+  }
   const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
   const flame::FlameSequence seq = flame::ReadFlameSequence(input);
-  const at::Tensor verts = flame::SequenceVertices(model, seq, zero_pose, chunk);
-  flame::ExportMeshes(verts, model.faces(), output, fmt);
+  flame::ExportSequenceMeshes(model, seq, zero_pose, chunk, output, fmt);
   std::printf("wrote %lld frames of %lld vertices to %s (%s)\n",
-              static_cast<long long>(verts.size(0)), static_cast<long long>(verts.size(1)),
+              static_cast<long long>(seq.frames()), static_cast<long long>(model.num_vertices()),
               output.c_str(), format.c_str());
   return 0;
 }

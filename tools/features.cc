@@ -7,6 +7,7 @@
 #include "commands.h"
 #include "ethead/core/config_args.h"
 #include "ethead/core/jobs.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::tools {
 
@@ -34,8 +35,13 @@ int FeaturesMain(int argc, char** argv) {
   const audio::FeatureExtractor extractor(cfg.Resolve());
   const auto jobs = audio::PlanAudioJobs(input, output);
   JobRunner runner("ethead features", static_cast<int64_t>(jobs.size()));
+  const std::string folder = io::OutputFolderOf(input, output);
   for (const auto& job : jobs)
-    runner.Run(job, [&] { audio::WriteFeaturesNpz(job.output, extractor.ComputeFile(job.input)); });
+    runner.Run(job, [&] {
+      const audio::Features f = extractor.ComputeFile(job.input);
+      if (!folder.empty()) io::ClaimOutputFolder(folder, "ethead features");
+      audio::WriteFeaturesNpz(job.output, f);
+    });
   return runner.Finish(output);
 }
 

@@ -5,6 +5,7 @@
 #include "commands.h"
 #include "ethead/core/args.h"
 #include "ethead/flame/synthetic.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::tools {
 
@@ -20,6 +21,8 @@ int FlameSynthMain(int argc, char** argv) {
   args.AddInt("seed", &seed, "seed of the random blend shapes (default 0)");
   args.SetEpilog("example:\n  ethead flame-synth --output data/flame-synth\n");
   if (!args.Parse(argc, argv)) return 0;
+  // Never over a real model.npz: only a new, empty or earlier flame-synth folder.
+  io::ClaimOutputFolder(output, "ethead flame-synth");
   flame::WriteSyntheticFlame(output, static_cast<uint64_t>(seed));
   std::printf("wrote %s/model.npz and %s/regions.npz\n", output.c_str(), output.c_str());
   return 0;

@@ -8,6 +8,7 @@
 #include "ethead/core/config_args.h"
 #include "ethead/core/error.h"
 #include "ethead/core/jobs.h"
+#include "ethead/io/output_policy.h"
 #include "ethead/model/speech_features.h"
 #include "ethead/pipeline/talking_head.h"
 #ifdef ETHEAD_WITH_RENDER
@@ -68,10 +69,22 @@ int InferMain(int argc, char** argv) {
   ETHEAD_CHECK(meshes.empty() || mesh_format != flame::MeshFormat::kNpy,
                "--meshes: obj or ply, got '", meshes, "'");
 
+  // The output folder is checked before any work: never the input's folder
+  // (the ground-truth <clip>.npz shapes sit there), never someone else's.
+  io::CheckNoAlias(output, {input, checkpoint});
+  io::CheckOutputFolder(output);
   pipeline::TalkingHead head(checkpoint, o);
   const auto jobs = audio::PlanAudioJobs(input, fs::is_directory(input) ? output : output + "/");
+  // Every output checked before any work: a refused --meshes folder or video
+  // fails the run before a sequence is written.
+  for (const FileJob& job : jobs) {
+    const std::string stem = fs::path(job.output).replace_extension().string();
+    if (!meshes.empty()) io::CheckOutputFolder(stem);
+    if (render) io::CheckOutputFile(stem + ".mp4");
+  }
   JobRunner runner("ethead infer", static_cast<int64_t>(jobs.size()));
   int64_t frames = 0;
+  bool claimed = false;
   for (size_t j0 = 0; j0 < jobs.size(); j0 += o.batch) {
     const size_t j1 = std::min(jobs.size(), j0 + static_cast<size_t>(o.batch));
     std::vector<pipeline::Utterance> utts;
@@ -93,6 +106,8 @@ int InferMain(int argc, char** argv) {
       const FileJob& job = jobs[index[k]];
       const pipeline::InferenceResult& r = results[k];
       runner.Run(job, [&] {
+        if (!claimed) io::ClaimOutputFolder(output, "ethead infer");
+        claimed = true;
         const fs::path out = job.output;
         if (out.has_parent_path()) fs::create_directories(out.parent_path());
         flame::WriteFlameSequence(out.string(), r.sequence,

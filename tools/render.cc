@@ -7,6 +7,7 @@
 #include "ethead/core/error.h"
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/sequence.h"
+#include "ethead/io/output_policy.h"
 #include "ethead/render/preview.h"
 
 namespace ethead::tools {
@@ -39,11 +40,23 @@ int RenderMain(int argc, char** argv) {
   if (!args.Parse(argc, argv)) return 0;
   render::PreviewOptions opts;
   opts.view = render::ParseView(view);
+  ETHEAD_CHECK(size >= 16 && size <= 4096, "--size ", size, " pixels is outside [16, 4096]");
   opts.size = static_cast<int>(size);
   opts.audio = audio;
-  const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
+  // Every argument and output checked before the rendering starts.
+  io::CheckOutputFile(output);
+  io::CheckNoAlias(output, {flame_path, input, audio});
+  if (!still.empty()) {
+    io::CheckOutputFile(still);
+    io::CheckNoAlias(still, {flame_path, input, audio, output});
+  }
   const flame::FlameSequence seq = flame::ReadFlameSequence(input);
   opts.fps = seq.fps;
+  render::ValidatePreviewOptions(opts);
+  ETHEAD_CHECK(still_frame >= -1, "--still-frame ", still_frame, " is negative");
+  ETHEAD_CHECK(still_frame < seq.frames(), "--still-frame ", still_frame,
+               " is beyond the last frame ", seq.frames() - 1, " of '", input, "'");
+  const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
   opts.occlusion_reference = model.v_template();
   const at::Tensor verts = flame::SequenceVertices(model, seq, zero_pose);
   const bool sound = render::WritePreviewVideo(output, verts, model.faces(), opts);
@@ -52,8 +65,6 @@ int RenderMain(int argc, char** argv) {
               audio.empty() ? "no audio requested" : (sound ? "with audio" : "WITHOUT audio"));
   if (!still.empty()) {
     const int64_t t = still_frame >= 0 ? still_frame : verts.size(0) / 2;
-    ETHEAD_CHECK(t < verts.size(0), "--still-frame ", t, " is beyond the last frame ",
-                 verts.size(0) - 1);
     render::RenderSequence(verts.slice(0, t, t + 1), model.faces(), opts,
                            [&](int64_t, const at::Tensor& rgb) { render::WritePng(still, rgb); });
     std::printf("wrote %s (frame %lld)\n", still.c_str(), static_cast<long long>(t));
