@@ -40,3 +40,11 @@ add_test(NAME cli.bench
                  ${PROJECT_SOURCE_DIR})
 set_tests_properties(cli.bench PROPERTIES PASS_REGULAR_EXPRESSION "bench_test: ok"
                      ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+# The bad-input suite: every command given bad files, folders, options, a full disk and a
+# read-only folder; exit codes, messages, and that nothing was created, deleted or left
+# half-written (tests/cli/bad_inputs.py, docs/reliability.md).
+add_test(NAME cli.bad_inputs
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs.py ${_ethead}
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.bad_inputs PROPERTIES PASS_REGULAR_EXPRESSION "bad_inputs: ok"
+                     TIMEOUT 400)

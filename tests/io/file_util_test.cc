@@ -67,7 +67,7 @@ TEST(OutputPolicy, AtomicDirectoryReplacesItsOwnAndEmptyFolders) {
   fs::create_directory(d / "empty");
   AtomicDirectory dir(d / "empty");
   dir.Commit();
-  EXPECT_TRUE(fs::exists(d / "empty" / kOutputMarker));
+  EXPECT_TRUE(fs::exists(fs::path(d / "empty") / kOutputMarker));
 }
 
 TEST(OutputPolicy, AFileIsNotAFolder) {
@@ -94,7 +94,7 @@ TEST(OutputPolicy, ClaimMarksTheFolderOnce) {
   EXPECT_EQ(ErrorOf([&] { ClaimOutputFolder(d / "out", "test"); }), "");  // reused
   Touch(d / "user/x.txt");
   EXPECT_TRUE(Has(ErrorOf([&] { ClaimOutputFolder(d / "user", "test"); }), "not written"));
-  EXPECT_FALSE(fs::exists(d / "user" / kOutputMarker));
+  EXPECT_FALSE(fs::exists(fs::path(d / "user") / kOutputMarker));
 }
 
 // `infer --output <the input folder>` overwrote the ground truth (defect 1).
