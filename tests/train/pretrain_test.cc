@@ -2,7 +2,9 @@
 // videos rendered as `ethead synth --video` renders them (64 px) -> `ethead
 // prep av` -> pre-training. The losses fall, the teacher does not collapse,
 // a run killed with -9 and resumed ends with the same weights, optimiser and
-// generator states bit for bit as an uninterrupted run.
+// generator states bit for bit as an uninterrupted run. `ethead export-encoder`
+// then writes the teacher's tensors (not the student's), and `ethead embed
+// --model mase` gives what the library's SpeechEncoder gives.
 #include <ATen/ATen.h>
 #include <c10/core/InferenceMode.h>
 #include <fcntl.h>
@@ -28,6 +30,9 @@
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/npy.h"
+#include "ethead/io/safetensors.h"
+#include "ethead/mase/speech_encoder.h"
+#include "ethead/model/speech_features.h"
 #include "ethead/render/preview.h"
 
 namespace ethead::train {
@@ -187,6 +192,51 @@ TEST(PretrainTest, TinyRunLearnsAndResumesBitForBit) {
   ASSERT_EQ(resumed.size(), log.size());
   for (size_t i = 0; i < log.size(); ++i)
     EXPECT_EQ(resumed[i]["loss"], log[i]["loss"]) << "step " << i + 1;
+
+  // 3. The transferable module: the export holds exactly the checkpoint's
+  // teacher.audio.* / teacher.fusion.* tensors under their names without
+  // "teacher.", and they are not the student's.
+  ASSERT_TRUE(Succeeded(RunCommand(kCli + " export-encoder --quiet --run " + (root / "a") +
+                                   " --output " + (root / "enc"))));
+  const io::TensorMap ck = io::LoadSafeTensors(root / ("a/" + final_name + "/model.safetensors"));
+  const io::TensorMap enc = io::LoadSafeTensors(root / "enc/model.safetensors");
+  ASSERT_FALSE(enc.empty());
+  int64_t differs_from_student = 0;
+  for (const auto& [name, t] : enc) {
+    ASSERT_TRUE(name.rfind("audio.", 0) == 0 || name.rfind("fusion.", 0) == 0) << name;
+    ASSERT_TRUE(ck.count("teacher." + name)) << name;
+    EXPECT_TRUE(at::equal(t, ck.at("teacher." + name))) << name;
+    if (ck.count("student." + name) && !at::equal(t, ck.at("student." + name)))
+      ++differs_from_student;
+  }
+  for (const auto& [name, t] : ck)
+    if (name.rfind("teacher.audio.", 0) == 0 || name.rfind("teacher.fusion.", 0) == 0)
+      EXPECT_TRUE(enc.count(name.substr(8))) << name << " missing from the export";
+  EXPECT_GT(differs_from_student, 0) << "the export equals the student";
+  // A folder holding someone else's file is refused and left as it was.
+  io::MakeDirs(root / "mine");
+  io::WriteFileAtomic(root / "mine/notes.txt", "keep\n");
+  EXPECT_FALSE(Succeeded(RunCommand(kCli + " export-encoder --quiet --run " + (root / "a") +
+                                    " --output " + (root / "mine"))));
+  EXPECT_EQ(io::ReadFile(root / "mine/notes.txt"), "keep\n");
+
+  // 4. embed --model mase against the library on the same audio.
+  std::string wav;
+  for (const auto& e : std::filesystem::directory_iterator(root / "videos"))
+    if (e.path().extension() == ".wav") wav = e.path().string();
+  ASSERT_FALSE(wav.empty());
+  ASSERT_TRUE(Succeeded(RunCommand(kCli + " embed --quiet --model mase --weights " +
+                                   (root / "enc/model.safetensors") + " --input " + wav +
+                                   " --output " + (root / "e.npz"))));
+  const io::TensorMap got = io::ReadNpz(root / "e.npz");
+  const mase::SpeechEncoder encoder = mase::SpeechEncoder::Load(root / "enc");
+  const std::vector<float> signal = model::LoadUtterance(wav);
+  c10::InferenceMode guard;
+  const at::Tensor frames = encoder.Encode(signal);
+  ASSERT_TRUE(got.count("features") && got.count("utterance"));
+  EXPECT_EQ(got.at("features").size(0), std::llround(static_cast<double>(signal.size()) / 640.0));
+  EXPECT_TRUE(at::allclose(got.at("features"), frames, 1e-5, 1e-6));
+  EXPECT_TRUE(at::allclose(got.at("utterance"), frames.mean(0), 1e-5, 1e-6));
 }
 
 }  // namespace
