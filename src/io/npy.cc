@@ -14,8 +14,8 @@
 
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
-#include "ethead/io/npz_reader.h"
 #include "ethead/io/npy_header.h"
+#include "ethead/io/npz_reader.h"
 
 namespace ethead::io {
 namespace {
