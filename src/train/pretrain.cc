@@ -258,6 +258,9 @@ PretrainResult PretrainRun::Go() {
 PretrainResult Pretrain(const PretrainConfig& config, const PretrainOptions& options) {
   ETHEAD_CHECK(!options.data.empty(), "pretrain: no --data cache");
   ETHEAD_CHECK(!options.output.empty(), "pretrain: no --output run folder");
+  // Before the run folder exists: a bad --data leaves nothing behind.
+  ETHEAD_CHECK(std::filesystem::is_directory(options.data), "cache folder '", options.data,
+               "' does not exist");
   PretrainRun run(config, options);
   return run.Go();
 }

@@ -584,6 +584,8 @@ TrainResult Run::Go() {
 TrainResult Train(const RunConfig& config, const TrainOptions& options) {
   ETHEAD_CHECK(!options.data.empty(), "train: no --data folder");
   ETHEAD_CHECK(!options.output.empty(), "train: no --output run folder");
+  // Before the run folder exists: a bad --data leaves nothing behind.
+  ETHEAD_CHECK(fs::is_directory(options.data), "data folder '", options.data, "' does not exist");
   Run run(config, options);
   return run.Go();
 }

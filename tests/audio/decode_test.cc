@@ -164,7 +164,7 @@ TEST(Decode, ErrorsNameTheFileAndProblem) {
       EXPECT_NE(msg.find(what), std::string::npos) << msg;
     }
   };
-  expect_error(dir / "missing.wav", "cannot open");
+  expect_error(dir / "missing.wav", "no such file");
   std::ofstream(dir / "text.wav") << "not audio at all\n";
   expect_error(dir / "text.wav", "unsupported or unreadable audio format");
   EXPECT_THROW(Resample({0.1f, 0.2f}, 0, 16000), Error);
@@ -226,7 +226,9 @@ TEST(Decode, AnnouncedLengthDoesNotDriveTheAllocation) {
 // fuzz_wav (fuzz/corpus/wav/crash-51-frames-at-537-mhz.wav): 51 frames at
 // 536871912 Hz resample to no sample at 16 kHz; LoadAudio returned the empty
 // signal its contract says it refuses.
-TEST(Decode, NoOutputSampleIsAnError) {
+// The fuzz finding (51 frames at 537 MHz resampled to no sample) is now
+// refused at the header: its rate is outside the range any recording has.
+TEST(Decode, FuzzedHugeSampleRateIsAnError) {
   const std::string path =
       std::string(ETHEAD_SOURCE_DIR) + "/fuzz/corpus/wav/crash-51-frames-at-537-mhz.wav";
   std::string msg;
@@ -236,8 +238,7 @@ TEST(Decode, NoOutputSampleIsAnError) {
     msg = e.what();
   }
   EXPECT_NE(msg.find(path), std::string::npos) << msg;
-  EXPECT_NE(msg.find("empty audio: 51 frames at 536871912 Hz give no sample at 16000 Hz"),
-            std::string::npos)
+  EXPECT_NE(msg.find("sample rate 536871912 Hz is outside [1000, 768000] Hz"), std::string::npos)
       << msg;
 }
 

@@ -73,6 +73,10 @@ def snapshot(top=root):
             st = os.lstat(p)
             if stat.S_ISLNK(st.st_mode):
                 snap[rel] = ("link", os.readlink(p))
+            elif stat.S_ISREG(st.st_mode) and name == "run.lock":
+                # A run folder's lock holds its current writer's pid: rewritten by every
+                # writer that takes it, so only its presence is compared.
+                snap[rel] = ("lock",)
             elif stat.S_ISREG(st.st_mode):
                 with open(p, "rb") as f:
                     snap[rel] = ("file", st.st_size, hashlib.sha256(f.read()).hexdigest())
@@ -479,9 +483,7 @@ case("train", "steps = 2^63",
      ["train.steps", "outside the integer range"])
 case("train", "missing data folder",
      lambda w: ["train", "--config", TINY, "--data", f"{w}/none", "--output", f"{w}/run"],
-     ["none", "does not exist"],
-     known="src/train/trainer.cc (not this suite's owner) makes the run folder before it checks "
-           "--data")
+     ["none", "does not exist"])
 case("train", "deeply nested config",
      lambda w: (open(f"{w}/c.json", "w").write("[" * 100000),
                 ["train", "--config", f"{w}/c.json", "--data", f"{fx}/data", "--output",

@@ -121,8 +121,9 @@ TEST_F(Corpus, SameSeedGivesByteIdenticalFilesWhateverTheThreads) {
   c.speakers = 1;
   WriteSyntheticCorpus(dir_->Path("b"), c);
   const auto a = Files(dir_->Path("a")), b = Files(dir_->Path("b"));
-  EXPECT_EQ(a.size(), 120u * 3 + 3);  // (wav, npz, tsv) per clip + manifest + FLAME model, regions
-  ASSERT_EQ(b.size(), 60u * 3 + 3);
+  // (wav, npz, tsv) per clip + manifest + FLAME model, regions + the .ethead-output marker
+  EXPECT_EQ(a.size(), 120u * 3 + 4);
+  ASSERT_EQ(b.size(), 60u * 3 + 4);
   for (const auto& [path, bytes] : b) {
     if (path == "manifest.json") continue;  // lists the other speaker too
     auto it = a.find(path);

@@ -5,6 +5,7 @@
 #include <ATen/Functions.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cstring>
 
 #include "common/test_util.h"
@@ -120,22 +121,25 @@ TEST(SafeTensors, MalformedFilesGiveClearErrors) {
 // 64 bits, 2^62 float32 elements need 2^64 bytes (wrapping to 0 too).
 TEST(SafeTensors, ShapeWhoseSizeOverflowsIsRefused) {
   TempDir dir;
-  const std::vector<std::pair<std::string, std::string>> cases = {
+  // (header, what the message says, where it says it is)
+  const std::vector<std::array<std::string, 3>> cases = {
       {R"({"x":{"dtype":"F32","shape":[4294967296,4294967296],"data_offsets":[0,0]}})",
-       "more elements than int64 counts"},
+       "more elements than int64 counts", "' tensor 'x'"},
       {R"({"x":{"dtype":"F32","shape":[4294967296,1073741824],"data_offsets":[0,0]}})",
-       "needs more bytes"},
+       "needs more bytes", "' tensor 'x'"},
+      // Past int64: refused while the header's JSON is read, naming the key.
       {R"({"x":{"dtype":"U8","shape":[18446744073709551615,0],"data_offsets":[0,0]}})",
-       "past the largest int64"},
+       "is 18446744073709551615, outside the integer range", "key 'x.shape[0]'"},
   };
   int k = 0;
-  for (const auto& [header, needle] : cases) {
+  for (const auto& [header, needle, where] : cases) {
     const std::string file = "overflow" + std::to_string(k++) + ".safetensors";
     const uint64_t n = header.size();
     WriteFileAtomic(dir / file, std::string(reinterpret_cast<const char*>(&n), 8) + header);
     const std::string msg = ErrorOf(dir / file);
     EXPECT_NE(msg.find(needle), std::string::npos) << file << ": " << msg;
-    EXPECT_NE(msg.find(file + "' tensor 'x'"), std::string::npos) << file << ": " << msg;
+    EXPECT_NE(msg.find(file + "'"), std::string::npos) << file << ": " << msg;
+    EXPECT_NE(msg.find(where), std::string::npos) << file << ": " << msg;
   }
 }
 

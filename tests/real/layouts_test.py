@@ -62,7 +62,9 @@ def p(*parts):
 
 
 def listing(folder):
-    return sorted(f for f in os.listdir(folder))
+    # .ethead-output: the marker of a folder ethead wrote (io/output_policy.h), checked by
+    # the output-policy tests; here only the clips count.
+    return sorted(f for f in os.listdir(folder) if f != ".ethead-output")
 
 
 try:
