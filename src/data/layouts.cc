@@ -15,6 +15,7 @@
 #include "ethead/core/rates.h"
 #include "ethead/data/protocols.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::data {
 namespace fs = std::filesystem;
@@ -227,7 +228,8 @@ void CheckReplaceable(const std::string& output) {
   ETHEAD_CHECK(fs::exists(marker), "--output '", output,
                "' exists and was not made by `ethead import` (no import.json): choose another "
                "folder");
-  std::set<std::string> ours = {kImportMarker};
+  // io::AtomicDirectory marks every folder it commits (io/output_policy.h).
+  std::set<std::string> ours = {kImportMarker, io::kOutputMarker};
   const Json j = LoadJsonFile(marker.string());
   ETHEAD_CHECK(j.contains("clips") && j["clips"].is_array(), "'", marker.string(),
                "' is not an import report (no clips list)");

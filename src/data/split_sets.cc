@@ -8,6 +8,7 @@
 #include "ethead/data/layouts.h"
 #include "ethead/data/motion_dataset.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::data {
 namespace fs = std::filesystem;
@@ -51,7 +52,8 @@ void CheckReplaceable(const std::string& output) {
   ETHEAD_CHECK(fs::exists(fs::path(output) / kSplitMarker), "--output '", output,
                "' exists and was not made by `ethead split` (no split.json): choose another "
                "folder");
-  std::set<std::string> ours = {kSplitMarker};
+  // io::AtomicDirectory marks every folder it commits (io/output_policy.h).
+  std::set<std::string> ours = {kSplitMarker, io::kOutputMarker};
   for (const char* s : kSets) {
     ours.insert(s);
     ours.insert(std::string(s) + ".txt");

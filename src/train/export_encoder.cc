@@ -7,6 +7,7 @@
 #include "ethead/core/error.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 #include "ethead/mase/self_distillation.h"
 #include "ethead/mase/speech_encoder.h"
 #include "ethead/train/pretrain.h"
@@ -46,7 +47,9 @@ void CheckOutput(const std::string& output) {
     } catch (const std::exception&) {
     }
   }
-  const std::set<std::string> known = {"model.safetensors", "config.json", "export.json"};
+  // io::AtomicDirectory marks every folder it commits (io/output_policy.h).
+  const std::set<std::string> known = {"model.safetensors", "config.json", "export.json",
+                                       io::kOutputMarker};
   for (const auto& e : fs::directory_iterator(output))
     ours = ours && known.count(e.path().filename().string());
   ETHEAD_CHECK(ours, "--output '", output,
