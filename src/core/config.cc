@@ -243,6 +243,10 @@ void ApplyOverride(Json& config, const std::string& assignment) {
     } catch (const Json::type_error&) {
       ETHEAD_FAIL(origin, ": the value is not valid UTF-8 text");
     }
+  } catch (const Json::exception& e) {
+    // Valid syntax nlohmann still refuses: a number past double's range
+    // ("number overflow parsing '31e308'", out_of_range.406).
+    ETHEAD_FAIL(origin, ": unreadable JSON value: ", Abbrev(e.what()));
   }
   CheckIntegerRange(value, key, origin);
   std::string walked;

@@ -195,6 +195,11 @@ TEST(Config, NumberPastDoubleRangeIsAnError) {
   EXPECT_NE(msg.find("state.json: unreadable JSON"), std::string::npos) << msg;
   EXPECT_NE(msg.find("number overflow"), std::string::npos) << msg;
   EXPECT_EQ(ParseJson("{\"step\": 1e308}", "x")["step"].get<double>(), 1e308);
+  // The same through --set (the fuzzer's finding in CI: '31e308').
+  Json j = {{"a", 1.0}};
+  const std::string set = ErrorOf([&] { ApplyOverride(j, "a=31e308"); });
+  EXPECT_NE(set.find("--set 'a=31e308': unreadable JSON value"), std::string::npos) << set;
+  EXPECT_NE(set.find("number overflow"), std::string::npos) << set;
 }
 
 }  // namespace
