@@ -52,10 +52,12 @@ if [ "${FUZZ_FORK:-0}" = 1 ]; then
   fork=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1)
 fi
 rc=0
+started=$(date +%s)
 nice -n 19 "$SANITIZE_DIR/fuzz/fuzz_$target" "$work/corpus/$target" "fuzz/corpus/$target" \
   -max_total_time="$seconds" -rss_limit_mb=2048 -malloc_limit_mb=2048 -timeout=$timeout \
   -print_final_stats=1 -artifact_prefix="$work/findings/$target/" "${dict[@]}" "${fork[@]}" "$@" \
   >"$log" 2>&1 || rc=$?
+elapsed_s=$(($(date +%s) - started))
 stat() { sed -n "s/^stat::$1: *//p" "$log" | tail -1; }
 last() { { grep -o "$1" "$log" || true; } | tail -1 | sed 's/^[^ ]* //'; }
 cov=$(last 'cov: [0-9]*')
@@ -71,7 +73,7 @@ if [ -z "$execs" ]; then  # fork mode: "#<executions>: cov: ... time: <s>s job: 
 fi
 findings=$(find "$work/findings/$target" -type f ! -name 'slow-unit-*' | wc -l)
 slow=$(find "$work/findings/$target" -type f -name 'slow-unit-*' | wc -l)
-echo "fuzz $target: ${seconds} s, ${execs:-?} executions, ${rate:-?} exec/s, coverage ${cov:-?} edges (${ft:-?} features)," \
+echo "fuzz $target: ${elapsed_s} s (bound ${seconds} s), ${execs:-?} executions, ${rate:-?} exec/s, coverage ${cov:-?} edges (${ft:-?} features)," \
   "corpus ${corpus:-?} (units/bytes), peak RSS $(stat peak_rss_mb) MB," \
   "findings ${findings} (exit ${rc}), slow units ${slow}"
 if [ "$rc" -ne 0 ] || [ "$findings" -ne 0 ]; then

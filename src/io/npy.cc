@@ -192,7 +192,10 @@ at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
                shape_text, " needs more bytes than int64 counts");
   // LibTorch computes the strides with empty dimensions counted as 1: a shape
   // such as (0, 870190507, 77047862, 740) has no element but overflows them.
-  int64_t span = size;
+  // The bound uses the element size of the tensor handed out: a narrow
+  // unsigned type ('<u4') is widened to int64, and the result must still
+  // re-encode (found by fuzz_npy).
+  int64_t span = wide ? int64_t{8} : int64_t{size};
   for (auto d : shape)
     ETHEAD_CHECK(!__builtin_mul_overflow(span, std::max<int64_t>(d, 1), &span), origin,
                  ": .npy shape ", shape_text, " overflows int64 strides");

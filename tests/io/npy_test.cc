@@ -301,5 +301,19 @@ TEST(NpyFuzzFindings, EmptyShapeWhoseStridesOverflowIsRefused) {
   EXPECT_NE(msg.find("overflows int64 strides"), std::string::npos) << msg;
 }
 
+// A '<u4' array is handed out as int64: the strides bound must use 8 bytes an
+// element, or the array is read but cannot be written back (fuzz_npy, CI).
+TEST(NpyFuzzFindings, WideUnsignedEmptyShapeIsBoundedAtItsResultWidth) {
+  const std::string path = CorpusFile("npy/crash-wide-unsigned-empty-overflows-strides.npy");
+  std::string msg;
+  try {
+    ReadNpy(path);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find(path), std::string::npos) << msg;
+  EXPECT_NE(msg.find("overflows int64 strides"), std::string::npos) << msg;
+}
+
 }  // namespace
 }  // namespace ethead::io
