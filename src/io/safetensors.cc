@@ -24,30 +24,38 @@ namespace {
 
 struct DtypeEntry {
   const char* name;
-  at::ScalarType type;
-  int size;
+  at::ScalarType type;    // the bytes as stored (a signed type of the same size for U16-U64)
+  int size;               // bytes an element in the file
+  at::ScalarType result;  // the tensor handed out
 };
+// LibTorch 1.13 has no uint16/32/64: U16 is widened to int32, U32 to int64,
+// and U64 is read as int64 where every value fits (as the .npy reader does).
 const DtypeEntry kDtypes[] = {
-    {"F64", at::kDouble, 8},    {"F32", at::kFloat, 4}, {"F16", at::kHalf, 2},
-    {"BF16", at::kBFloat16, 2}, {"I64", at::kLong, 8},  {"I32", at::kInt, 4},
-    {"I16", at::kShort, 2},     {"I8", at::kChar, 1},   {"U8", at::kByte, 1},
-    {"BOOL", at::kBool, 1},
+    {"F64", at::kDouble, 8, at::kDouble}, {"F32", at::kFloat, 4, at::kFloat},
+    {"F16", at::kHalf, 2, at::kHalf},     {"BF16", at::kBFloat16, 2, at::kBFloat16},
+    {"I64", at::kLong, 8, at::kLong},     {"I32", at::kInt, 4, at::kInt},
+    {"I16", at::kShort, 2, at::kShort},   {"I8", at::kChar, 1, at::kChar},
+    {"U8", at::kByte, 1, at::kByte},      {"BOOL", at::kBool, 1, at::kBool},
+    {"U16", at::kShort, 2, at::kInt},     {"U32", at::kInt, 4, at::kLong},
+    {"U64", at::kLong, 8, at::kLong},
 };
+
+bool IsWideUnsigned(const DtypeEntry& d) { return d.name[0] == 'U' && d.size > 1; }
 
 const DtypeEntry& Lookup(const std::string& name) {
   for (const auto& d : kDtypes)
     if (name == d.name) return d;
   ETHEAD_FAIL("unsupported safetensors dtype '", name,
-              "' (supported: F64 F32 F16 BF16 I64 I32 I16 I8 U8 BOOL)");
+              "' (supported: F64 F32 F16 BF16 I64 I32 I16 I8 U8 U16 U32 U64 BOOL)");
 }
 
 }  // namespace
 
-at::ScalarType SafeTensorsDtype(const std::string& name) { return Lookup(name).type; }
+at::ScalarType SafeTensorsDtype(const std::string& name) { return Lookup(name).result; }
 
 std::string SafeTensorsDtypeName(at::ScalarType type) {
   for (const auto& d : kDtypes)
-    if (d.type == type) return d.name;
+    if (d.type == type && !IsWideUnsigned(d)) return d.name;
   ETHEAD_FAIL("dtype ", c10::toString(type), " cannot be stored in safetensors");
 }
 
@@ -133,7 +141,8 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
                  " needs more bytes than 64 bits count");
     // LibTorch computes the strides with empty dimensions counted as 1: a
     // shape such as [0, 2^40, 2^40] has no element but overflows them.
-    uint64_t span = static_cast<uint64_t>(entry.size);
+    // The bound uses the element size of the tensor handed out (U32 -> int64).
+    uint64_t span = static_cast<uint64_t>(c10::elementSize(entry.result));
     for (int64_t n : info.shape)
       ETHEAD_CHECK(
           !__builtin_mul_overflow(span, static_cast<uint64_t>(std::max<int64_t>(n, 1)), &span) &&
@@ -179,16 +188,30 @@ at::Tensor SafeTensorsFile::Get(const std::string& name) const {
   const SafeTensorInfo& inf = info(name);
   const auto& entry = Lookup(inf.dtype);
   auto opts = at::TensorOptions().dtype(entry.type);
-  if (inf.begin == inf.end) return at::empty(inf.shape, opts);
-  char* ptr = static_cast<char*>(map_->addr) + data_start_ + inf.begin;
-  if (reinterpret_cast<uintptr_t>(ptr) % entry.size != 0) {
-    at::Tensor t = at::empty(inf.shape, opts);
-    std::memcpy(t.data_ptr(), ptr, inf.end - inf.begin);
-    return t;
+  at::Tensor t;
+  if (inf.begin == inf.end) {
+    t = at::empty(inf.shape, opts);
+  } else {
+    char* ptr = static_cast<char*>(map_->addr) + data_start_ + inf.begin;
+    if (reinterpret_cast<uintptr_t>(ptr) % entry.size != 0) {
+      t = at::empty(inf.shape, opts);
+      std::memcpy(t.data_ptr(), ptr, inf.end - inf.begin);
+    } else {
+      auto keep = map_;  // the mapping lives as long as any tensor that aliases it
+      t = at::from_blob(
+          ptr, inf.shape, [keep](void*) {}, opts);
+    }
   }
-  auto keep = map_;  // the mapping lives as long as any tensor that aliases it
-  return at::from_blob(
-      ptr, inf.shape, [keep](void*) {}, opts);
+  if (!IsWideUnsigned(entry)) return t;
+  if (entry.size < 8)  // widen, then mask off the sign extension: int16 -1 -> 65535
+    return t.to(entry.result).bitwise_and((int64_t{1} << (8 * entry.size)) - 1);
+  const at::Tensor over = t.lt(0);  // uint64 bit patterns at or past 2^63
+  if (over.any().item<bool>()) {
+    const uint64_t v = static_cast<uint64_t>(t.masked_select(over)[0].item<int64_t>());
+    ETHEAD_FAIL("'", path_, "' tensor '", name, "': U64 value ", v, " exceeds the int64 maximum ",
+                INT64_MAX, "; U64 tensors are read as int64");
+  }
+  return t;
 }
 
 TensorMap SafeTensorsFile::GetAll() const {

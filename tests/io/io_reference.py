@@ -8,6 +8,7 @@ usage: io_reference.py write-npy DIR      numpy writes arrays + raw bytes
        io_reference.py check-st FILE      independent safetensors reader
        io_reference.py write-bad DIR      malformed inputs
        io_reference.py write-strict DIR   inputs numpy refuses, unsigned dtypes
+       io_reference.py write-st-unsigned DIR  U16/U32/U64 safetensors + their values as int64
 """
 import io
 import json
@@ -237,6 +238,29 @@ def write_strict(d):
     np.save(os.path.join(d, "u64_big.npy"), np.array([5, 2 ** 63], dtype=np.uint64))
 
 
+def write_st_unsigned(d):
+    """U16, U32 and U64 tensors with their extreme values (u.safetensors), each
+    one's values as little-endian int64 (<name>.i8), and a U64 past int64's
+    range (u64_over.safetensors)."""
+    rng = np.random.default_rng(11)
+    arrays_ = {
+        "u16": np.concatenate([[0, 1, 65535, 32768], rng.integers(0, 65536, 8)]).astype("<u2"),
+        "u32": np.concatenate([[0, 1, 2**32 - 1, 2**31],
+                               rng.integers(0, 2**32, 8)]).astype("<u4").reshape(3, 4),
+        "u64": np.array([0, 1, 2**63 - 1, 2**40 + 3], dtype="<u8"),
+    }
+    names = {"u16": "U16", "u32": "U32", "u64": "U64"}
+    tensors = {k: (names[k], list(a.shape), a.tobytes()) for k, a in arrays_.items()}
+    with open(os.path.join(d, "u.safetensors"), "wb") as o:
+        o.write(st_blob(tensors))
+    for k, a in arrays_.items():
+        with open(os.path.join(d, k + ".i8"), "wb") as o:
+            o.write(a.astype("<i8").tobytes())
+    over = np.array([5, 2**63 + 7], dtype="<u8")
+    with open(os.path.join(d, "u64_over.safetensors"), "wb") as o:
+        o.write(st_blob({"big": ("U64", [2], over.tobytes())}))
+
+
 if __name__ == "__main__":
     cmd = sys.argv[1]
     if cmd == "write-npy":
@@ -251,5 +275,7 @@ if __name__ == "__main__":
         write_bad(sys.argv[2])
     elif cmd == "write-strict":
         write_strict(sys.argv[2])
+    elif cmd == "write-st-unsigned":
+        write_st_unsigned(sys.argv[2])
     else:
         sys.exit("unknown command " + cmd)

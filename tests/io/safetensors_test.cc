@@ -50,6 +50,41 @@ TEST(SafeTensors, ReadsIndependentWriterBitExactly) {
   ExpectBytes(f.Get("a.odd"), std::string("\x01\x02\x03", 3), "a.odd");
 }
 
+// NumPy's and safetensors' unsigned types above U8 (issue: the readers refused
+// them): U16 -> int32, U32 and U64 -> int64 with the values numpy wrote, and a
+// U64 past int64's range is an error naming the file and the tensor.
+TEST(SafeTensors, UnsignedTypesAreWidenedToTheirValues) {
+  TempDir dir;
+  ASSERT_TRUE(Succeeded(RunPython("io/io_reference.py", "write-st-unsigned " + dir.path())));
+  SafeTensorsFile f(dir / "u.safetensors");
+  const std::vector<std::pair<std::string, at::ScalarType>> want = {
+      {"u16", at::kInt}, {"u32", at::kLong}, {"u64", at::kLong}};
+  for (const auto& [name, type] : want) {
+    const at::Tensor t = f.Get(name);
+    EXPECT_EQ(t.scalar_type(), type) << name;
+    EXPECT_EQ(SafeTensorsDtype(f.info(name).dtype), type) << name;
+    ExpectBytes(t.to(at::kLong), ReadFile(dir / (name + ".i8")), name);
+  }
+  EXPECT_EQ(f.Get("u32").sizes().vec(), (std::vector<int64_t>{3, 4}));
+  // Written back, they are signed types of the result's width.
+  SaveSafeTensors(dir / "back.safetensors", f.GetAll());
+  SafeTensorsFile back(dir / "back.safetensors");
+  EXPECT_EQ(back.info("u16").dtype, "I32");
+  EXPECT_EQ(back.info("u32").dtype, "I64");
+  EXPECT_TRUE(at::equal(back.Get("u32"), f.Get("u32")));
+
+  SafeTensorsFile over(dir / "u64_over.safetensors");
+  std::string msg;
+  try {
+    over.Get("big");
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("u64_over.safetensors"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("tensor 'big'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("9223372036854775815 exceeds the int64 maximum"), std::string::npos) << msg;
+}
+
 TEST(SafeTensors, TensorsAliasTheMappingAndOutliveTheFile) {
   TempDir dir;
   at::Tensor big = at::arange(1024, at::kFloat);
