@@ -30,12 +30,14 @@ OptimizerConfig PretrainLoopConfig::DefaultOptimizer() {
   o.warmup_steps = 10000;
   o.schedule = "cosine";
   o.grad_clip = 3.0;
+  o.no_decay_bias_and_norm = true;  // DINO's parameter groups
   return o;
 }
 
 void PretrainLoopConfig::Validate() const {
   ETHEAD_CHECK(steps >= 1, "steps: must be >= 1, got ", steps);
-  ETHEAD_CHECK(batch >= 1, "batch: must be >= 1, got ", batch);
+  ETHEAD_CHECK(batch >= 1 && batch <= kMaxBatch, "batch: must be in [1, ", kMaxBatch, "], got ",
+               batch);
   ETHEAD_CHECK(log_every >= 1, "log_every: must be >= 1, got ", log_every);
   ETHEAD_CHECK(checkpoint_every >= 1, "checkpoint_every: must be >= 1, got ", checkpoint_every);
   ETHEAD_CHECK(keep_checkpoints >= 1, "keep_checkpoints: must be >= 1, got ", keep_checkpoints);
@@ -182,22 +184,31 @@ PretrainResult PretrainRun::Go() {
   auto window_start = std::chrono::steady_clock::now();
   auto due = [&](int64_t every) { return step_ % every == 0 || step_ == tc.steps; };
   while (step_ < tc.steps) {
-    const data::AvWindowBatch cpu = sampler_->Next();
-    mase::MaseBatch batch;
-    batch.mel = Dev(cpu.mel);
-    batch.saliency = Dev(cpu.saliency);
-    batch.frames = Dev(cpu.frames);
-    mase::MaseStepOutput out;
-    {
-      Autocast ac(tc.bf16 && device_.is_cuda());
-      out = model_->Forward(batch, step_, tc.steps);
-    }
-    out.loss.backward();
-    const at::Tensor grad_norm = optim_->ClipGradients();
     const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
-    optim_->Step(lr);
-    optim_->ZeroGrad();
-    model_->UpdateTeacher(step_, tc.steps);
+    at::Tensor grad_norm;
+    const mase::MaseStepOutput out = GuardMemory(
+        [&] {
+          const data::AvWindowBatch cpu = sampler_->Next();
+          mase::MaseBatch batch;
+          batch.mel = Dev(cpu.mel);
+          batch.saliency = Dev(cpu.saliency);
+          batch.frames = Dev(cpu.frames);
+          mase::MaseStepOutput o;
+          {
+            Autocast ac(tc.bf16 && device_.is_cuda());
+            o = model_->Forward(batch, step_, tc.steps);
+          }
+          o.loss.backward();
+          grad_norm = optim_->ClipGradients();
+          optim_->Step(lr);
+          optim_->ZeroGrad();
+          model_->UpdateTeacher(step_, tc.steps);
+          return o;
+        },
+        [&] {
+          return "pretrain step " + std::to_string(step_ + 1) + " of run '" + opt_.output +
+                 "' (train.batch = " + std::to_string(tc.batch) + ", cache '" + opt_.data + "')";
+        });
     ++step_;
     // Sums stay on the device until a log step reads them.
     {

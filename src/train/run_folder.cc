@@ -15,6 +15,7 @@
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::train {
 namespace fs = std::filesystem;
@@ -62,6 +63,19 @@ RunFolder::RunFolder(std::string dir, bool resume, bool writer)
   }
 }
 
+bool IsOutOfMemory(const std::exception& e) {
+  const std::string what = e.what();
+  return what.find("can't allocate memory") != std::string::npos ||
+         what.find("out of memory") != std::string::npos;
+}
+
+void ThrowOutOfMemory(const std::string& context, const std::exception& e) {
+  std::string what = dynamic_cast<const std::bad_alloc*>(&e) ? "std::bad_alloc" : e.what();
+  what = what.substr(0, what.find('\n'));  // LibTorch appends its C++ stack
+  ETHEAD_FAIL(context, ": out of memory (", what,
+              "); lower the batch (train.batch) or the model size, or use a larger device");
+}
+
 void RunFolder::Open(bool resume) {
   const fs::path run = dir_;
   if (resume) {
@@ -85,11 +99,12 @@ void RunFolder::Open(bool resume) {
     };
     // A folder with a lock file is a run folder: its writer, if one is
     // alive, is the news. Otherwise nothing is created in a folder that
-    // holds checkpoints.
+    // holds checkpoints, nor in someone else's folder: a fresh run writes
+    // config.json and log.jsonl, which would replace the user's files.
     if (writer_ && fs::exists(run / "run.lock")) Lock();
     check_fresh();
     if (writer_ && lock_fd_ < 0) {
-      fs::create_directories(run);
+      io::ClaimOutputFolder(dir_, "ethead run folder");
       Lock();
       check_fresh();
     }

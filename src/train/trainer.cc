@@ -30,7 +30,8 @@ namespace fs = std::filesystem;
 
 void TrainLoopConfig::Validate() const {
   ETHEAD_CHECK(steps >= 1, "steps: must be >= 1, got ", steps);
-  ETHEAD_CHECK(batch >= 1, "batch: must be >= 1, got ", batch);
+  ETHEAD_CHECK(batch >= 1 && batch <= kMaxBatch, "batch: must be in [1, ", kMaxBatch, "], got ",
+               batch);
   ETHEAD_CHECK(head_condition == "gt" || head_condition == "pred",
                "head_condition: \"gt\" or \"pred\", got \"", head_condition, "\"");
   ETHEAD_CHECK(backbones == "frozen" || backbones == "finetune",
@@ -42,7 +43,8 @@ void TrainLoopConfig::Validate() const {
   ETHEAD_CHECK(keep_checkpoints >= 1, "keep_checkpoints: must be >= 1, got ", keep_checkpoints);
   ETHEAD_CHECK(validate_every >= 1, "validate_every: must be >= 1, got ", validate_every);
   ETHEAD_CHECK(val_clips >= 0, "val_clips: must be >= 0, got ", val_clips);
-  ETHEAD_CHECK(val_batch >= 1, "val_batch: must be >= 1, got ", val_batch);
+  ETHEAD_CHECK(val_batch >= 1 && val_batch <= kMaxBatch, "val_batch: must be in [1, ", kMaxBatch,
+               "], got ", val_batch);
   ParseDevice(device);
 }
 
@@ -513,14 +515,23 @@ TrainResult Run::Go() {
   // Logging, checkpoints and validation: every N steps, and at the last one.
   auto due = [&](int64_t every) { return step_ % every == 0 || step_ == tc.steps; };
   while (step_ < tc.steps) {
-    const data::WindowBatch batch = sampler_->Next(local_batch);
-    diffusion::LossTerms terms = Forward(batch);
-    terms.at("total").backward();
-    if (dist_) dist_->AllReduceGradients(params_);
-    const at::Tensor grad_norm = optim_->ClipGradients();
     const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
-    optim_->Step(lr);
-    optim_->ZeroGrad();
+    at::Tensor grad_norm;
+    diffusion::LossTerms terms = GuardMemory(
+        [&] {
+          const data::WindowBatch batch = sampler_->Next(local_batch);
+          diffusion::LossTerms t = Forward(batch);
+          t.at("total").backward();
+          if (dist_) dist_->AllReduceGradients(params_);
+          grad_norm = optim_->ClipGradients();
+          optim_->Step(lr);
+          optim_->ZeroGrad();
+          return t;
+        },
+        [&] {
+          return "train step " + std::to_string(step_ + 1) + " of run '" + opt_.output +
+                 "' (train.batch = " + std::to_string(tc.batch) + ", data '" + opt_.data + "')";
+        });
     ++step_;
     // Sums stay on the device until a log step reads them.
     for (auto& [k, v] : terms) {

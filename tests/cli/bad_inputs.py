@@ -192,10 +192,12 @@ def fsize_limit(limit):
 cases, results = [], []
 
 
-def case(command, name, args, expect, rc=1, setup=None, check=None, fault=None, known=None):
-    """`known`: a defect owned elsewhere, reported as KNOWN instead of failing the suite."""
+def case(command, name, args, expect, rc=1, setup=None, check=None, fault=None, known=None,
+         leaves=()):
+    """`known`: a defect owned elsewhere, reported as KNOWN instead of failing the suite.
+    `leaves`: paths below the case's folder a failing command may create (a run folder)."""
     cases.append(dict(command=command, name=name, args=args, expect=expect, rc=rc, setup=setup,
-                      check=check, fault=fault, known=known))
+                      check=check, fault=fault, known=known, leaves=leaves))
 
 
 def work(c):
@@ -490,6 +492,27 @@ case("train", "deeply nested config",
                  f"{w}/run"])[-1], ["c.json", "nest"])
 case("train", "--threads 0", lambda w: TRAIN + ["--output", f"{w}/run", "--threads", "0"],
      ["--threads"])
+case("train", "batch = 1e12", lambda w: TRAIN + ["--output", f"{w}/run", "--set",
+                                                 "train.batch=1000000000000"],
+     ["batch: must be in [1, 4096], got 1000000000000"])
+case("train", "output folder is someone else's",
+     lambda w: TRAIN + ["--output", user_folder(f"{w}/mine", ("notes.txt", "log.jsonl"))],
+     ["mine", "not written by ethead"])
+
+
+def oom_limit(w):
+    def pre():
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+    return pre
+
+
+# 2048 windows: the vertex loss alone needs 2048 x 32 x 5023 x 3 floats (3.9 GB), past the
+# 3 GB address-space limit. The run folder (config.json, log.jsonl, no checkpoint) stays:
+# a rerun with a smaller batch reuses it.
+case("train", "out of memory names the run, the batch and the data",
+     lambda w: TRAIN + ["--output", f"{w}/run", "--set", "train.batch=2048"],
+     ["train step 1 of run", "train.batch = 2048", "data '", "out of memory", "lower the batch"],
+     fault=("preexec", oom_limit), leaves=("run",))
 
 
 def no_state(w):
@@ -631,6 +654,8 @@ for c in cases:
     listing = None
     if c["fault"] and c["fault"][0] == "wrap":
         wrap = c["fault"][1]
+    elif c["fault"] and c["fault"][0] == "preexec":
+        preexec = c["fault"][1](w)
     elif c["fault"]:
         kind, sub = c["fault"]
         mount = os.path.join(w, sub)
@@ -660,6 +685,9 @@ for c in cases:
         if "Traceback" in out or "terminate called" in out or "Exception raised from" in out:
             problems.append("a raw exception or stack trace")
         changes = diff(before, snapshot())
+        allowed = [os.path.relpath(os.path.join(w, p), root) for p in c["leaves"]]
+        changes = [x for x in changes if not (x.startswith("created ") and any(
+            x[8:] == a or x[8:].startswith(a + os.sep) for a in allowed))]
         if changes:
             problems.append("tree changed: " + ", ".join(changes[:8]))
             if any(x.split(" ", 1)[1].startswith("fx") for x in changes):

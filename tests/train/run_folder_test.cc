@@ -15,6 +15,7 @@
 #include "common/test_util.h"
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::train {
 namespace {
@@ -47,6 +48,34 @@ TEST(RunFolderTest, SecondWriterIsRefusedWithTheOwnersPid) {
   EXPECT_NO_THROW(RunFolder(run, false, /*writer=*/false));
   first.reset();
   EXPECT_NO_THROW(RunFolder(run, false, true));
+}
+
+// A fresh run writes config.json and replaces log.jsonl: in a folder the
+// user owns it would replace their files (issue: `train --output` into a
+// foreign folder). Absent and empty folders are claimed; a run folder reused.
+TEST(RunFolderTest, ForeignFolderIsRefusedAndNothingInItChanges) {
+  TempDir tmp;
+  const std::string mine = tmp.Path("notes");
+  fs::create_directories(mine);
+  io::WriteFileAtomic(mine + "/log.jsonl", "keep\n");
+  try {
+    RunFolder f(mine, /*resume=*/false, /*writer=*/true);
+    FAIL() << "a fresh run took a folder ethead did not write";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("'" + mine + "' exists, is not empty and was not written by ethead"),
+              std::string::npos)
+        << msg;
+  }
+  EXPECT_EQ(io::ReadFile(mine + "/log.jsonl"), "keep\n");
+  EXPECT_FALSE(fs::exists(mine + "/run.lock"));
+  EXPECT_FALSE(fs::exists(mine + "/" + io::kOutputMarker));
+
+  const std::string empty = tmp.Path("empty");
+  fs::create_directories(empty);
+  { RunFolder f(empty, false, true); }
+  EXPECT_TRUE(fs::exists(empty + "/" + io::kOutputMarker));
+  { RunFolder again(empty, false, true); }  // its own folder (marker and lock)
 }
 
 TEST(RunFolderTest, LockOfAKilledProcessDoesNotBlock) {

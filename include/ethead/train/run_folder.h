@@ -22,12 +22,42 @@
 #include <c10/core/Device.h>
 
 #include <cstdint>
+#include <new>
 #include <string>
 
 #include "ethead/core/config.h"
 #include "ethead/io/checkpoint.h"
 
 namespace ethead::train {
+
+// The largest batch every trainer accepts (train.batch, val_batch, a
+// pre-training batch): 64 times the paper's 64, past what one GPU holds for
+// these models. A larger value is a typing error ("1e12") that would allocate
+// until the kernel stops the process; Validate refuses it by name.
+inline constexpr int64_t kMaxBatch = 4096;
+
+// True for LibTorch's allocation failures: the CPU allocator's "can't
+// allocate memory" and CUDA's "out of memory".
+bool IsOutOfMemory(const std::exception& e);
+
+// An ethead::Error for an allocation failure: `context` (what ran, on which
+// inputs, with which batch), what the allocator said (its first line), and
+// what to lower.
+[[noreturn]] void ThrowOutOfMemory(const std::string& context, const std::exception& e);
+
+// Runs fn(); an allocation failure inside it becomes ThrowOutOfMemory(context()),
+// other errors pass unchanged. `context` is called only on failure.
+template <typename Fn, typename Context>
+auto GuardMemory(Fn&& fn, Context&& context) -> decltype(fn()) {
+  try {
+    return fn();
+  } catch (const std::bad_alloc& e) {
+    ThrowOutOfMemory(context(), e);
+  } catch (const std::exception& e) {
+    if (!IsOutOfMemory(e)) throw;
+    ThrowOutOfMemory(context(), e);
+  }
+}
 
 class RunFolder {
  public:
