@@ -34,7 +34,10 @@ AdamW::AdamW(std::vector<std::pair<std::string, at::Tensor>> params, OptimizerCo
   config_.Validate();
   for (auto& [name, p] : params) {
     if (!p.requires_grad()) continue;
-    slots_.push_back({name, p, at::zeros_like(p), at::zeros_like(p)});
+    const bool bias = name.size() >= 5 && name.compare(name.size() - 5, 5, ".bias") == 0;
+    const bool exempt = config_.no_decay_bias_and_norm && (bias || p.dim() == 1);
+    slots_.push_back(
+        {name, p, at::zeros_like(p), at::zeros_like(p), exempt ? 0.0 : config_.weight_decay});
   }
   ETHEAD_CHECK(!slots_.empty(), "optimiser: no trainable parameter");
 }
@@ -64,7 +67,7 @@ void AdamW::Step(double lr) {
   for (auto& s : slots_) {
     const at::Tensor& g = s.param.grad();
     if (!g.defined()) continue;
-    s.param.mul_(1.0 - lr * config_.weight_decay);
+    if (s.weight_decay != 0.0) s.param.mul_(1.0 - lr * s.weight_decay);
     s.exp_avg.lerp_(g, 1.0 - config_.beta1);
     s.exp_avg_sq.mul_(config_.beta2).addcmul_(g, g, 1.0 - config_.beta2);
     const at::Tensor denom = (s.exp_avg_sq.sqrt() / bc2_sqrt).add_(config_.eps);

@@ -4,7 +4,8 @@ torch.nn.utils.clip_grad_norm_ on the parameters and gradients in an .npz.
 usage: adamw_reference.py <in.npz> <out.npz>
 in:  p<i> initial parameters, g<k>_<i> the gradient of parameter i at step k,
      lrs (K,) the learning rate of each step, hyper (6,) = lr, beta1, beta2,
-     eps, weight_decay, max_norm
+     eps, weight_decay, max_norm; optional decay (n,) 1/0: parameter i in the
+     decayed group or in DINO's group without weight decay (get_params_groups)
 out: p<i> after the K steps, norm<k> the pre-clipping total norm of step k
 """
 import sys
@@ -16,7 +17,11 @@ data = np.load(sys.argv[1])
 lr, b1, b2, eps, wd, max_norm = [float(x) for x in data["hyper"]]
 n = len([k for k in data.files if k.startswith("p")])
 params = [torch.nn.Parameter(torch.from_numpy(data[f"p{i}"].astype(np.float64))) for i in range(n)]
-opt = torch.optim.AdamW(params, lr=lr, betas=(b1, b2), eps=eps, weight_decay=wd)
+decay = data["decay"] if "decay" in data.files else np.ones(n)
+groups = [{"params": [p for p, d in zip(params, decay) if d]},
+          {"params": [p for p, d in zip(params, decay) if not d], "weight_decay": 0.0}]
+opt = torch.optim.AdamW([g for g in groups if g["params"]], lr=lr, betas=(b1, b2), eps=eps,
+                        weight_decay=wd)
 out = {}
 for k, step_lr in enumerate(data["lrs"]):
     for i, p in enumerate(params):

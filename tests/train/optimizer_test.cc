@@ -17,16 +17,10 @@ using ethead::testing::RunPython;
 using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
-TEST(Optimizer, AdamWAndClippingMatchTorch) {
-  at::manual_seed(3);
-  OptimizerConfig c;
-  c.lr = 3e-2;
-  c.weight_decay = 0.05;
-  c.grad_clip = 0.7;
-  c.warmup_steps = 2;
-  std::vector<std::pair<std::string, at::Tensor>> params{
-      {"a", at::randn({4, 3}, at::kDouble).requires_grad_()},
-      {"b", at::randn({5}, at::kDouble).requires_grad_()}};
+// Runs 6 steps of AdamW on `params` and compares with torch.optim.AdamW in
+// the Python reference; `decay[i]`: parameter i is in the decayed group.
+void CompareWithTorch(std::vector<std::pair<std::string, at::Tensor>> params,
+                      const OptimizerConfig& c, const std::vector<double>& decay) {
   io::TensorMap in;
   for (size_t i = 0; i < params.size(); ++i) in["p" + std::to_string(i)] = params[i].second.clone();
   const int steps = 6;
@@ -42,6 +36,7 @@ TEST(Optimizer, AdamWAndClippingMatchTorch) {
   in["lrs"] = at::tensor(lrs, at::kDouble);
   in["hyper"] = at::tensor(
       std::vector<double>{c.lr, c.beta1, c.beta2, c.eps, c.weight_decay, c.grad_clip}, at::kDouble);
+  in["decay"] = at::tensor(decay, at::kDouble);
   TempDir dir;
   io::WriteNpz(dir / "in.npz", in);
   ASSERT_TRUE(Succeeded(RunPython("train/adamw_reference.py", dir / "in.npz " + dir / "out.npz")));
@@ -62,6 +57,37 @@ TEST(Optimizer, AdamWAndClippingMatchTorch) {
         << params[i].first << ": max difference "
         << (params[i].second.detach() - ref.at("p" + std::to_string(i))).abs().max().item<double>();
   EXPECT_EQ(opt.steps(), steps);
+}
+
+OptimizerConfig Hyper() {
+  OptimizerConfig c;
+  c.lr = 3e-2;
+  c.weight_decay = 0.05;
+  c.grad_clip = 0.7;
+  c.warmup_steps = 2;
+  return c;
+}
+
+TEST(Optimizer, AdamWAndClippingMatchTorch) {
+  at::manual_seed(3);
+  CompareWithTorch({{"a", at::randn({4, 3}, at::kDouble).requires_grad_()},
+                    {"b", at::randn({5}, at::kDouble).requires_grad_()}},
+                   Hyper(), {1, 1});
+}
+
+// DINO's two groups: "lin.bias" and the 1-D "norm.weight" without decay,
+// the matrices (and a 0-dim scalar, as len(shape) == 1 leaves it) with it.
+TEST(Optimizer, NoDecayForBiasesAndNormsMatchesDinosGroups) {
+  at::manual_seed(4);
+  OptimizerConfig c = Hyper();
+  c.weight_decay = 0.3;  // large, so that a wrong group shows
+  c.no_decay_bias_and_norm = true;
+  CompareWithTorch({{"lin.weight", at::randn({4, 3}, at::kDouble).requires_grad_()},
+                    {"lin.bias", at::randn({4}, at::kDouble).requires_grad_()},
+                    {"norm.weight", at::randn({3}, at::kDouble).requires_grad_()},
+                    {"cls_token", at::randn({1, 1, 3}, at::kDouble).requires_grad_()},
+                    {"scale", at::randn({}, at::kDouble).requires_grad_()}},
+                   c, {1, 0, 0, 1, 1});
 }
 
 TEST(Optimizer, WarmupThenCosine) {

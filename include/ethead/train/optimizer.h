@@ -30,6 +30,10 @@ struct OptimizerConfig {
   std::string schedule =
       "constant";          // after warm-up: "constant" | "cosine" (to 0 at the last step)
   double grad_clip = 1.0;  // global L2 norm; <= 0 disables
+  // DINO's parameter groups (utils.get_params_groups): no weight decay for
+  // biases (names ending in ".bias") and other 1-D parameters (LayerNorm
+  // weights); false decays every parameter, as one torch.optim.AdamW group.
+  bool no_decay_bias_and_norm = false;
   template <typename V>
   void Fields(V& v) {
     v("lr", lr);
@@ -40,6 +44,7 @@ struct OptimizerConfig {
     v("warmup_steps", warmup_steps);
     v("schedule", schedule);
     v("grad_clip", grad_clip);
+    v("no_decay_bias_and_norm", no_decay_bias_and_norm);
   }
   void Validate() const;
 };
@@ -51,6 +56,7 @@ double LearningRate(const OptimizerConfig& config, int64_t step, int64_t total);
 class AdamW {
  public:
   // `params`: (name, parameter) pairs; only those with requires_grad are updated.
+  // The decay of each is fixed here (OptimizerConfig::no_decay_bias_and_norm).
   AdamW(std::vector<std::pair<std::string, at::Tensor>> params, OptimizerConfig config);
 
   // Scales the gradients so their global L2 norm is at most grad_clip and
@@ -70,6 +76,7 @@ class AdamW {
   struct Slot {
     std::string name;
     at::Tensor param, exp_avg, exp_avg_sq;
+    double weight_decay;  // the config's, or 0 for a bias / norm under no_decay_bias_and_norm
   };
   std::vector<Slot> slots_;
   OptimizerConfig config_;
