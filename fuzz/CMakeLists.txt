@@ -17,3 +17,13 @@ ethead_add_fuzzer(config ethead::audio)
 ethead_add_fuzzer(flame_model ethead::flame)
 ethead_add_fuzzer(checkpoint ethead::io)
 ethead_add_fuzzer(sequence ethead::flame)
+
+# Readers of component data, built from their own sources so that the fuzz
+# build does not compile the LibTorch-heavy rest of data (model, backbones):
+# the audio-visual cache (core + io) and the tracker import (audio + flame,
+# and the 25 fps frame count of backbones/align).
+ethead_add_fuzzer(av_cache ethead::io ethead::flame)
+target_sources(fuzz_av_cache PRIVATE ${PROJECT_SOURCE_DIR}/src/data/av_cache.cc)
+ethead_add_fuzzer(tracker ethead::audio ethead::flame)
+target_sources(fuzz_tracker PRIVATE ${PROJECT_SOURCE_DIR}/src/data/tracker_import.cc
+                                    ${PROJECT_SOURCE_DIR}/src/backbones/align.cc)

@@ -168,7 +168,54 @@ def checkpoint_seeds():
     put("checkpoint", "no-optimizer", SEP.join([model, config, state]))
 
 
+def av_cache_seeds():
+    """fuzz_av_cache.cc: a flag byte, index.json, SEP, the shard (one clip)."""
+    t, face, mels = 2, 4, 8
+    rng = np.random.default_rng(3)
+    clip = {"c/frames": rng.integers(0, 256, (t, face, face, 3)).astype(np.uint8),
+            "c/mel": rng.standard_normal((4 * t, mels)).astype(np.float32),
+            "c/f0": np.full(4 * t, 120.0, np.float32),
+            "c/saliency": np.abs(rng.standard_normal(4 * t)).astype(np.float32)}
+    for compress in (False, True):
+        shard = npz(clip, compress)
+        index = {"format": "ethead-av-cache", "version": 1, "fps": 25, "sample_rate": 16000,
+                 "face_size": face, "mel_mean": -4.0, "mel_std": 2.0,
+                 "front_end": {"mel": {"n_mels": mels}}, "baseline": "clip",
+                 "shards": [{"file": "shards/shard_00000.npz", "bytes": len(shard), "clips": 1}],
+                 "clips": [{"name": "c", "speaker": "s1", "source": "c.mp4", "emotion": 3,
+                            "frames": t, "mel_frames": 4 * t,
+                            "shard": "shards/shard_00000.npz"}]}
+        body = json.dumps(index).encode() + SEP + shard
+        tag = "deflated" if compress else "stored"
+        put("av_cache", f"{tag}-sizes-as-recorded", b"B" + body)
+        put("av_cache", f"{tag}-sizes-fixed-up", b"A" + body)
+
+
+def tracker_seeds():
+    """fuzz_tracker.cc: a byte (format mod 3, bit 2: a 30 fps video rate), the .npz."""
+    n = 8
+    rng = np.random.default_rng(5)
+    f = np.float32
+    smirk = {"pose_params": (rng.standard_normal((n, 3)) * 0.05).astype(f),
+             "cam": np.tile(np.array([8.0, 0.0, 0.0], f), (n, 1)),
+             "shape_params": np.zeros((n, 300), f),
+             "expression_params": (rng.standard_normal((n, 50)) * 0.3).astype(f),
+             "jaw_params": np.abs(rng.standard_normal((n, 3)) * 0.05).astype(f),
+             "eyelid_params": np.zeros((n, 2), f), "fps": np.float64(30.0)}
+    emoca = {"pose": (rng.standard_normal((n, 6)) * 0.05).astype(f),
+             "exp": (rng.standard_normal((n, 50)) * 0.3).astype(f),
+             "shape": np.zeros((n, 100), f), "cam": np.tile(np.array([8.0, 0.0, 0.0], f), (n, 1)),
+             "fps": np.float64(30.0)}
+    flame = {"exp": np.zeros((n, 50), f), "jaw": np.zeros((n, 3), f),
+             "neck": np.zeros((n, 3), f), "shape": np.zeros(100, f), "fps": np.float64(25.0)}
+    put("tracker", "smirk.npz", b"\x00" + npz(smirk, True))
+    put("tracker", "smirk-valid-video-30fps.npz",
+        b"\x04" + npz(dict(smirk, valid=np.array([1, 1, 0, 1, 1, 1, 1, 1], np.uint8)), False))
+    put("tracker", "emoca.npz", b"\x01" + npz(emoca, True))
+    put("tracker", "flame.npz", b"\x02" + npz(flame, True))
+
+
 for fn in [wav_seeds, npy_seeds, npz_seeds, sequence_seeds, flame_seeds, safetensors_seeds,
-           config_seeds, checkpoint_seeds]:
+           config_seeds, checkpoint_seeds, av_cache_seeds, tracker_seeds]:
     fn()
 print("fuzz_seeds.py: seeds written under", os.path.normpath(ROOT))

@@ -36,6 +36,7 @@ runs_of() {
     npy) echo 600000 ;;  # ~20,000 exec/s
     flame_model) echo 1000 ;;  # one input is a 21 MB model
     wav) echo 20000 ;;
+    av_cache) echo 8000 ;;  # a folder of two files written per input
     *) echo 25000 ;;  # checkpoint, config, npz, safetensors, sequence, ... ~500-1,100 exec/s
   esac
 }

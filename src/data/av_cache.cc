@@ -11,9 +11,11 @@
 #include <numeric>
 #include <set>
 
+#include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/random.h"
+#include "ethead/flame/mesh_export.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/npz_reader.h"
 
@@ -73,11 +75,7 @@ AvCache AvCache::Open(const std::string& dir) {
   ETHEAD_CHECK(fs::is_directory(dir), "audio-visual cache '", dir, "' does not exist");
   ETHEAD_CHECK(fs::is_regular_file(ip), "'", dir,
                "' is not an audio-visual cache (no index.json; `ethead prep av` writes one)");
-  try {
-    impl->index = Json::parse(io::ReadFile(ip));
-  } catch (const Json::exception& e) {
-    ETHEAD_FAIL(ip, ": not valid JSON: ", e.what());
-  }
+  impl->index = ParseJson(io::ReadFile(ip), ip);  // errors name the file; nesting bounded
   const Json& j = impl->index;
   const std::string w = "'" + ip + "'";
   ETHEAD_CHECK(j.is_object() && j.value("format", "") == kAvCacheFormat, w,
@@ -138,7 +136,9 @@ AvCache AvCache::Open(const std::string& dir) {
     }
     info.frames = IntKey(clips[c], "frames", cw);
     info.mel_frames = IntKey(clips[c], "mel_frames", cw);
-    ETHEAD_CHECK(info.frames > 0, cw, ": frames must be positive, got ", info.frames);
+    ETHEAD_CHECK(info.frames > 0 && info.frames <= flame::kMaxSequenceFrames, cw,
+                 ": frames must be in [1, ", flame::kMaxSequenceFrames,
+                 "] (4 hours at 25 fps), got ", info.frames);
     ETHEAD_CHECK(info.mel_frames == kMelPerVideoFrame * info.frames, cw, ": mel_frames ",
                  info.mel_frames, " != 4 x frames ", info.frames);
     info.shard = StrKey(clips[c], "shard", cw);
