@@ -13,3 +13,7 @@ target_link_libraries(flame_lbs_bench PRIVATE ethead::flame)
 # MASE pre-training step speed, memory and MFU. See docs/mase.md.
 add_executable(mase_bench mase_bench.cc)
 target_link_libraries(mase_bench PRIVATE ethead::mase ethead::train)
+# The probe of MASE's pooled features (emotion, motion energy; held-out speaker). See
+# docs/mase-training.md.
+add_executable(mase_probe mase_probe.cc)
+target_link_libraries(mase_probe PRIVATE ethead::mase ethead::data ethead::flame)
