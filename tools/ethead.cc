@@ -28,7 +28,7 @@ const Command kCommands[] = {
      ethead::tools::EmbedMain},
     {"flame-synth", "write a synthetic FLAME model and regions (tests, demos)",
      ethead::tools::FlameSynthMain},
-    {"export", "FLAME sequence -> vertices (.npy) or meshes (.obj/.ply)",
+    {"export", "FLAME sequence -> vertices (.npy), meshes (.obj/.ply) or animated glTF (.glb)",
      ethead::tools::ExportMain},
     {"eval", "LVE, EVE, FDD, BA, FID_k of predicted vs ground-truth sequence folders",
      ethead::tools::EvalMain},
@@ -51,6 +51,8 @@ const Command kCommands[] = {
      ethead::tools::ImportMain},
     {"split", "the paper's train/val/test sets (RAVDESS, out of domain) as link trees",
      ethead::tools::SplitMain},
+    {"view", "FLAME sequence or .glb -> self-contained HTML page playing it with its audio",
+     ethead::tools::ViewMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},

@@ -27,6 +27,10 @@ PACKAGES=(
   python3-soundfile python3-yaml praat espeak-ng libespeak-ng-dev
   # optional at run time: muxing audio into previews, plots
   ffmpeg gnuplot-nox
+  # `ethead view` pages and their tests: npm installs three.js and the Khronos
+  # glTF validator (tools/web/package-lock.json); headless Chromium with its
+  # software GL (SwiftShader) renders the page in the viewer test
+  nodejs npm chromium
 )
 
 SUDO=""
@@ -38,9 +42,23 @@ for p in "${PACKAGES[@]}"; do
 done
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup.sh: all ${#PACKAGES[@]} packages already installed"
-  exit 0
+else
+  echo "setup.sh: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
-echo "setup.sh: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+
+# The JavaScript packages at the versions of tools/web/package-lock.json
+# (three.js, vendored into `ethead view` pages at build time; gltf-validator,
+# run by the tests). `npm ci` installs exactly the lock file, or fails.
+web="$(cd "$(dirname "$0")" && pwd)/web"
+if (cd "$web" && node -e '
+  const lock = require("./package-lock.json").packages;
+  for (const [p, v] of Object.entries(lock))
+    if (p && require("./" + p + "/package.json").version !== v.version) process.exit(1);
+' 2>/dev/null); then
+  echo "setup.sh: tools/web/node_modules is up to date"
+else
+  (cd "$web" && npm ci --no-audit --no-fund)
+fi

@@ -1,3 +1,4 @@
 ethead_add_component(flame
   SOURCES flame_model.cc regions.cc rotations.cc sequence.cc synthetic.cc motion_filters.cc
+          gltf_export.cc
   PUBLIC_DEPS ethead::core ethead::io)

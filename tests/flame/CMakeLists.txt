@@ -6,3 +6,6 @@ target_compile_definitions(flame_export_test PRIVATE ETHEAD_CLI="$<TARGET_FILE:e
 add_test(NAME flame_convert_test
          COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/convert_flame_test.py
                  ${PROJECT_SOURCE_DIR}/tools/convert_flame.py $<TARGET_FILE:ethead>)
+ethead_add_test(flame_gltf_test SOURCES gltf_test.cc DEPS ethead::flame)
+add_dependencies(flame_gltf_test ethead)
+target_compile_definitions(flame_gltf_test PRIVATE ETHEAD_CLI="$<TARGET_FILE:ethead>")
