@@ -2,8 +2,10 @@
 // page that plays the animation with its audio on three.js (docs/viewer.md).
 #include <ATen/ATen.h>
 #include <c10/core/InferenceMode.h>
-#include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
