@@ -64,19 +64,29 @@ nlohmann::json LastJsonLine(const std::string& out) {
 
 class GltfExport : public ::testing::Test {
  protected:
+  // One model and sequence for the suite (writing the model takes seconds).
+  static void SetUpTestSuite() {
+    shared_ = new TempDir();
+    WriteSyntheticFlame(shared_->path(), 3);
+    WriteFlameSequence(*shared_ / "seq.npz", MovingSequence(30));
+  }
+  static void TearDownTestSuite() {
+    delete shared_;
+    shared_ = nullptr;
+  }
   void SetUp() override {
-    WriteSyntheticFlame(tmp_.path(), 3);
-    model_ = tmp_ / "model.npz";
-    seq_ = tmp_ / "seq.npz";
-    WriteFlameSequence(seq_, MovingSequence(30));
+    model_ = *shared_ / "model.npz";
+    seq_ = *shared_ / "seq.npz";
   }
   CommandResult Export(const std::string& output, const std::string& extra = "") {
     return RunCommand(kCli + " export --flame " + Quote(model_) + " --input " + Quote(seq_) +
                       " --output " + Quote(output) + " " + extra);
   }
+  static TempDir* shared_;
   TempDir tmp_;
   std::string model_, seq_;
 };
+TempDir* GltfExport::shared_ = nullptr;
 
 TEST_F(GltfExport, AnimatedVerticesEqualObjExportAtEveryCheckedFrame) {
   ASSERT_TRUE(Succeeded(Export(tmp_ / "anim.glb")));

@@ -106,8 +106,8 @@ TEST(Viewer, BrowserFrameMatchesOpenGlPreview) {
       Quote(dom) + " 2>/dev/null");
   ASSERT_TRUE(Succeeded(browser));
   const std::string text = io::ReadFile(dom);
-  ASSERT_EQ(text.find("ethead-error"), std::string::npos)
-      << text.substr(text.find("ethead-error"), 2000);
+  const size_t error = text.find("<pre id=\"ethead-error\">");
+  ASSERT_EQ(error, std::string::npos) << text.substr(error, 2000);
   ASSERT_NE(text.find("id=\"ethead-frame\">data:image/png;base64,"), std::string::npos)
       << "the page did not render frame " << k << " within the time budget";
 
