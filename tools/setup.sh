@@ -29,8 +29,10 @@ PACKAGES=(
   ffmpeg gnuplot-nox
   # `ethead view` pages and their tests: npm installs three.js and the Khronos
   # glTF validator (tools/web/package-lock.json); headless Chromium with its
-  # software GL (SwiftShader) renders the page in the viewer test
-  nodejs npm chromium
+  # software GL (SwiftShader) renders the page in the viewer test. npm comes
+  # with NodeSource's nodejs (which conflicts with Debian's npm package), and
+  # is installed apart below where Debian's nodejs lacks it.
+  nodejs chromium
 )
 
 SUDO=""
@@ -47,6 +49,11 @@ else
   export DEBIAN_FRONTEND=noninteractive
   $SUDO apt-get update -qq
   $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+if ! command -v npm >/dev/null; then
+  echo "setup.sh: installing npm (Debian's nodejs comes without it)"
+  $SUDO apt-get install -y -qq --no-install-recommends npm
 fi
 
 # The JavaScript packages at the versions of tools/web/package-lock.json
