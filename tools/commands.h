@@ -18,6 +18,7 @@ int PretrainMain(int argc, char** argv);
 int ExportEncoderMain(int argc, char** argv);
 int ExportEncoderMain(int argc, char** argv);
 int InferMain(int argc, char** argv);
+int StreamMain(int argc, char** argv);
 int BenchMain(int argc, char** argv);
 int SynthMain(int argc, char** argv);
 int MasksMain(int argc, char** argv);

@@ -41,6 +41,8 @@ const Command kCommands[] = {
      ethead::tools::ExportEncoderMain},
     {"infer", "audio files or folders -> FLAME sequences (.npz), meshes, previews",
      ethead::tools::InferMain},
+    {"stream", "speech on standard input -> FLAME frames on standard output, window by window",
+     ethead::tools::StreamMain},
     {"bench", "frames per second of the samplers and the speech features (JSON)",
      ethead::tools::BenchMain},
     {"synth", "synthetic corpus: espeak-ng speech + FLAME motion (RAVDESS names)",

@@ -11,6 +11,9 @@
 #   bench   `ethead bench` (CUDA graphs, bf16, eager) and bench/eager_reference.py
 #   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16),
 #           and both with the border blend of 4 frames
+#   stream  `ethead stream` latency per window on the trained model (bench/stream_latency.sh):
+#           20 s of actor 8's speech fed at the pace of its audio, DDIM 10/25/50 and DDPM 500,
+#           fp32 and bf16 (docs/streaming.md)
 # Environment: TRAIN_STEPS (3000), TRAIN_SECONDS (stop training then and go on from the
 # last checkpoint; default no limit), VAL_EVERY (500, also the checkpoint cadence),
 # WARMUP (500), BENCH_DDPM_STEPS (time that many DDPM steps and scale to 500; default all),
@@ -20,7 +23,7 @@ cd "$(dirname "$0")/.."
 CORPUS=$1
 OUTD=$2
 shift 2
-STAGES=" ${*:-build tests train bench eval} "
+STAGES=" ${*:-build tests train bench eval stream} "
 PY=${PYTHON:-python3}
 B=${BUILD_DIR:-build-cuda}
 E=$B/tools/ethead
@@ -32,7 +35,7 @@ say() { echo "[$(date +%T)] $*"; }
 
 if has build; then
   say "build"
-  TARGETS=${TARGETS-ethead pipeline_test train_test} tools/gpu_build.sh > "$OUTD/build.log" 2>&1 || { tail -40 "$OUTD/build.log"; exit 1; }
+  TARGETS=${TARGETS-ethead pipeline_test pipeline_stream_test train_test} tools/gpu_build.sh > "$OUTD/build.log" 2>&1 || { tail -40 "$OUTD/build.log"; exit 1; }
   "$E" info > "$OUTD/info.txt"
   grep -E "NCCL|error" "$OUTD/build.log" | head -5 || true
 fi
@@ -118,6 +121,29 @@ if has eval; then
     cat "$OUTD/metrics_$name.md"
     "$PY" tools/window_borders.py "$WORK/pred_$name" "$SPLIT/test" | tee "$OUTD/borders_$name.json"
   done
+fi
+
+if has stream; then
+  say "stream"
+  WAV=$WORK/stream_speech.wav
+  # 20 s of actor 8's clips end to end, one 16 kHz WAV.
+  "$PY" - "$SPLIT/test/Actor_08" "$WAV" <<'PY'
+import glob, sys, wave
+import numpy as np
+parts, rate = [], None
+for p in sorted(glob.glob(sys.argv[1] + "/*.wav")):
+    with wave.open(p) as w:
+        rate = rate or w.getframerate()
+        assert w.getframerate() == rate and w.getnchannels() == 1 and w.getsampwidth() == 2, p
+        parts.append(np.frombuffer(w.readframes(w.getnframes()), dtype="<i2"))
+    if sum(map(len, parts)) >= 20 * rate:
+        break
+x = np.concatenate(parts)[: 20 * rate]
+with wave.open(sys.argv[2], "wb") as w:
+    w.setnchannels(1); w.setsampwidth(2); w.setframerate(rate); w.writeframes(x.tobytes())
+PY
+  PYTHON="$PY" bench/stream_latency.sh "$E" "$RUN" "$WAV" cuda "$OUTD/stream_fp32"
+  PYTHON="$PY" bench/stream_latency.sh "$E" "$RUN" "$WAV" cuda "$OUTD/stream_bf16" --bf16
 fi
 
 say "done"

@@ -243,13 +243,16 @@ class NoiseSource {
   at::Generator gen_;
 };
 
-// The denoiser inputs of every window of a batch (B utterances padded to N
+// The denoiser inputs of the windows of a batch (B utterances padded to N
 // frames): frames past an utterance's length (its own, or the batch's N) are
 // padding in every window, so an utterance gets the same result alone or in
-// a batch.
+// a batch. A window starts at frame `start` of the features; `extent` frames
+// (at least the last window's start + T_w) carry the padding mask. The
+// streaming sampler (WindowStream) passes the frames of one window and its
+// prefix, with start = T_p (frame 0 for the first window).
 class WindowInputs {
  public:
-  WindowInputs(const SpeechFeatures& sp, int64_t windows, int64_t tw, int64_t tp, Denoiser& face,
+  WindowInputs(const SpeechFeatures& sp, int64_t extent, int64_t tw, int64_t tp, Denoiser& face,
                Denoiser& head)
       : sp_(sp), tw_(tw), tp_(tp), b_(sp.content.size(0)), face_(face), head_(head) {
     const int64_t n = sp.content.size(1);
@@ -260,16 +263,15 @@ class WindowInputs {
       lengths = sp.lengths.to(at::kCPU, at::kLong);
     }
     // (B, windows · T_w) bool on the device, true = a real frame.
-    valid_ = (at::arange(windows * tw, at::kLong).unsqueeze(0) < lengths.unsqueeze(1))
-                 .to(sp.content.device());
+    valid_ =
+        (at::arange(extent, at::kLong).unsqueeze(0) < lengths.unsqueeze(1)).to(sp.content.device());
     shortest_ = lengths.min().item<int64_t>();  // on the host
     first_emotion_ = sp.emotion.narrow(1, 0, 1).expand({-1, tp, -1});
     if (sp.enhancement.defined()) first_enh_ = sp.enhancement.narrow(1, 0, 1).expand({-1, tp, -1});
   }
 
-  // Face window w.
-  DenoiserInputs Face(int64_t w) const {
-    const int64_t start = w * tw_;
+  // The face window starting at frame `start`.
+  DenoiserInputs Face(int64_t start) const {
     DenoiserInputs in;
     in.shape = sp_.shape;
     in.emotion = WindowSlice(sp_.emotion, start, tp_, tw_, first_emotion_);
@@ -287,11 +289,11 @@ class WindowInputs {
     return in;
   }
 
-  // Head window w: the face's inputs with the head's start content and the
-  // face motion it follows (prefix, then the window `f`).
-  DenoiserInputs Head(int64_t w, DenoiserInputs in, const at::Tensor& face_prefix,
+  // The head window starting at `start`: the face's inputs with the head's
+  // start content and the face motion it follows (prefix, then the window `f`).
+  DenoiserInputs Head(int64_t start, DenoiserInputs in, const at::Tensor& face_prefix,
                       const at::Tensor& f) const {
-    in.content = WindowSlice(sp_.content, w * tw_, tp_, tw_, head_->StartContent(b_));
+    in.content = WindowSlice(sp_.content, start, tp_, tw_, head_->StartContent(b_));
     in.cond_motion = at::cat({face_prefix, f}, 1);
     return in;
   }
@@ -342,6 +344,81 @@ class BorderBlend {
 
 }  // namespace
 
+// The sampling state of one Sample call or one WindowStream: the sampler's
+// steps, the noise, the networks that run the steps, the border blend and the
+// prefixes the next window continues. Step() samples one window, face then
+// head: the one per-window step of the offline loop and of streaming.
+struct TalkingHeadGeneratorImpl::Stepper {
+  Stepper(TalkingHeadGeneratorImpl& generator, const SamplerConfig& sampler, const SampleOptions& o,
+          int64_t batch, const c10::Device& device)
+      : g(generator),
+        options(o),
+        b(batch),
+        tw(g.face_config.window),
+        tp(g.face_config.prefix),
+        sampler_steps(MakeSamplerSteps(g.schedule, sampler)),
+        noise(o, device),
+        blended(sampler.border_blend, tw, tp, sampler_steps.back().t, device) {
+    std::tie(face_T, head_T) =
+        noise.InitialNoise(b, tw, g.face_config.motion_dim, g.head_config.motion_dim, o.row_seeds);
+    randn = [this](at::IntArrayRef shape) { return noise.Draw(shape); };
+    // Graphs capture inference only: no autograd, no dropout.
+    graphed = o.cuda_graphs && detail::CudaGraphsAvailable(face_T) && !at::GradMode::is_enabled() &&
+              !g.is_training();
+    // The networks the sampler steps run: the denoisers, or their bf16 copies.
+    face_run = o.bf16 ? g.bf16_->Get(0, g.face) : g.face;
+    head_run = o.bf16 ? g.bf16_->Get(1, g.head) : g.head;
+    face_prefix = g.face->StartMotion(b);
+    head_prefix = g.head->StartMotion(b);
+  }
+
+  // A window's conditioning comes from the denoiser itself, once per window,
+  // in the precision of the network that runs its steps.
+  DenoiserCondition Condition(Denoiser& net, const DenoiserInputs& in) const {
+    const DenoiserCondition c = net->Condition(in);
+    return options.bf16 ? detail::CastCondition(c, at::kBFloat16) : c;
+  }
+  at::Tensor SampleOne(int which, const at::Tensor& prefix_motion, const DenoiserCondition& c,
+                       const at::Tensor& x_T) {
+    Denoiser& net = which == 0 ? face_run : head_run;
+    return graphed ? g.SampleWindowGraphed(which, net, sampler_steps, prefix_motion, c, x_T, randn)
+                   : g.SampleWindow(net, sampler_steps, prefix_motion, c, x_T, randn);
+  }
+
+  // The next window (number `window`), starting at frame `start` of `inputs`:
+  // face (B, T_w, D_face), then head (B, T_w, D_head), noise drawn in that
+  // order. Every window but the first continues real frames: its border is
+  // blended (the first's prefix is the learned start).
+  std::pair<at::Tensor, at::Tensor> Step(const WindowInputs& inputs, int64_t start) {
+    const DenoiserInputs face_in = inputs.Face(start);
+    const DenoiserCondition face_c = Condition(g.face, face_in);
+    at::Tensor f = SampleOne(0, face_prefix, face_c, face_T);
+    if (window > 0) f = blended(face_run, face_prefix, face_c, f);
+    const DenoiserCondition head_c = Condition(g.head, inputs.Head(start, face_in, face_prefix, f));
+    at::Tensor h = SampleOne(1, head_prefix, head_c, head_T);
+    if (window > 0) h = blended(head_run, head_prefix, head_c, h);
+    if (tp > 0) {
+      face_prefix = f.narrow(1, tw - tp, tp);
+      head_prefix = h.narrow(1, tw - tp, tp);
+    }
+    ++window;
+    return {f, h};
+  }
+
+  TalkingHeadGeneratorImpl& g;
+  SampleOptions options;
+  int64_t b, tw, tp;
+  std::vector<SamplerStep> sampler_steps;
+  NoiseSource noise;
+  NoiseFn randn;
+  BorderBlend blended;
+  at::Tensor face_T, head_T;  // (B, T_w, D): one initial noise for every window
+  bool graphed = false;
+  Denoiser face_run{nullptr}, head_run{nullptr};
+  at::Tensor face_prefix, head_prefix;  // (B, T_p, D) the frames the next window continues
+  int64_t window = 0;                   // windows sampled so far
+};
+
 GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
                                                  const SamplerConfig& sampler,
                                                  const SampleOptions& options) {
@@ -349,68 +426,50 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
                "generator: content must be (B, N, C)");
   const int64_t b = sp.content.size(0), n = sp.content.size(1);
   const int64_t tw = face_config.window, tp = face_config.prefix;
-  const auto dev = sp.content.device();
-  const auto sampler_steps = MakeSamplerSteps(schedule, sampler);
   const int64_t windows = (n + tw - 1) / tw;
+  Stepper st(*this, sampler, options, b, sp.content.device());
+  const WindowInputs inputs(sp, windows * tw, tw, tp, face, head);
+  std::vector<at::Tensor> face_out, head_out;
 
-  NoiseSource noise(options, dev);
-  const auto [face_T, head_T] =
-      noise.InitialNoise(b, tw, face_config.motion_dim, head_config.motion_dim, options.row_seeds);
-  const NoiseFn randn = [&noise](at::IntArrayRef shape) { return noise.Draw(shape); };
-  // Graphs capture inference only: no autograd, no dropout.
-  const bool graphed = options.cuda_graphs && detail::CudaGraphsAvailable(sp.content) &&
-                       !at::GradMode::is_enabled() && !is_training();
-  // The networks the sampler steps run: the denoisers, or their bf16 copies. A
-  // window's conditioning comes from the denoiser itself, once per window, in
-  // the precision of the network that runs its steps.
-  Denoiser face_run = options.bf16 ? bf16_->Get(0, face) : face;
-  Denoiser head_run = options.bf16 ? bf16_->Get(1, head) : head;
-  auto condition = [&](Denoiser& net, const DenoiserInputs& in) {
-    const DenoiserCondition c = net->Condition(in);
-    return options.bf16 ? detail::CastCondition(c, at::kBFloat16) : c;
-  };
-  auto sample_window = [&](int which, const at::Tensor& prefix_motion, const DenoiserCondition& c,
-                           const at::Tensor& x_T) {
-    Denoiser& net = which == 0 ? face_run : head_run;
-    return graphed ? SampleWindowGraphed(which, net, sampler_steps, prefix_motion, c, x_T, randn)
-                   : SampleWindow(net, sampler_steps, prefix_motion, c, x_T, randn);
-  };
-  const WindowInputs inputs(sp, windows, tw, tp, face, head);
-  const BorderBlend blended(sampler.border_blend, tw, tp, sampler_steps.back().t, dev);
+  if (!(st.graphed && options.overlap_windows)) {
+    // Eagerly (or with graphs one window after the other): window by window,
+    // the step streaming runs too.
+    for (int64_t w = 0; w < windows; ++w) {
+      auto [f, h] = st.Step(inputs, w * tw);
+      face_out.push_back(f);
+      head_out.push_back(h);
+    }
+    return {at::cat(face_out, 1).narrow(1, 0, n), at::cat(head_out, 1).narrow(1, 0, n)};
+  }
 
-  // Face window w + 1 needs only face window w, so with graphs it runs
-  // together with head window w (RunConcurrently); eagerly, one after the
-  // other. The noise is drawn in the same order either way: face 0, head 0,
+  // With graphs, face window w + 1 needs only face window w, so it runs
+  // together with head window w (RunConcurrently), the same result as Step()
+  // window by window. The noise is drawn in the same order: face 0, head 0,
   // face 1, head 1, ... Each window's conditioning is computed once
   // (Denoiser::Condition), for its sampling and its border blend.
-  at::Tensor face_prefix = face->StartMotion(b), head_prefix = head->StartMotion(b);
-  std::vector<at::Tensor> face_out, head_out;
+  at::Tensor face_prefix = st.face_prefix, head_prefix = st.head_prefix;
   DenoiserInputs face_in = inputs.Face(0);
-  at::Tensor f = sample_window(0, face_prefix, condition(face, face_in), face_T);
+  at::Tensor f = st.SampleOne(0, face_prefix, st.Condition(face, face_in), st.face_T);
   for (int64_t w = 0; w < windows; ++w) {
-    const DenoiserCondition head_c = condition(head, inputs.Head(w, face_in, face_prefix, f));
+    const DenoiserCondition head_c =
+        st.Condition(head, inputs.Head(w * tw, face_in, face_prefix, f));
     const at::Tensor next_face_prefix = tp > 0 ? f.narrow(1, tw - tp, tp) : face_prefix;
     at::Tensor h, next_f;
     DenoiserInputs next_face_in;
     DenoiserCondition next_face_c;
     if (w + 1 < windows) {
-      next_face_in = inputs.Face(w + 1);
-      next_face_c = condition(face, next_face_in);
+      next_face_in = inputs.Face((w + 1) * tw);
+      next_face_c = st.Condition(face, next_face_in);
     }
     if (w + 1 == windows) {
-      h = sample_window(1, head_prefix, head_c, head_T);
-    } else if (graphed && options.overlap_windows) {
-      std::tie(h, next_f) =
-          SampleHeadAndNextFaceGraphed(sampler_steps, head_run, head_prefix, head_c, head_T,
-                                       face_run, next_face_prefix, next_face_c, face_T, randn);
+      h = st.SampleOne(1, head_prefix, head_c, st.head_T);
     } else {
-      h = sample_window(1, head_prefix, head_c, head_T);
-      next_f = sample_window(0, next_face_prefix, next_face_c, face_T);
+      std::tie(h, next_f) = SampleHeadAndNextFaceGraphed(
+          st.sampler_steps, st.head_run, head_prefix, head_c, st.head_T, st.face_run,
+          next_face_prefix, next_face_c, st.face_T, st.randn);
     }
-    // Every window but the first continues real frames: blend its border
-    // (the first's prefix is the learned start).
-    if (w > 0) h = blended(head_run, head_prefix, head_c, h);
-    if (next_f.defined()) next_f = blended(face_run, next_face_prefix, next_face_c, next_f);
+    if (w > 0) h = st.blended(st.head_run, head_prefix, head_c, h);
+    if (next_f.defined()) next_f = st.blended(st.face_run, next_face_prefix, next_face_c, next_f);
     face_out.push_back(f);
     head_out.push_back(h);
     if (tp > 0) head_prefix = h.narrow(1, tw - tp, tp);
@@ -419,6 +478,32 @@ GeneratedMotion TalkingHeadGeneratorImpl::Sample(const SpeechFeatures& sp,
     f = next_f;
   }
   return {at::cat(face_out, 1).narrow(1, 0, n), at::cat(head_out, 1).narrow(1, 0, n)};
+}
+
+WindowStream::WindowStream(TalkingHeadGenerator generator, const SamplerConfig& sampler,
+                           const SampleOptions& options, int64_t batch, const c10::Device& device)
+    : generator_(std::move(generator)),
+      stepper_(std::make_unique<TalkingHeadGeneratorImpl::Stepper>(*generator_, sampler, options,
+                                                                   batch, device)) {}
+
+WindowStream::~WindowStream() = default;
+
+int64_t WindowStream::windows() const { return stepper_->window; }
+
+GeneratedMotion WindowStream::Next(const SpeechFeatures& sp) {
+  ETHEAD_CHECK(sp.content.defined() && sp.content.dim() == 3 && sp.emotion.defined() &&
+                   sp.emotion.dim() == 3 && sp.content.size(0) == stepper_->b,
+               "WindowStream: content and emotion must be (", stepper_->b, ", frames, C)");
+  const int64_t tw = stepper_->tw, tp = stepper_->tp, n = sp.content.size(1);
+  const int64_t start = stepper_->window == 0 ? 0 : tp;  // the window's first frame in `sp`
+  ETHEAD_CHECK(n > start && n <= start + tw && sp.emotion.size(1) == n, "WindowStream: window ",
+               stepper_->window, " takes ", start, " prefix frames and 1 to ", tw,
+               " window frames, got ", n, " frames (emotion ", sp.emotion.size(1), ")");
+  ETHEAD_CHECK(!sp.lengths.defined(), "WindowStream: no lengths (a short window is the last)");
+  const WindowInputs inputs(sp, start + tw, tw, tp, generator_->face, generator_->head);
+  auto [f, h] = stepper_->Step(inputs, start);
+  const int64_t real = n - start;
+  return {f.narrow(1, 0, real), h.narrow(1, 0, real)};
 }
 
 }  // namespace ethead::diffusion

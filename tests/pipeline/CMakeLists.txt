@@ -1,5 +1,7 @@
 ethead_add_test(pipeline_test SOURCES talking_head_test.cc finetune_test.cc
                 DEPS ethead::pipeline ethead::train ethead::backbones)
+ethead_add_test(pipeline_stream_test SOURCES streaming_test.cc
+                DEPS ethead::pipeline ethead::train ethead::backbones)
 # The installed library and its CMake package: docs/examples built against it and run.
 add_test(NAME pipeline.install_example
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR}
@@ -18,3 +20,9 @@ add_test(NAME pipeline.window_stitching
 # COST: started first, alongside the others, not alone at the end of a fresh run.
 set_tests_properties(pipeline.window_stitching PROPERTIES COST 1000
                      PASS_REGULAR_EXPRESSION "stitching_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+# ethead stream on standard input and output: formats, chunk sizes, equality with infer, bad input.
+add_test(NAME pipeline.stream_cli
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/stream_cli_test.sh $<TARGET_FILE:ethead>
+                 ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
+set_tests_properties(pipeline.stream_cli PROPERTIES
+                     PASS_REGULAR_EXPRESSION "stream_cli_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")

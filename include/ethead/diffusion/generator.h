@@ -12,6 +12,7 @@
 #include <functional>
 #include <memory>
 #include <utility>
+#include <vector>
 
 #include "ethead/diffusion/denoiser.h"
 #include "ethead/diffusion/schedule.h"
@@ -121,12 +122,47 @@ class TalkingHeadGeneratorImpl : public torch::nn::Cloneable<TalkingHeadGenerato
       Denoiser& face_net, const at::Tensor& face_prefix, const DenoiserCondition& face_c,
       const at::Tensor& face_T, const NoiseFn& noise);
 
+  friend class WindowStream;
+  struct Stepper;     // one window after the other (generator.cc): Sample and WindowStream
   struct GraphCache;  // CUDA graphs of the denoiser steps (generator.cc)
   std::shared_ptr<GraphCache> graphs_;
   struct Bf16Copies;  // bf16 copies of the denoisers (SampleOptions::bf16)
   std::shared_ptr<Bf16Copies> bf16_;
 };
 TORCH_MODULE(TalkingHeadGenerator);
+
+// The sliding-window sampling of TalkingHeadGenerator::Sample one window at a
+// time, for speech that arrives over time (the streaming pipeline). Window w
+// runs the same step as Sample's window w: the same prefix (the last T_p
+// frames of window w − 1, the learned start for w = 0), the same noise (one
+// initial x_T per generator drawn at construction, then the per-step noise of
+// face w and head w from one generator, in Sample's order), the same border
+// blend and padding mask. So the windows of a stream equal Sample's on the
+// whole utterance (batch `batch`, the same SampleOptions) bit for bit on one
+// device; Sample with graphs and overlap_windows runs face w + 1 beside head
+// w, which a stream cannot (face w + 1's speech has not arrived).
+// Call under InferenceMode or NoGradGuard, the generator in eval mode.
+class WindowStream {
+ public:
+  WindowStream(TalkingHeadGenerator generator, const SamplerConfig& sampler,
+               const SampleOptions& options, int64_t batch, const c10::Device& device);
+  ~WindowStream();
+  WindowStream(const WindowStream&) = delete;
+  WindowStream& operator=(const WindowStream&) = delete;
+
+  // Samples window w = windows(). `speech` holds its frames on the device:
+  // for w = 0, frames [0, k); for w > 0, the T_p frames before the window and
+  // then its own, [w·T_w − T_p, w·T_w + k), with 1 <= k <= T_w (k < T_w only
+  // for the utterance's last window, whose missing frames are padding as in
+  // Sample). lengths must be undefined. Returns face (B, k, D_face), head
+  // (B, k, D_head) in the network's normalised space.
+  GeneratedMotion Next(const SpeechFeatures& speech);
+  int64_t windows() const;  // windows sampled so far
+
+ private:
+  TalkingHeadGenerator generator_;
+  std::unique_ptr<TalkingHeadGeneratorImpl::Stepper> stepper_;
+};
 
 }  // namespace ethead::diffusion
 

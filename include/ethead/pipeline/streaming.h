@@ -1,0 +1,149 @@
+// Streaming inference: speech pushed in chunks of any size while it arrives,
+// FLAME frames pulled as soon as a window of them can be generated
+// (docs/streaming.md).
+//
+//   ethead::pipeline::StreamingTalkingHead head("runs/tiny", {});
+//   while (reading) {
+//     head.Push(samples, n);                       // 16 kHz mono, any n >= 0
+//     auto out = head.Pull();                      // out.exp (k, 50), k = 0 or a window's 32
+//   }
+//   auto tail = head.Finish();                     // the rest: round(duration × 25) in all
+//
+// The generators run window by window exactly as offline generation does
+// (diffusion::WindowStream: the same prefixes, noise and border blend), so
+// with the same seed and sampler a stream's frames equal TalkingHead's on the
+// whole utterance whenever the stream's speech features equal the offline
+// ones. Window w (frames [32w, 32w + 32)) is generated once the audio up to
+// its last frame, plus `lookahead_ms`, has been pushed: its features are
+// computed on the audio from `context_ms` before its first frame to there.
+// How far that is from the offline features depends on the source:
+//   content "mel"          bit for bit equal (a log-Mel frame sees 16 ms
+//                          either side of its 10 ms hop; the context covers it)
+//   emotion "prosody"      its F0 track (Viterbi over the slice), the saliency
+//                          baseline and the 7 utterance statistics come from
+//                          the slice, not the utterance: close, not equal
+//   "wavlm", "emotion2vec" the transformers attend over the slice, and the
+//                          50 Hz -> 25 fps interpolation spans the slice: close,
+//                          not equal (the longer the context, the closer)
+// A lookahead and context at least the utterance's length give the offline
+// features (every slice is the whole utterance) and so the offline frames,
+// all at Finish().
+//
+// Not thread-safe: one stream per object (each loads its own model).
+#ifndef ETHEAD_PIPELINE_STREAMING_H_
+#define ETHEAD_PIPELINE_STREAMING_H_
+
+#include <ATen/core/Tensor.h>
+
+#include <memory>
+#include <string>
+
+#include "ethead/core/config.h"
+#include "ethead/diffusion/generator.h"
+#include "ethead/model/talking_head_model.h"
+
+namespace ethead::pipeline {
+
+struct StreamingOptions {
+  std::string device = "auto";       // auto | cpu | cuda[:N]
+  diffusion::SamplerConfig sampler;  // as InferenceOptions::sampler
+  uint64_t seed = 0;                 // the seed of TalkingHead's utterance 0
+  // Audio before a window's first frame its features see (at least 40 ms:
+  // what the log-Mel frames of its first frame reach back to).
+  double context_ms = 5000;
+  // Audio past a window's last frame waited for before it is generated.
+  double lookahead_ms = 0;
+  diffusion::ExecutionOptions execution;  // bf16 on CUDA only, as TalkingHead
+  template <typename V>
+  void Fields(V& v) {
+    v("device", device);
+    v("sampler", sampler);
+    v("seed", seed);
+    v("context_ms", context_ms);
+    v("lookahead_ms", lookahead_ms);
+    v("execution", execution);
+  }
+  void Validate() const;
+};
+
+// Consecutive FLAME frames of a stream, on the CPU, float32.
+struct StreamFrames {
+  int64_t first = 0;  // index of the first frame in the stream
+  at::Tensor exp;     // (k, 50)
+  at::Tensor jaw;     // (k, 3) axis-angle
+  at::Tensor neck;    // (k, 3) axis-angle
+  int64_t frames() const { return exp.defined() ? exp.size(0) : 0; }
+};
+
+// The generator half of a stream: normalised speech features (as
+// model::UtteranceInputs holds them) in, FLAME frames out, window by window.
+// Pushing the offline features in chunks of any size gives
+// TalkingHeadModel::SampleSequences' frames for that utterance (batch 1).
+class MotionStream {
+ public:
+  // `model` must outlive the stream; `shape` (100,) or undefined (zero).
+  // Call every method under InferenceMode.
+  MotionStream(model::TalkingHeadModel& model, const diffusion::SamplerConfig& sampler,
+               const diffusion::SampleOptions& options, const at::Tensor& shape = {});
+  ~MotionStream();
+  MotionStream(const MotionStream&) = delete;
+  MotionStream& operator=(const MotionStream&) = delete;
+
+  // Appends k >= 0 frames: content (k, content_dim), emotion (k, emotion_dim).
+  void Push(const at::Tensor& content, const at::Tensor& emotion);
+  // Generates up to `max_windows` (< 0: all) of the windows whose frames have
+  // all been pushed; with `last`, the frames pushed are the utterance's and
+  // its short last window is generated too. Returns their frames (k may be 0).
+  StreamFrames Pull(int64_t max_windows = -1, bool last = false);
+  int64_t frames_pushed() const;
+  int64_t frames_emitted() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+class StreamingTalkingHead {
+ public:
+  // `checkpoint`: a checkpoint folder or a run folder (its newest checkpoint);
+  // `shape` (100,): the subject's FLAME shape, undefined = the mean head.
+  StreamingTalkingHead(const std::string& checkpoint, StreamingOptions options,
+                       const at::Tensor& shape = {});
+  ~StreamingTalkingHead();
+
+  // n >= 0 samples of 16 kHz mono audio in [-1, 1] (finite; checked).
+  void Push(const float* samples, int64_t n);
+  // Generates up to `max_windows` (< 0: all) of the windows that can be
+  // generated now and returns their frames (none: k = 0).
+  StreamFrames Pull(int64_t max_windows = -1);
+  // The audio has ended: after it Push throws and Pull also generates the
+  // windows that waited for look-ahead and the short last one.
+  void EndInput();
+  // EndInput() then Pull(): every frame not yet pulled. Throws if the stream
+  // holds fewer than model::kMinSamples samples (as offline generation).
+  StreamFrames Finish();
+  // Forgets the audio and frames: a new utterance with the same model, seed
+  // and options.
+  void Restart();
+
+  int64_t samples() const;         // pushed so far
+  int64_t frames_emitted() const;  // pulled so far
+  // The frames the stream has in all: round(samples / 16000 · fps) once the
+  // input ended, -1 before.
+  int64_t total_frames() const;
+  bool done() const;       // input ended and every frame pulled
+  int64_t window() const;  // T_w, frames per window (32)
+  // Samples that must have been pushed before window w can be generated
+  // without EndInput: (w + 1) · T_w frames of audio plus the look-ahead.
+  int64_t SamplesNeeded(int64_t w) const;
+  const model::TalkingHeadConfig& config() const;
+  const std::string& checkpoint() const;  // the resolved checkpoint folder
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ethead::pipeline
+
+#endif  // ETHEAD_PIPELINE_STREAMING_H_

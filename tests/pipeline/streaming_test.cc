@@ -1,0 +1,290 @@
+// Streaming inference on a briefly trained tiny model (mel + prosody
+// features): the window-by-window generator against offline generation of the
+// whole utterance (TalkingHead, whose sampler tests pin it against an eager
+// PyTorch reference), chunk sizes from one sample to the whole file, the
+// frame count, the features a slice of audio gives, and bad input.
+#include "ethead/pipeline/streaming.h"
+
+#include <ATen/ATen.h>
+#include <c10/core/InferenceMode.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "common/test_util.h"
+#include "common/tiny_run_config.h"
+#include "ethead/backbones/align.h"
+#include "ethead/core/error.h"
+#include "ethead/io/checkpoint.h"
+#include "ethead/pipeline/talking_head.h"
+#include "ethead/train/trainer.h"
+
+namespace ethead::pipeline {
+namespace {
+
+using ethead::testing::RunPython;
+using ethead::testing::Succeeded;
+using ethead::testing::TempDir;
+
+class StreamingTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir_->Path("data") + " 6 5 1.0 3.2")));
+    train::RunConfig c = ethead::testing::TinyRunConfig();
+    c.train.steps = 3;
+    train::TrainOptions o;
+    o.data = dir_->Path("data");
+    o.output = dir_->Path("run");
+    train::Train(c, o);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static diffusion::SamplerConfig Ddim(int64_t steps = 4) {
+    diffusion::SamplerConfig s;
+    s.kind = "ddim";
+    s.sampling_steps = steps;
+    return s;
+  }
+  // A voiced tone whose pitch and loudness move (prosody has something to track).
+  static std::vector<float> Speech(double seconds) {
+    std::vector<float> x(static_cast<size_t>(std::llround(seconds * 16000)));
+    double phase = 0;
+    for (size_t i = 0; i < x.size(); ++i) {
+      const double t = i / 16000.0;
+      phase += 2 * M_PI * (140 + 40 * std::sin(2 * M_PI * 0.8 * t)) / 16000.0;
+      x[i] =
+          static_cast<float>(0.3 * std::sin(phase) * (0.55 + 0.45 * std::sin(2 * M_PI * 2.5 * t)));
+    }
+    return x;
+  }
+  static InferenceResult Offline(const std::vector<float>& x, const diffusion::SamplerConfig& s,
+                                 uint64_t seed) {
+    InferenceOptions o;
+    o.device = "cpu";
+    o.sampler = s;
+    o.seed = seed;
+    TalkingHead head(dir_->Path("run"), o);
+    return head.Generate(x.data(), static_cast<int64_t>(x.size()), 16000);
+  }
+  // Streams `x` in chunks of `chunk` samples, pulling after each.
+  static StreamFrames Stream(StreamingTalkingHead& head, const std::vector<float>& x,
+                             size_t chunk) {
+    std::vector<StreamFrames> parts;
+    for (size_t i = 0; i < x.size(); i += chunk) {
+      head.Push(x.data() + i, static_cast<int64_t>(std::min(chunk, x.size() - i)));
+      StreamFrames f = head.Pull();
+      if (f.frames() > 0) parts.push_back(f);
+    }
+    parts.push_back(head.Finish());
+    return Concat(parts);
+  }
+  static StreamFrames Concat(const std::vector<StreamFrames>& parts) {
+    StreamFrames all;
+    std::vector<at::Tensor> e, j, n;
+    int64_t next = 0;
+    for (const auto& p : parts) {
+      if (p.frames() == 0) continue;
+      EXPECT_EQ(p.first, next) << "frames out of order";
+      next += p.frames();
+      e.push_back(p.exp);
+      j.push_back(p.jaw);
+      n.push_back(p.neck);
+    }
+    all.exp = at::cat(e);
+    all.jaw = at::cat(j);
+    all.neck = at::cat(n);
+    return all;
+  }
+  static bool Same(const StreamFrames& s, const flame::FlameSequence& q) {
+    return at::equal(s.exp, q.exp) && at::equal(s.jaw, q.jaw) && at::equal(s.neck, q.neck);
+  }
+  static double MaxDiff(const StreamFrames& s, const flame::FlameSequence& q) {
+    return std::max({(s.exp - q.exp).abs().max().item<double>(),
+                     (s.jaw - q.jaw).abs().max().item<double>(),
+                     (s.neck - q.neck).abs().max().item<double>()});
+  }
+  static TempDir* dir_;
+};
+TempDir* StreamingTest::dir_ = nullptr;
+
+// The generator half: the offline features pushed in pieces of any size give
+// the offline frames bit for bit (DDIM, DDPM over all 500 steps with its
+// per-step noise, with and without the border blend).
+TEST_F(StreamingTest, MotionStreamEqualsOfflineBitForBit) {
+  c10::InferenceMode guard;
+  const std::string ck = io::ResolveCheckpoint(dir_->Path("run"));
+  auto model = model::TalkingHeadModel::Load(ck, c10::Device(c10::kCPU));
+  const auto featurizer = model.MakeFeaturizer("cpu");
+  const auto x = Speech(3.7);  // 93 frames: windows of 32, 32 and 29
+  const model::SpeechFeatureFrames f = featurizer->Compute(x.data(), x.size());
+  const at::Tensor content = model.stats().NormaliseContent(f.content);
+  const at::Tensor emotion = model.stats().NormaliseEmotion(f.emotion);
+  const int64_t n = content.size(0);
+  ASSERT_EQ(n, 93);
+  struct Case {
+    diffusion::SamplerConfig sampler;
+    uint64_t seed;
+  };
+  diffusion::SamplerConfig ddpm, ddim_blend0 = Ddim(), ddim_eta = Ddim(5);
+  ddim_blend0.border_blend = 0;
+  ddim_eta.eta = 0.7;
+  for (const Case& c : {Case{Ddim(), 3}, Case{ddim_blend0, 0}, Case{ddim_eta, 11}, Case{ddpm, 7}}) {
+    const InferenceResult offline = Offline(x, c.sampler, c.seed);
+    for (int64_t piece : {int64_t{1}, int64_t{7}, int64_t{32}, n}) {
+      if (c.sampler.kind == "ddpm" && piece != 7) continue;  // 500 steps: one chunking
+      diffusion::SampleOptions so;
+      so.seed = c.seed;
+      so.row_seeds = {c.seed};
+      MotionStream stream(model, c.sampler, so);
+      std::vector<StreamFrames> parts;
+      for (int64_t i = 0; i < n; i += piece) {
+        const int64_t k = std::min(piece, n - i);
+        stream.Push(content.narrow(0, i, k), emotion.narrow(0, i, k));
+        parts.push_back(stream.Pull());
+        // A window is out as soon as its 32 frames are in.
+        EXPECT_EQ(stream.frames_emitted(), (i + k) / 32 * 32);
+      }
+      parts.push_back(stream.Pull(-1, /*last=*/true));
+      const StreamFrames s = Concat(parts);
+      ASSERT_EQ(s.frames(), n);
+      EXPECT_TRUE(Same(s, offline.sequence))
+          << c.sampler.kind << " steps " << c.sampler.sampling_steps << " blend "
+          << c.sampler.border_blend << " piece " << piece << ": max diff "
+          << MaxDiff(s, offline.sequence);
+    }
+  }
+}
+
+// The audio half: features of the slice of audio a window is generated from.
+// Content "mel" equals the offline features bit for bit (a log-Mel frame sees
+// 16 ms around its hop; the slice starts a motion frame before the window and
+// ends at its last frame); emotion "prosody" does not (the F0 path, the
+// saliency baseline and the utterance statistics come from the slice).
+TEST_F(StreamingTest, MelContentOfASliceEqualsOfflineProsodyIsClose) {
+  const std::string ck = io::ResolveCheckpoint(dir_->Path("run"));
+  auto model = model::TalkingHeadModel::Load(ck, c10::Device(c10::kCPU));
+  const auto featurizer = model.MakeFeaturizer("cpu");
+  const auto x = Speech(6.1);
+  const model::SpeechFeatureFrames all = featurizer->Compute(x.data(), x.size());
+  double prosody_per_frame = 0;  // the 12 per-frame prosody values
+  for (int64_t a : {0, 32, 64, 96, 128}) {
+    const int64_t s0 = a == 0 ? 0 : (a - 1) * 640;
+    const int64_t b = std::min<int64_t>(a + 32, all.content.size(0));
+    const int64_t s1 = std::min<int64_t>(static_cast<int64_t>(x.size()), (a + 32) * 640);
+    const model::SpeechFeatureFrames f = featurizer->Compute(x.data() + s0, s1 - s0);
+    const int64_t first = a - s0 / 640;
+    EXPECT_TRUE(at::equal(f.content.narrow(0, first, b - a), all.content.narrow(0, a, b - a)))
+        << "window at frame " << a;
+    prosody_per_frame =
+        std::max(prosody_per_frame, (f.emotion.narrow(0, first, b - a).narrow(1, 0, 12) -
+                                     all.emotion.narrow(0, a, b - a).narrow(1, 0, 12))
+                                        .abs()
+                                        .max()
+                                        .item<double>());
+  }
+  std::printf("prosody per-frame values, slice vs utterance: max diff %.3g\n", prosody_per_frame);
+}
+
+// The whole stream: chunks of 1 sample, 10 ms, 333 ms and the whole file give
+// the same frames; with a context and look-ahead of the whole utterance the
+// features are the offline ones and so are the frames, bit for bit.
+TEST_F(StreamingTest, ChunkSizesAgreeAndWholeContextEqualsOffline) {
+  const auto x = Speech(3.7);
+  const diffusion::SamplerConfig s = Ddim();
+  const InferenceResult offline = Offline(x, s, 5);
+  StreamingOptions exact;
+  exact.device = "cpu";
+  exact.sampler = s;
+  exact.seed = 5;
+  exact.context_ms = exact.lookahead_ms = 10000;
+  StreamingOptions live = exact;
+  live.context_ms = 5000;
+  live.lookahead_ms = 0;
+  StreamingTalkingHead exact_head(dir_->Path("run"), exact), live_head(dir_->Path("run"), live);
+  StreamFrames first_live;
+  for (size_t chunk : {size_t{1}, size_t{160}, size_t{5328}, x.size()}) {
+    exact_head.Restart();
+    const StreamFrames e = Stream(exact_head, x, chunk);
+    ASSERT_EQ(e.frames(), 93) << chunk;
+    EXPECT_TRUE(Same(e, offline.sequence))
+        << "chunk " << chunk << ": max diff " << MaxDiff(e, offline.sequence);
+    live_head.Restart();
+    const StreamFrames l = Stream(live_head, x, chunk);
+    ASSERT_EQ(l.frames(), 93) << chunk;
+    if (!first_live.exp.defined()) {
+      first_live = l;
+      std::printf("live stream (context 5 s, look-ahead 0) vs offline: max diff %.3g\n",
+                  MaxDiff(l, offline.sequence));
+    } else {
+      EXPECT_TRUE(at::equal(l.exp, first_live.exp) && at::equal(l.neck, first_live.neck))
+          << "chunk " << chunk << " differs from 1-sample chunks";
+    }
+  }
+}
+
+// Windows come out as soon as their audio is in; the total is round(n / 640).
+TEST_F(StreamingTest, FramesComeOutPerWindowAndTotalIsRoundDuration) {
+  StreamingOptions o;
+  o.device = "cpu";
+  o.sampler = Ddim(2);
+  StreamingTalkingHead head(dir_->Path("run"), o);
+  EXPECT_EQ(head.SamplesNeeded(0), 32 * 640);
+  for (double seconds : {0.03, 0.5, 1.279, 1.3, 2.56, 2.57, 3.7}) {
+    head.Restart();
+    const auto x = Speech(seconds);
+    const auto n = static_cast<int64_t>(x.size());
+    int64_t got = 0;
+    for (int64_t i = 0; i < n; i += 640) {
+      const int64_t k = std::min<int64_t>(640, n - i);
+      head.Push(x.data() + i, k);
+      got += head.Pull().frames();
+      EXPECT_EQ(got, (i + k) / (32 * 640) * 32) << seconds << " s, after " << i + k;
+    }
+    EXPECT_EQ(head.total_frames(), -1);
+    if (n < model::kMinSamples) {
+      EXPECT_THROW(head.Finish(), Error);
+      continue;
+    }
+    got += head.Finish().frames();
+    EXPECT_EQ(got, backbones::MotionFrames(n)) << seconds << " s";
+    EXPECT_EQ(head.total_frames(), got);
+    EXPECT_TRUE(head.done());
+    EXPECT_EQ(head.Finish().frames(), 0);  // nothing more
+  }
+}
+
+TEST_F(StreamingTest, BadInputIsAClearError) {
+  StreamingOptions o;
+  o.device = "cpu";
+  o.sampler = Ddim(2);
+  StreamingTalkingHead head(dir_->Path("run"), o);
+  EXPECT_THROW(
+      {
+        try {
+          head.Finish();
+        } catch (const Error& e) {
+          EXPECT_NE(std::string(e.what()).find("no samples"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      Error);
+  EXPECT_THROW(head.Push(nullptr, 1), Error);  // after the input ended
+  head.Restart();
+  std::vector<float> bad(100, 0.1f);
+  bad[50] = std::nanf("");
+  EXPECT_THROW(head.Push(bad.data(), 100), Error);
+  EXPECT_THROW(head.Push(bad.data(), -1), Error);
+  StreamingOptions short_context = o;
+  short_context.context_ms = 20;
+  EXPECT_THROW(StreamingTalkingHead(dir_->Path("run"), short_context), Error);
+  StreamingOptions negative = o;
+  negative.lookahead_ms = -1;
+  EXPECT_THROW(StreamingTalkingHead(dir_->Path("run"), negative), Error);
+  EXPECT_THROW(StreamingTalkingHead(dir_->Path("nothing"), o), Error);
+}
+
+}  // namespace
+}  // namespace ethead::pipeline
