@@ -16,7 +16,7 @@ for s in ${SAMPLERS:-ddim:10 ddim:25 ddim:50 ddpm:0}; do
   kind=${s%%:*}; steps=${s##*:}
   name=${kind}${steps/#0/500}
   "$E" stream --checkpoint "$RUN" --input "$WAV" --realtime --chunk-ms 20 --device "$DEV" \
-      --sampler "$kind" --steps "$steps" --quiet --report "$OUT/stream_$name.json" "$@" \
+      --sampler "$kind" --steps "$steps" --summary-only --report "$OUT/stream_$name.json" "$@" \
       > "$OUT/stream_$name.jsonl" 2> "$OUT/stream_$name.log" \
       || { tail "$OUT/stream_$name.log"; exit 1; }
   tail -n 1 "$OUT/stream_$name.log"

@@ -225,7 +225,7 @@ int StreamMain(int argc, char** argv) {
                  "samples read at a time, in ms of audio (default 20; files and raw PCM)");
   args.AddFlag("realtime", &realtime, "feed a file's chunks at the pace of its audio");
   args.AddString("report", &report, "also write the latencies and settings as JSON");
-  args.AddFlag("quiet", &quiet, "no per-window lines on standard error (the summary stays)");
+  args.AddFlag("summary-only", &quiet, "no per-window lines on standard error, the summary only");
   ConfigArgs<pipeline::StreamingOptions> cfg(args);
   cfg.Option("device", "device", "auto | cpu | cuda[:N]");
   cfg.Option("sampler", "sampler.kind", "ddpm (all steps) | ddim");

@@ -37,7 +37,7 @@ S=(--checkpoint "$tmp/run" --device cpu --sampler ddim --steps 3 --seed 4)
 frames=$(( (5 * 16000 + 4800 + 320) / 640 ))  # round(84800 / 640) = 133
 
 # jsonl: one complete record per frame, in order, with the sizes the docs give.
-"$ethead" stream "${S[@]}" --quiet < "$tmp/speech.pcm" > "$tmp/a.jsonl" 2> "$tmp/a.log" \
+"$ethead" stream "${S[@]}" --summary-only < "$tmp/speech.pcm" > "$tmp/a.jsonl" 2> "$tmp/a.log" \
   || { cat "$tmp/a.log"; fail "stream"; }
 "$py" - "$tmp/a.jsonl" "$frames" <<'PY' || fail "jsonl records"
 import json, sys
@@ -60,7 +60,7 @@ done
 [ "$(grep -c '^window ' "$tmp/c10.log")" -eq 5 ] || { cat "$tmp/c10.log"; fail "latency lines"; }
 
 # npy: one (k, 56) float32 array per window, back to back, equal to the jsonl.
-"$ethead" stream "${S[@]}" --quiet --format npy < "$tmp/speech.pcm" > "$tmp/a.npy" \
+"$ethead" stream "${S[@]}" --summary-only --format npy < "$tmp/speech.pcm" > "$tmp/a.npy" \
   || fail "npy stream"
 "$py" - "$tmp/a.npy" "$tmp/a.jsonl" <<'PY' || fail "npy records"
 import json, sys
@@ -79,7 +79,7 @@ PY
 
 # A context and look-ahead of the whole utterance: the offline features, so
 # `ethead infer`'s frames bit for bit (jsonl's %.9g round-trips float32).
-"$ethead" stream "${S[@]}" --quiet --context-ms 60000 --lookahead-ms 60000 \
+"$ethead" stream "${S[@]}" --summary-only --context-ms 60000 --lookahead-ms 60000 \
     < "$tmp/speech.pcm" > "$tmp/exact.jsonl" || fail "exact stream"
 mkdir "$tmp/in"; cp "$tmp/speech.wav" "$tmp/in/"
 "$ethead" infer "${S[@]}" --input "$tmp/in/speech.wav" --output "$tmp/off" --quiet \
@@ -96,12 +96,12 @@ for path, exact in ((sys.argv[1], True), (sys.argv[3], False)):
     assert not exact or d == 0, d
 PY
 # The WAV file as input gives the same frames as its raw PCM.
-"$ethead" stream "${S[@]}" --quiet --input "$tmp/speech.wav" --chunk-ms 40 > "$tmp/w.jsonl" \
+"$ethead" stream "${S[@]}" --summary-only --input "$tmp/speech.wav" --chunk-ms 40 > "$tmp/w.jsonl" \
   || fail "wav input"
 cmp -s "$tmp/a.jsonl" "$tmp/w.jsonl" || fail "WAV input differs from its PCM"
 
 # --rate 8000: resampled to 16 kHz while it streams; round(duration x 25) frames.
-"$ethead" stream "${S[@]}" --quiet --rate 8000 < "$tmp/speech8k.pcm" > "$tmp/r.jsonl" \
+"$ethead" stream "${S[@]}" --summary-only --rate 8000 < "$tmp/speech8k.pcm" > "$tmp/r.jsonl" \
   || fail "--rate 8000"
 [ "$(wc -l < "$tmp/r.jsonl")" -eq "$frames" ] || fail "--rate 8000 frame count"
 
@@ -110,11 +110,11 @@ expect_error() {  # <name> <message regex> <stdin> <args...>
   local rc=0
   "$ethead" stream "$@" < "$in" > "$tmp/$name.out" 2> "$tmp/$name.err" || rc=$?
   [ "$rc" -ne 0 ] || fail "$name: exit 0"
-  grep -Eq "$msg" "$tmp/$name.err" || { cat "$tmp/$name.err"; fail "$name: message"; }
+  grep -Eq -- "$msg" "$tmp/$name.err" || { cat "$tmp/$name.err"; fail "$name: message"; }
 }
 # A stream that stops mid-sample: an error naming it; the frames before it complete.
 head -c $(( 2 * 16000 * 3 + 1 )) "$tmp/speech.pcm" > "$tmp/odd.pcm"
-expect_error odd "ended mid-sample: 96001 bytes" "$tmp/odd.pcm" "${S[@]}" --quiet
+expect_error odd "ended mid-sample: 96001 bytes" "$tmp/odd.pcm" "${S[@]}" --summary-only
 "$py" -c "import json,sys; [json.loads(l) for l in open(sys.argv[1])]" "$tmp/odd.out" \
   || fail "odd: a broken record"
 [ "$(wc -l < "$tmp/odd.out")" -eq 64 ] || fail "odd: the two full windows before the end"
@@ -130,7 +130,7 @@ expect_error chunk "--chunk-ms 0 is outside" /dev/null "${S[@]}" --chunk-ms 0
 # A reader that closes the pipe: a clear error and a non-zero exit; the lines
 # it read are complete records.
 rc=0
-{ "$ethead" stream "${S[@]}" --quiet < "$tmp/speech.pcm" 2> "$tmp/pipe.err"; echo $? > "$tmp/pipe.rc"; } \
+{ "$ethead" stream "${S[@]}" --summary-only < "$tmp/speech.pcm" 2> "$tmp/pipe.err"; echo $? > "$tmp/pipe.rc"; } \
     | head -n 40 > "$tmp/pipe.out" || true
 rc=$(cat "$tmp/pipe.rc")
 [ "$rc" -ne 0 ] || fail "closed pipe: exit 0"
