@@ -169,23 +169,27 @@ TEST_F(StreamingTest, MelContentOfASliceEqualsOfflineProsodyIsClose) {
   const auto featurizer = model.MakeFeaturizer("cpu");
   const auto x = Speech(6.1);
   const model::SpeechFeatureFrames all = featurizer->Compute(x.data(), x.size());
-  double prosody_per_frame = 0;  // the 12 per-frame prosody values
-  for (int64_t a : {0, 32, 64, 96, 128}) {
-    const int64_t s0 = a == 0 ? 0 : (a - 1) * 640;
-    const int64_t b = std::min<int64_t>(a + 32, all.content.size(0));
-    const int64_t s1 = std::min<int64_t>(static_cast<int64_t>(x.size()), (a + 32) * 640);
-    const model::SpeechFeatureFrames f = featurizer->Compute(x.data() + s0, s1 - s0);
-    const int64_t first = a - s0 / 640;
-    EXPECT_TRUE(at::equal(f.content.narrow(0, first, b - a), all.content.narrow(0, a, b - a)))
-        << "window at frame " << a;
-    prosody_per_frame =
-        std::max(prosody_per_frame, (f.emotion.narrow(0, first, b - a).narrow(1, 0, 12) -
-                                     all.emotion.narrow(0, a, b - a).narrow(1, 0, 12))
-                                        .abs()
-                                        .max()
-                                        .item<double>());
+  // Context: one motion frame (40 ms, the least), and the default 5 s.
+  for (int64_t context : {int64_t{640}, int64_t{80000}}) {
+    double per_frame = 0, stats = 0;  // the 12 per-frame prosody values, the 7 statistics
+    for (int64_t a : {0, 32, 64, 96, 128}) {
+      const int64_t s0 = std::max<int64_t>(0, a * 640 - context) / 640 * 640;
+      const int64_t b = std::min<int64_t>(a + 32, all.content.size(0));
+      const int64_t s1 = std::min<int64_t>(static_cast<int64_t>(x.size()), (a + 32) * 640);
+      const model::SpeechFeatureFrames f = featurizer->Compute(x.data() + s0, s1 - s0);
+      const int64_t first = a - s0 / 640;
+      EXPECT_TRUE(at::equal(f.content.narrow(0, first, b - a), all.content.narrow(0, a, b - a)))
+          << "window at frame " << a << ", context " << context;
+      const at::Tensor d =
+          (f.emotion.narrow(0, first, b - a) - all.emotion.narrow(0, a, b - a)).abs();
+      per_frame = std::max(per_frame, d.narrow(1, 0, 12).max().item<double>());
+      stats = std::max(stats, d.narrow(1, 12, 7).max().item<double>());
+    }
+    std::printf(
+        "prosody, slice (context %.2f s) vs utterance: per-frame values max diff %.3g, "
+        "utterance statistics max diff %.3g\n",
+        context / 16000.0, per_frame, stats);
   }
-  std::printf("prosody per-frame values, slice vs utterance: max diff %.3g\n", prosody_per_frame);
 }
 
 // The whole stream: chunks of 1 sample, 10 ms, 333 ms and the whole file give
