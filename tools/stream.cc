@@ -237,6 +237,8 @@ int StreamMain(int argc, char** argv) {
   cfg.Option("context-ms", "context_ms", "audio before a window its features see (default 5000)");
   cfg.Option("lookahead-ms", "lookahead_ms",
              "audio past a window's end waited for before it is generated (default 0)");
+  cfg.Flag("no-warmup", "warmup", false,
+           "on CUDA, capture the graphs during the first windows instead of before");
   cfg.Flag("bf16", "execution.bf16", true, "run the denoisers in bfloat16 on CUDA");
   cfg.Flag("no-cuda-graphs", "execution.cuda_graphs", false,
            "run the denoiser eagerly on CUDA (no graphs)");

@@ -231,6 +231,16 @@ StreamingTalkingHead::StreamingTalkingHead(const std::string& checkpoint, Stream
   m.sample_options.row_seeds = {options.seed};
   c10::InferenceMode guard;
   m.NewMotion();
+  if (options.warmup && m.device.is_cuda()) {
+    // A full window and a short (padded) one: the graphs of both kinds.
+    for (int64_t k : {m.tw, m.tw - 1}) {
+      if (k < 1) continue;
+      MotionStream warm(*m.model, options.sampler, m.sample_options, shape);
+      warm.Push(at::zeros({k, m.config().face.content_dim}),
+                at::zeros({k, m.config().face.emotion_dim}));
+      warm.Pull(-1, /*last=*/true);
+    }
+  }
 }
 
 StreamingTalkingHead::~StreamingTalkingHead() = default;

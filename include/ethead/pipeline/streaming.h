@@ -17,8 +17,9 @@
 // its last frame, plus `lookahead_ms`, has been pushed: its features are
 // computed on the audio from `context_ms` before its first frame to there.
 // How far that is from the offline features depends on the source:
-//   content "mel"          bit for bit equal (a log-Mel frame sees 16 ms
-//                          either side of its 10 ms hop; the context covers it)
+//   content "mel"          bit for bit equal (a log-Mel frame's 25 ms window
+//                          reaches 22.5 ms before its motion frame; the
+//                          context of at least 40 ms covers it)
 //   emotion "prosody"      its F0 track (Viterbi over the slice), the saliency
 //                          baseline and the 7 utterance statistics come from
 //                          the slice, not the utterance: close, not equal
@@ -53,6 +54,10 @@ struct StreamingOptions {
   double context_ms = 5000;
   // Audio past a window's last frame waited for before it is generated.
   double lookahead_ms = 0;
+  // On CUDA: sample a full and a short window of silence when the stream is
+  // made (their own noise; the stream's is untouched), so the CUDA graphs are
+  // captured before the first window, not during it.
+  bool warmup = true;
   diffusion::ExecutionOptions execution;  // bf16 on CUDA only, as TalkingHead
   template <typename V>
   void Fields(V& v) {
@@ -61,6 +66,7 @@ struct StreamingOptions {
     v("seed", seed);
     v("context_ms", context_ms);
     v("lookahead_ms", lookahead_ms);
+    v("warmup", warmup);
     v("execution", execution);
   }
   void Validate() const;
