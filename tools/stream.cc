@@ -269,17 +269,18 @@ int StreamMain(int argc, char** argv) {
   // A reader that goes away is reported as an error, not a silent kill.
   std::signal(SIGPIPE, SIG_IGN);
 
-  std::shared_ptr<AudioReader> reader;
-  if (raw) {
-    reader = AudioReader::Pcm(std::max<int64_t>(1, std::llround(chunk_ms * rate / 1000.0)));
-  } else {
-    std::vector<float> samples =
+  // A file is decoded (and so checked) before the model loads; reading and
+  // pacing start once the stream is ready, so load time is no window's latency.
+  std::vector<float> file_samples;
+  if (!raw)
+    file_samples =
         WithContext("'" + input + "'", [&] { return audio::LoadAudio(input, audio::kSpeechRate); });
-    reader = AudioReader::Samples(std::move(samples),
-                                  std::max<int64_t>(1, std::llround(chunk_ms * 16.0)),
-                                  audio::kSpeechRate, realtime);
-  }
   pipeline::StreamingTalkingHead head(checkpoint, o);
+  std::shared_ptr<AudioReader> reader =
+      raw ? AudioReader::Pcm(std::max<int64_t>(1, std::llround(chunk_ms * rate / 1000.0)))
+          : AudioReader::Samples(std::move(file_samples),
+                                 std::max<int64_t>(1, std::llround(chunk_ms * 16.0)),
+                                 audio::kSpeechRate, realtime);
   std::unique_ptr<audio::StreamingResampler> resampler;
   if (raw && rate != audio::kSpeechRate)
     resampler = std::make_unique<audio::StreamingResampler>(rate, audio::kSpeechRate);
