@@ -59,6 +59,9 @@ if has tests; then
   "$B/tests/pipeline/pipeline_test" --gtest_filter='*Cuda*:*Eager*:*Agree*' \
       > "$OUTD/cuda_tests.log" 2>&1 || { tail -60 "$OUTD/cuda_tests.log"; exit 1; }
   grep -E "OK|FAILED|max diff|worst|cpu vs cuda" "$OUTD/cuda_tests.log" || true
+  "$B/tests/pipeline/pipeline_stream_test" --gtest_filter='*Cuda*' \
+      > "$OUTD/cuda_stream_tests.log" 2>&1 || { tail -60 "$OUTD/cuda_stream_tests.log"; exit 1; }
+  grep -E "OK|FAILED|max diff" "$OUTD/cuda_stream_tests.log" || true
   "$B/tests/train/train_test" --gtest_filter='Distributed*' > "$OUTD/distributed_tests.log" 2>&1 \
       || { tail -60 "$OUTD/distributed_tests.log"; exit 1; }
   grep -E "OK|FAILED|SKIPPED" "$OUTD/distributed_tests.log" || true

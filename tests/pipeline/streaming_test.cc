@@ -14,6 +14,7 @@
 #include "common/test_util.h"
 #include "common/tiny_run_config.h"
 #include "ethead/backbones/align.h"
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/pipeline/talking_head.h"
@@ -155,6 +156,48 @@ TEST_F(StreamingTest, MotionStreamEqualsOfflineBitForBit) {
           << c.sampler.border_blend << " piece " << piece << ": max diff "
           << MaxDiff(s, offline.sequence);
     }
+  }
+}
+
+// On CUDA (graphs on): a stream runs face w then head w, offline runs head w
+// beside face w + 1 (overlap_windows); the same noise order, so the same
+// frames. DDIM with per-step noise and DDPM.
+TEST_F(StreamingTest, CudaMotionStreamEqualsOfflineWithGraphs) {
+  if (!CudaAvailable()) GTEST_SKIP() << "no CUDA device";
+  c10::InferenceMode guard;
+  const c10::Device cuda(c10::kCUDA, 0);
+  const std::string ck = io::ResolveCheckpoint(dir_->Path("run"));
+  auto model = model::TalkingHeadModel::Load(ck, cuda);
+  const auto featurizer = model.MakeFeaturizer("cpu");
+  const auto x = Speech(3.7);
+  const model::SpeechFeatureFrames f = featurizer->Compute(x.data(), x.size());
+  const model::MotionStats stats = model.stats().To(c10::Device(c10::kCPU));
+  const at::Tensor content = stats.NormaliseContent(f.content);
+  const at::Tensor emotion = stats.NormaliseEmotion(f.emotion);
+  diffusion::SamplerConfig ddim = Ddim(5), ddpm;
+  ddim.eta = 0.7;
+  for (const auto& sampler : {ddim, ddpm}) {
+    InferenceOptions o;
+    o.device = "cuda";
+    o.sampler = sampler;
+    o.seed = 2;
+    TalkingHead head(dir_->Path("run"), o);
+    const auto offline = head.Generate(x.data(), static_cast<int64_t>(x.size()), 16000);
+    diffusion::SampleOptions so;
+    so.seed = 2;
+    so.row_seeds = {2};
+    MotionStream stream(model, sampler, so);
+    std::vector<StreamFrames> parts;
+    for (int64_t i = 0; i < content.size(0); i += 10) {
+      const int64_t k = std::min<int64_t>(10, content.size(0) - i);
+      stream.Push(content.narrow(0, i, k), emotion.narrow(0, i, k));
+      parts.push_back(stream.Pull());
+    }
+    parts.push_back(stream.Pull(-1, true));
+    const StreamFrames s = Concat(parts);
+    std::printf("cuda %s: stream vs offline max diff %.3g\n", sampler.kind.c_str(),
+                MaxDiff(s, offline.sequence));
+    EXPECT_TRUE(Same(s, offline.sequence)) << sampler.kind;
   }
 }
 
