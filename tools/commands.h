@@ -15,6 +15,7 @@ int EvalMain(int argc, char** argv);
 int PrepMain(int argc, char** argv);
 int TrainMain(int argc, char** argv);
 int PretrainMain(int argc, char** argv);
+int TrainLatentMain(int argc, char** argv);
 int ExportEncoderMain(int argc, char** argv);
 int ExportEncoderMain(int argc, char** argv);
 int InferMain(int argc, char** argv);

@@ -37,6 +37,8 @@ const Command kCommands[] = {
     {"train", "train the face and head diffusion generators", ethead::tools::TrainMain},
     {"pretrain", "pre-train MASE (audio-visual self-distillation) on a `prep av` cache",
      ethead::tools::PretrainMain},
+    {"train-latent", "train the speech-motion latent space (E_fm, E_hm) against a MASE export",
+     ethead::tools::TrainLatentMain},
     {"export-encoder", "the teacher's speech encoder of a `pretrain` run (safetensors + config)",
      ethead::tools::ExportEncoderMain},
     {"infer", "audio files or folders -> FLAME sequences (.npz), meshes, previews",

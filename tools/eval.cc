@@ -1,6 +1,8 @@
 // ethead eval: the paper's metrics table for folders of predicted and
 // ground-truth FLAME sequences.
 #include <cstdio>
+#include <memory>
+#include <vector>
 
 #include "commands.h"
 #include "ethead/core/config.h"
@@ -11,6 +13,9 @@
 #include "ethead/flame/regions.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"
+#include "ethead/latent/consistency.h"
+#include "ethead/latent/latent_space.h"
+#include "ethead/mase/speech_encoder.h"
 #include "ethead/metrics/flame_skinner.h"
 #include "ethead/metrics/folder_eval.h"
 
@@ -18,6 +23,7 @@ namespace ethead::tools {
 
 int EvalMain(int argc, char** argv) {
   std::string flame_path, regions_path, gt, pred, output, markdown, device = "cpu";
+  std::string latent_run, encoder_dir, audio_dir;
   ArgParser args("ethead eval",
                  "ethead eval --flame model.npz --regions regions.npz --gt <folder> "
                  "--pred <folder> --output report.json [--markdown report.md] [options]",
@@ -37,10 +43,21 @@ int EvalMain(int argc, char** argv) {
   cfg.Flag("per-emotion", "per_emotion", true, "add one row per emotion (RAVDESS / MEAD names)");
   cfg.Flag("signed-fdd", "fdd_signed", true, "CodeTalker's signed FDD instead of |D_gt - D_pred|");
   args.AddString("device", &device, "auto, cpu or cuda[:N] for the skinning (default cpu)");
+  args.AddString("latent", &latent_run,
+                 "train-latent run or checkpoint: adds the speech-motion consistency, the mean "
+                 "cos(E_sp, E_fm) and cos(E_sp, E_hm) of the predicted and ground-truth motion "
+                 "over 32-frame windows (docs/latent.md)");
+  args.AddString("encoder", &encoder_dir,
+                 "with --latent: the MASE export it was trained against (default: the one its "
+                 "checkpoint names; a different encoder is refused)");
+  args.AddString("audio", &audio_dir,
+                 "with --latent: folder of <clip>.wav (default: beside the ground truth)");
   args.SetEpilog(
       "examples:\n"
       "  ethead eval --flame model.npz --regions regions.npz --gt data/test --pred out/test \\\n"
-      "      --output report.json --markdown report.md --per-emotion\n");
+      "      --output report.json --markdown report.md --per-emotion\n"
+      "  ethead eval --flame model.npz --regions regions.npz --gt data/test --pred out/test \\\n"
+      "      --output report.json --latent runs/latent\n");
   if (!args.Parse(argc, argv)) return 0;
   const auto config = cfg.Resolve();
   // Both reports checked before any work, so a bad --markdown cannot fail
@@ -51,6 +68,29 @@ int EvalMain(int argc, char** argv) {
     io::CheckOutputFile(markdown);
     io::CheckNoAlias(markdown, {flame_path, regions_path, gt, pred, output});
   }
+  ETHEAD_CHECK(!latent_run.empty() || (encoder_dir.empty() && audio_dir.empty()),
+               "--encoder and --audio need --latent");
+  // The latent space, its encoder and every clip's audio are checked before any work.
+  std::unique_ptr<latent::LatentSpace> space;
+  std::unique_ptr<mase::SpeechEncoder> encoder;
+  std::vector<latent::ConsistencyClip> consistency_clips;
+  if (!latent_run.empty()) {
+    space = std::make_unique<latent::LatentSpace>(latent::LatentSpace::Load(latent_run));
+    if (encoder_dir.empty()) {
+      const Json j = LoadJsonFile(space->source() + "/config.json");
+      encoder_dir = j["encoder"].value("dir", std::string());
+      ETHEAD_CHECK(!encoder_dir.empty(), "'", space->source(),
+                   "/config.json' names no encoder.dir: pass --encoder");
+    }
+    space->RequireEncoder(encoder_dir);
+    encoder = std::make_unique<mase::SpeechEncoder>(mase::SpeechEncoder::Load(encoder_dir));
+    for (const metrics::SequencePair& p : metrics::MatchSequenceFolders(gt, pred)) {
+      const std::string a = latent::FindClipAudio(p.gt_path, p.name, audio_dir);
+      ETHEAD_CHECK(!a.empty(), "--latent: no audio for clip '", p.name, "' (",
+                   audio_dir.empty() ? "beside " + p.gt_path : "in " + audio_dir, ")");
+      consistency_clips.push_back({p.name, p.gt_path, p.pred_path, a});
+    }
+  }
   const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
   const flame::FlameRegions regions = flame::FlameRegions::Load(regions_path, model.num_vertices());
   const metrics::Regions r{regions.Get("lips"), regions.Union({"eye_region", "forehead"})};
@@ -58,8 +98,14 @@ int EvalMain(int argc, char** argv) {
   options.emotion_of = data::EmotionOfClip;
   const metrics::MetricsReport report =
       metrics::EvaluateFolders(gt, pred, metrics::FlameSkinner(model), r, config, options);
-  io::WriteFileAtomic(output, report.ToJson().dump(2) + "\n");
-  const std::string table = report.ToMarkdown();
+  Json json = report.ToJson();
+  std::string table = report.ToMarkdown();
+  if (space) {
+    const Json c = latent::SpeechMotionConsistency(*space, *encoder, consistency_clips);
+    json["latent_consistency"] = c;
+    table += latent::ConsistencyMarkdown(c);
+  }
+  io::WriteFileAtomic(output, json.dump(2) + "\n");
   if (!markdown.empty()) io::WriteFileAtomic(markdown, table);
   std::printf("%s\nwrote %s%s%s\n", table.c_str(), output.c_str(), markdown.empty() ? "" : " and ",
               markdown.c_str());

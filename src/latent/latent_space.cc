@@ -109,7 +109,16 @@ LatentSpace::LatentSpace(const LatentConfig& config, std::string encoder_fingerp
   head_ = MotionEncoder(config_, LatentConfig::kHeadDim);
   face_->to(device_);
   head_->to(device_);
+  speech_mean_ = at::zeros({dim()}, at::TensorOptions().device(device_));
+  speech_std_ = at::ones({dim()}, at::TensorOptions().device(device_));
   Freeze();
+}
+
+void LatentSpace::SetSpeechStats(const at::Tensor& mean, const at::Tensor& std) {
+  ETHEAD_CHECK(mean.numel() == dim() && std.numel() == dim(), "latent: speech statistics of ",
+               mean.numel(), " and ", std.numel(), " channels for a space of ", dim());
+  speech_mean_.copy_(mean.reshape({dim()}));
+  speech_std_.copy_(std.reshape({dim()}));
 }
 
 void LatentSpace::Freeze() {
@@ -142,7 +151,9 @@ at::Tensor LatentSpace::Speech(const at::Tensor& mase_frames) const {
   ETHEAD_CHECK(mase_frames.dim() == 3 && mase_frames.size(2) == dim(),
                "latent space: speech features must be (B, T, ", dim(), "), got ",
                mase_frames.sizes());
-  return PoolSpeech(mase_frames.to(device_, at::kFloat));
+  const at::Tensor m = mase_frames.to(device_, at::kFloat).mean(1);
+  if (!config_.speech_standardise) return UnitNorm(m);
+  return UnitNorm((m - speech_mean_) / speech_std_);
 }
 
 at::Tensor LatentSpace::Face(const at::Tensor& face) const {
@@ -184,6 +195,8 @@ io::TensorMap LatentSpace::State() const {
     for (const auto& p : mod->named_parameters()) m[prefix + p.key()] = p.value().detach();
     for (const auto& b : mod->named_buffers()) m[prefix + b.key()] = b.value().detach();
   }
+  m["speech.mean"] = speech_mean_;
+  m["speech.std"] = speech_std_;
   return m;
 }
 
@@ -192,7 +205,7 @@ void LatentSpace::LoadState(const io::TensorMap& state, const std::string& sourc
   io::TensorMap own = State();
   for (const auto& [name, t] : state)
     ETHEAD_CHECK(own.count(name), source, ": unexpected tensor '", name,
-                 "' (a latent space holds face.* and head.*)");
+                 "' (a latent space holds face.*, head.* and speech.*)");
   for (auto& [name, t] : own) {
     auto it = state.find(name);
     ETHEAD_CHECK(it != state.end(), source, ": missing tensor '", name, "'");

@@ -1,7 +1,7 @@
 """Independent references for the latent space, written from the formulas:
 the motion encoder (standardise, linear, learned positions, timm's pre-LN ViT
 block, LayerNorm, mean over frames, linear, L2 normalisation), E_sp (the mean
-of the speech encoder's frames, normalised), the symmetric InfoNCE of Oord et
+of the speech encoder's frames, standardised, normalised), the symmetric InfoNCE of Oord et
 al. / CLIP (cross-entropy of a bᵀ / tau against the diagonal, both ways),
 top-k retrieval, the paper's L_emo = 2 − cos(sp, fm) − cos(sp, hm), and
 SHA-256 (hashlib).
@@ -72,7 +72,7 @@ def top_k(q, keys, k):
 
 fm = encoder(sub("face."), T("face_x"))
 hm = encoder(sub("head."), T("head_x"))
-sp = T("speech").mean(1)
+sp = (T("speech").mean(1) - T("speech.mean")) / T("speech.std")
 sp = sp / sp.norm(dim=-1, keepdim=True)
 out["fm"], out["hm"], out["sp"] = fm, hm, sp
 out["emo"] = (2 - (sp * fm).sum(-1) - (sp * hm).sum(-1)).mean()

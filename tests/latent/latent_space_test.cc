@@ -52,6 +52,7 @@ LatentSpace RandomSpace(const LatentConfig& c) {
   LatentSpace s(c, "sha256:test;width:16");
   s.face_encoder()->SetStats(at::randn({c.face_dim()}) * 0.1, at::rand({c.face_dim()}) + 0.5);
   s.head_encoder()->SetStats(at::randn({6}) * 0.1, at::rand({6}) + 0.5);
+  s.SetSpeechStats(at::randn({16}) * 0.2, at::rand({16}) + 0.5);
   return s;
 }
 

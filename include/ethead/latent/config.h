@@ -35,6 +35,10 @@ struct LatentConfig {
   // one of its encoder (an unused, constant channel must not magnify small
   // errors of a generator's prediction).
   double std_floor = 0.01;
+  // E_sp standardises the window's mean speech feature per channel with the
+  // training frames' mean and std (frozen statistics, no trainable part)
+  // before the L2 normalisation. false: the plain normalised mean.
+  bool speech_standardise = true;
 
   int64_t face_dim() const { return 50 + jaw_dims; }
   static constexpr int64_t kHeadDim = 6;
@@ -50,6 +54,7 @@ struct LatentConfig {
     v("temperature", temperature);
     v("speech_dim", speech_dim);
     v("std_floor", std_floor);
+    v("speech_standardise", speech_standardise);
   }
   // Ranges; errors name the key.
   void Validate() const;

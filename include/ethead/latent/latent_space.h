@@ -1,7 +1,9 @@
 // The joint speech–motion latent space (paper, "Dual-Role Expressiveness
 // Enhancement", output supervision; docs/latent.md):
-//   E_sp(a) = normalise(mean over the window's frames of the frozen MASE
-//             speech encoder's per-frame features)          (B, T, D) -> (B, D)
+//   E_sp(a) = normalise((mean over the window's frames of the frozen MASE
+//             speech encoder's per-frame features − μ) / σ)  (B, T, D) -> (B, D)
+//             (μ, σ: per-channel statistics of the training frames, frozen;
+//             identity when config.speech_standardise is false)
 //   E_fm(e) = the face motion encoder                      (B, T, 50 + J) -> (B, D)
 //   E_hm(p) = the head motion encoder                      (B, T, 6) -> (B, D)
 // all three unit-norm in the speech encoder's D dimensions, and
@@ -91,7 +93,8 @@ class LatentSpace {
   // "encoder"). Errors name the file and the key or tensor.
   static LatentSpace Load(const std::string& path, c10::Device device = c10::kCPU);
 
-  // mase_frames (B, T, D) -> (B, D) unit-norm (PoolSpeech).
+  // mase_frames (B, T, D) -> (B, D) unit-norm: the frames' mean,
+  // standardised with the speech statistics, normalised.
   at::Tensor Speech(const at::Tensor& mase_frames) const;
   // face (B, T, 50 + jaw_dims), physical units (expression coefficients, jaw
   // radians), 1 <= T <= window -> (B, D) unit-norm.
@@ -117,7 +120,12 @@ class LatentSpace {
   // The checkpoint folder it was loaded from ("" when built in memory).
   const std::string& source() const { return source_; }
 
-  // Parameters and buffers by name: face.*, head.* (the encoders' names).
+  // Sets the speech statistics μ, σ (D,), σ already floored (the trainer;
+  // ignored by Speech when config.speech_standardise is false).
+  void SetSpeechStats(const at::Tensor& mean, const at::Tensor& std);
+
+  // Parameters and buffers by name: face.*, head.* (the encoders' names),
+  // speech.mean, speech.std.
   io::TensorMap State() const;
   void LoadState(const io::TensorMap& state, const std::string& source);
 
@@ -134,6 +142,7 @@ class LatentSpace {
   c10::Device device_;
   std::string source_;
   MotionEncoder face_{nullptr}, head_{nullptr};
+  at::Tensor speech_mean_, speech_std_;  // (D,) on the device
 };
 
 }  // namespace ethead::latent
