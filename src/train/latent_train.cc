@@ -39,13 +39,14 @@ OptimizerConfig LatentLoopConfig::DefaultOptimizer() {
 
 void LatentLoopConfig::Validate() const {
   ETHEAD_CHECK(steps >= 1, "steps: must be >= 1, got ", steps);
-  ETHEAD_CHECK(batch >= 2, "batch: must be >= 2 (the other windows are the negatives), got ",
-               batch);
+  ETHEAD_CHECK(batch >= 2 && batch <= kMaxBatch, "batch: must be in [2, ", kMaxBatch,
+               "] (the other windows are the negatives), got ", batch);
   ETHEAD_CHECK(log_every >= 1, "log_every: must be >= 1, got ", log_every);
   ETHEAD_CHECK(checkpoint_every >= 1, "checkpoint_every: must be >= 1, got ", checkpoint_every);
   ETHEAD_CHECK(keep_checkpoints >= 1, "keep_checkpoints: must be >= 1, got ", keep_checkpoints);
   ETHEAD_CHECK(val_every >= 1, "val_every: must be >= 1, got ", val_every);
-  ETHEAD_CHECK(val_candidates >= 2, "val_candidates: must be >= 2, got ", val_candidates);
+  ETHEAD_CHECK(val_candidates >= 2 && val_candidates <= kMaxBatch,
+               "val_candidates: must be in [2, ", kMaxBatch, "], got ", val_candidates);
   ParseDevice(device);
 }
 
