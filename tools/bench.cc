@@ -74,7 +74,7 @@ int BenchMain(int argc, char** argv) {
   // Speech features (backbones need their weights; parameter-free sources run anywhere).
   {
     const model::SpeechFeaturizer feat(cfg.features, device);
-    if (!model) cfg.SetFeatureDims(feat.content_dim(), feat.emotion_dim());
+    if (!model) cfg.SetFeatureDims(feat.content_dim(), feat.emotion_dim(), feat.enhancement_dim());
     std::vector<float> audio(static_cast<size_t>(seconds * 16000));
     auto gen = at::detail::createCPUGenerator(1);
     at::Tensor a = at::randn({static_cast<int64_t>(audio.size())}, gen) * 0.1;
@@ -83,6 +83,7 @@ int BenchMain(int argc, char** argv) {
         TimeSeconds(dev, [&] { feat.Compute(audio.data(), static_cast<int64_t>(audio.size())); });
     out["features"] = {{"content", cfg.features.content},
                        {"emotion", cfg.features.emotion},
+                       {"enhancement", cfg.features.enhancement},
                        {"seconds_per_audio_second", t / seconds}};
   }
   if (!model) {
@@ -104,6 +105,9 @@ int BenchMain(int argc, char** argv) {
     diffusion::SpeechFeatures sp;
     sp.content = at::randn({b, frames, cfg.face.content_dim}, at::TensorOptions().device(dev));
     sp.emotion = at::randn({b, frames, cfg.face.emotion_dim}, at::TensorOptions().device(dev));
+    if (cfg.face.enhancement_dim > 0)
+      sp.enhancement =
+          at::randn({b, frames, cfg.face.enhancement_dim}, at::TensorOptions().device(dev));
     sp.shape = at::zeros({b, flame::kNumShape}, at::TensorOptions().device(dev));
     return sp;
   };

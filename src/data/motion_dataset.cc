@@ -145,11 +145,26 @@ std::vector<MotionClip> LoadClips(const std::string& root,
         const io::TensorMap m = io::ReadNpz(path);
         c.content = io::NpzGet(m, "content", path).to(at::kFloat);
         c.emotion_features = io::NpzGet(m, "emotion", path).to(at::kFloat);
+        if (featurizer.enhancement_dim() > 0)
+          c.enhancement = io::NpzGet(m, "enhancement", path).to(at::kFloat);
+        if (featurizer.mase_dim() > 0) c.mase = io::NpzGet(m, "mase", path).to(at::kFloat);
       } else {
         model::SpeechFeatureFrames sf = featurizer.Compute(signal.data(), n);
         c.content = std::move(sf.content);
         c.emotion_features = std::move(sf.emotion);
+        c.enhancement = std::move(sf.enhancement);
+        c.mase = std::move(sf.mase);
       }
+      if (featurizer.enhancement_dim() > 0)
+        ETHEAD_CHECK(c.enhancement.dim() == 2 && c.enhancement.size(0) == frames &&
+                         c.enhancement.size(1) == featurizer.enhancement_dim(),
+                     "enhancement features of shape ", c.enhancement.sizes(), ", expected (",
+                     frames, ", ", featurizer.enhancement_dim(), ")");
+      if (featurizer.mase_dim() > 0)
+        ETHEAD_CHECK(c.mase.dim() == 2 && c.mase.size(0) == frames &&
+                         c.mase.size(1) == featurizer.mase_dim(),
+                     "MASE features of shape ", c.mase.sizes(), ", expected (", frames, ", ",
+                     featurizer.mase_dim(), ")");
       ETHEAD_CHECK(c.content.dim() == 2 && c.content.size(0) == frames &&
                        c.content.size(1) == featurizer.content_dim(),
                    "content features of shape ", c.content.sizes(), ", expected (", frames, ", ",
@@ -180,7 +195,10 @@ int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
           featurizer.Compute(signal.data(), static_cast<int64_t>(signal.size()));
       const fs::path out = dir.Path(f.name + ".npz");
       fs::create_directories(out.parent_path());
-      io::WriteNpz(out.string(), {{"content", sf.content}, {"emotion", sf.emotion}});
+      io::TensorMap arrays{{"content", sf.content}, {"emotion", sf.emotion}};
+      if (sf.enhancement.defined()) arrays["enhancement"] = sf.enhancement;
+      if (sf.mase.defined()) arrays["mase"] = sf.mase;
+      io::WriteNpz(out.string(), arrays);
     });
     progress.Advance();
   }
@@ -194,8 +212,9 @@ int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
 
 model::MotionStats ComputeMotionStats(const std::vector<MotionClip>& clips, int64_t jaw_dims) {
   ETHEAD_CHECK(!clips.empty(), "motion statistics: no clips");
-  std::vector<at::Tensor> face, head, content, emotion;
+  std::vector<at::Tensor> face, head, content, emotion, enhancement;
   for (const auto& c : clips) {
+    if (c.enhancement.defined()) enhancement.push_back(c.enhancement.to(at::kDouble));
     face.push_back(FaceMotion(c, jaw_dims).to(at::kDouble));
     head.push_back(HeadMotion(c).to(at::kDouble));
     content.push_back(c.content.to(at::kDouble));
@@ -211,6 +230,11 @@ model::MotionStats ComputeMotionStats(const std::vector<MotionClip>& clips, int6
   moments(head, &s.head_mean, &s.head_std);
   moments(content, &s.content_mean, &s.content_std);
   moments(emotion, &s.emotion_mean, &s.emotion_std);
+  if (!enhancement.empty()) {
+    ETHEAD_CHECK(enhancement.size() == clips.size(),
+                 "motion statistics: some clips lack the enhancement features");
+    moments(enhancement, &s.enhancement_mean, &s.enhancement_std);
+  }
   return s;
 }
 
@@ -218,6 +242,11 @@ void NormaliseFeatures(const model::MotionStats& stats, std::vector<MotionClip>&
   for (auto& c : clips) {
     c.content = stats.NormaliseContent(c.content);
     c.emotion_features = stats.NormaliseEmotion(c.emotion_features);
+    if (c.enhancement.defined()) {
+      ETHEAD_CHECK(stats.enhancement_mean.defined(), "clip '", c.name,
+                   "': enhancement features, but the statistics have none");
+      c.enhancement = stats.NormaliseEnhancement(c.enhancement);
+    }
   }
 }
 
@@ -259,8 +288,8 @@ int64_t WindowSampler::epoch() const { return drawn_ / static_cast<int64_t>(clip
 WindowBatch WindowSampler::Next(int64_t batch) {
   const int64_t n = static_cast<int64_t>(clips_.size());
   const int64_t tw = window_, tp = prefix_, l = tp + tw;
-  std::vector<at::Tensor> face, head, content, emotion, shape, first, padding, exp, jaw, neck,
-      audio, fnoise, hnoise, timesteps;
+  std::vector<at::Tensor> face, head, content, emotion, enhancement, mase, shape, first, padding,
+      exp, jaw, neck, audio, fnoise, hnoise, timesteps;
   WindowBatch b;
   for (int64_t k = 0; k < batch; ++k) {
     const int64_t g = drawn_ + rank_ + k * world_;  // global draw index
@@ -298,6 +327,10 @@ WindowBatch WindowSampler::Next(int64_t batch) {
     head.push_back(hm);
     content.push_back(cf);
     emotion.push_back(ef);
+    // Enhancement and MASE frames: the emotion's convention (a first window's
+    // prefix repeats frame 0, which the clamped indices give).
+    if (c.enhancement.defined()) enhancement.push_back(c.enhancement.index_select(0, index));
+    if (c.mase.defined()) mase.push_back(c.mase.index_select(0, index));
     shape.push_back(c.shape);
     first.push_back(at::scalar_tensor(is_first, at::kBool));
     padding.push_back(at::tensor(std::vector<uint8_t>(pad), at::kByte).to(at::kBool));
@@ -325,6 +358,8 @@ WindowBatch WindowSampler::Next(int64_t batch) {
   b.head = at::stack(head);
   b.content = at::stack(content);
   b.emotion = at::stack(emotion);
+  if (!enhancement.empty()) b.enhancement = at::stack(enhancement);
+  if (!mase.empty()) b.mase = at::stack(mase);
   b.shape = at::stack(shape);
   b.first = at::stack(first);
   b.padding = at::stack(padding);

@@ -2,6 +2,7 @@
 
 #include <ATen/ATen.h>
 
+#include <algorithm>
 #include <tuple>
 
 #include "ethead/core/error.h"
@@ -12,7 +13,6 @@ void DenoiserConfig::Validate() const {
   for (auto [name, v] :
        std::vector<std::pair<const char*, int64_t>>{{"motion_dim", motion_dim},
                                                     {"content_dim", content_dim},
-                                                    {"emotion_dim", emotion_dim},
                                                     {"shape_dim", shape_dim},
                                                     {"width", width},
                                                     {"layers", layers},
@@ -22,8 +22,10 @@ void DenoiserConfig::Validate() const {
                                                     {"num_timesteps", num_timesteps}})
     ETHEAD_CHECK(v > 0, "config key '", name, "' must be positive, got ", v);
   ETHEAD_CHECK(prefix >= 0, "config key 'prefix' must be >= 0, got ", prefix);
-  ETHEAD_CHECK(cond_motion_dim >= 0 && enhancement_dim >= 0,
-               "config keys 'cond_motion_dim' and 'enhancement_dim' must be >= 0");
+  ETHEAD_CHECK(cond_motion_dim >= 0 && enhancement_dim >= 0 && emotion_dim >= 0,
+               "config keys 'cond_motion_dim', 'emotion_dim' and 'enhancement_dim' must be >= 0");
+  ETHEAD_CHECK(enhancement_dim == 0 || emotion_dim > 0, "config key 'enhancement_dim' (",
+               enhancement_dim, ") needs emotion features to modulate ('emotion_dim' is 0)");
   ETHEAD_CHECK(width % heads == 0 && width % 2 == 0, "config key 'width' (", width,
                ") must be even and a multiple of 'heads' (", heads, ")");
   ETHEAD_CHECK(dropout >= 0 && dropout < 1, "config key 'dropout' must be in [0, 1), got ",
@@ -54,8 +56,8 @@ void DenoiserImpl::reset() {
   decoder = register_module(
       "decoder", nn::TransformerDecoder(
                      nn::TransformerDecoderOptions(layer, config.layers).aligned_memory(true)));
-  emotion_norm = register_module("emotion_norm",
-                                 nn::AdaLayerNorm(nn::AdaLayerNormOptions(e, config.emotion_dim)));
+  emotion_norm = register_module("emotion_norm", nn::AdaLayerNorm(nn::AdaLayerNormOptions(
+                                                     e, std::max<int64_t>(config.emotion_dim, 1))));
   if (config.enhancement_dim > 0)
     enhancement_norm = register_module(
         "enhancement_norm",
@@ -107,6 +109,9 @@ DenoiserCondition DenoiserImpl::Condition(const DenoiserInputs& in) {
   // reads speech frame i alone (MultiheadAttention::ForwardAligned).
   c.cross = decoder->Cross(content_proj(in.content));
   at::Tensor emotion = in.emotion;
+  // No emotion source: the AdaLN sees a constant zero condition, i.e. a
+  // LayerNorm with the learned affine 1 + b_γ, b_β of its projection's bias.
+  if (config.emotion_dim == 0) emotion = at::zeros({b, l, 1}, in.content.options());
   if (config.enhancement_dim > 0) {
     CheckFrames(in.enhancement, "enhancement", b, l, config.enhancement_dim);
     emotion = enhancement_norm(emotion, in.enhancement);

@@ -13,6 +13,10 @@ void MotionStats::Save(io::TensorMap& out) const {
   out["stats.content_std"] = content_std.cpu();
   out["stats.emotion_mean"] = emotion_mean.cpu();
   out["stats.emotion_std"] = emotion_std.cpu();
+  if (enhancement_mean.defined()) {
+    out["stats.enhancement_mean"] = enhancement_mean.cpu();
+    out["stats.enhancement_std"] = enhancement_std.cpu();
+  }
 }
 
 MotionStats MotionStats::Load(const io::TensorMap& in, const std::string& origin) {
@@ -25,6 +29,10 @@ MotionStats MotionStats::Load(const io::TensorMap& in, const std::string& origin
   s.content_std = io::NpzGet(in, "stats.content_std", origin);
   s.emotion_mean = io::NpzGet(in, "stats.emotion_mean", origin);
   s.emotion_std = io::NpzGet(in, "stats.emotion_std", origin);
+  if (in.count("stats.enhancement_mean")) {
+    s.enhancement_mean = io::NpzGet(in, "stats.enhancement_mean", origin);
+    s.enhancement_std = io::NpzGet(in, "stats.enhancement_std", origin);
+  }
   return s;
 }
 
@@ -33,6 +41,9 @@ at::Tensor MotionStats::NormaliseContent(const at::Tensor& x) const {
 }
 at::Tensor MotionStats::NormaliseEmotion(const at::Tensor& x) const {
   return (x - emotion_mean) / emotion_std;
+}
+at::Tensor MotionStats::NormaliseEnhancement(const at::Tensor& x) const {
+  return (x - enhancement_mean) / enhancement_std;
 }
 at::Tensor MotionStats::NormaliseFace(const at::Tensor& x) const {
   return (x - face_mean) / face_std;
@@ -47,8 +58,13 @@ at::Tensor MotionStats::DenormaliseHead(const at::Tensor& x) const {
   return x * head_std + head_mean;
 }
 MotionStats MotionStats::To(const c10::Device& d) const {
-  return {face_mean.to(d),    face_std.to(d),    head_mean.to(d),    head_std.to(d),
-          content_mean.to(d), content_std.to(d), emotion_mean.to(d), emotion_std.to(d)};
+  MotionStats s{face_mean.to(d),    face_std.to(d),    head_mean.to(d),    head_std.to(d),
+                content_mean.to(d), content_std.to(d), emotion_mean.to(d), emotion_std.to(d)};
+  if (enhancement_mean.defined()) {
+    s.enhancement_mean = enhancement_mean.to(d);
+    s.enhancement_std = enhancement_std.to(d);
+  }
+  return s;
 }
 
 }  // namespace ethead::model

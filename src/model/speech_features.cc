@@ -11,6 +11,8 @@
 #include "ethead/backbones/align.h"
 #include "ethead/backbones/embed.h"
 #include "ethead/core/error.h"
+#include "ethead/latent/latent_space.h"
+#include "ethead/mase/speech_encoder.h"
 
 namespace ethead::model {
 namespace {
@@ -41,8 +43,17 @@ std::vector<float> LoadUtterance(const std::string& path) {
 void SpeechFeatureConfig::Validate() const {
   ETHEAD_CHECK(content == "wavlm" || content == "mel",
                "content: expected \"wavlm\" or \"mel\", got \"", content, "\"");
-  ETHEAD_CHECK(emotion == "emotion2vec" || emotion == "prosody",
-               "emotion: expected \"emotion2vec\" or \"prosody\", got \"", emotion, "\"");
+  ETHEAD_CHECK(
+      emotion == "emotion2vec" || emotion == "prosody" || emotion == "mase" || emotion == "none",
+      "emotion: expected \"emotion2vec\", \"prosody\", \"mase\" or \"none\", got \"", emotion,
+      "\"");
+  ETHEAD_CHECK(enhancement == "none" || enhancement == "mase" || enhancement == "f0",
+               "enhancement: expected \"none\", \"mase\" or \"f0\", got \"", enhancement, "\"");
+  ETHEAD_CHECK(enhancement == "none" || emotion != "none", "enhancement: \"", enhancement,
+               "\" modulates the emotion features, but emotion is \"none\"");
+  ETHEAD_CHECK((emotion != "mase" && enhancement != "mase") || uses_mase(),
+               "mase_encoder: emotion or enhancement \"mase\" needs a MASE export folder "
+               "(ethead export-encoder)");
   ETHEAD_CHECK(content != "wavlm" || !wavlm_weights.empty(),
                "wavlm_weights: content \"wavlm\" needs the converted WavLM weights "
                "(tools/convert_weights.py), or content \"mel\"");
@@ -73,7 +84,8 @@ struct SpeechFeaturizer::Impl {
   int64_t stack = 0;  // config.mel_stack()
   std::optional<audio::FeatureExtractor> front_end;
   std::unique_ptr<backbones::Embedder> wavlm, e2v;
-  int64_t content_dim = 0, emotion_dim = 0;
+  std::shared_ptr<const mase::SpeechEncoder> mase;
+  int64_t content_dim = 0, emotion_dim = 0, enhancement_dim = 0;
   mutable std::mutex backbone_mu;
 
   at::Tensor MelContent(const audio::Features& f, int64_t frames) const {
@@ -153,6 +165,45 @@ struct SpeechFeaturizer::Impl {
     return out;
   }
 
+  // The normalised F0 of each motion frame: log2 F0 of its voiced front-end
+  // frames averaged, standardised over the utterance's voiced frames; 0 where
+  // a frame has no voiced front-end frame (or the utterance none). (T, 1)
+  at::Tensor NormalisedF0(const audio::Features& f, int64_t frames) const {
+    const int64_t rows = f.mel.rows;
+    std::vector<double> lf(frames, 0.0);
+    std::vector<bool> voiced(frames, false);
+    double n = 0, s = 0, ss = 0;
+    for (int64_t t = 0; t < frames; ++t) {
+      double sum = 0, cnt = 0;
+      for (int64_t k = 0; k < stack; ++k) {
+        const int64_t r = MelRow(t, k, config.fps, f.frame_rate, rows);
+        if (f.f0[r] > 0) sum += std::log2(f.f0[r] / 100.0), cnt += 1;
+      }
+      if (cnt > 0) {
+        lf[t] = sum / cnt;
+        voiced[t] = true;
+        n += 1, s += lf[t], ss += lf[t] * lf[t];
+      }
+    }
+    const double mean = n > 0 ? s / n : 0.0;
+    const double sd = n > 0 ? std::sqrt(std::max(ss / n - mean * mean, 0.0)) : 0.0;
+    at::Tensor out = at::zeros({frames, kF0EnhancementDim}, at::kFloat);
+    float* o = out.data_ptr<float>();
+    for (int64_t t = 0; t < frames; ++t)
+      if (voiced[t]) o[t] = static_cast<float>((lf[t] - mean) / std::max(sd, 1e-3));
+    return out;
+  }
+
+  at::Tensor Mase(const float* signal, int64_t n, int64_t frames) const {
+    std::lock_guard<std::mutex> lock(backbone_mu);
+    at::Tensor m = mase->Encode(std::vector<float>(signal, signal + n));
+    ETHEAD_CHECK(m.dim() == 2 && m.size(0) == frames, "speech features: the MASE encoder gave ",
+                 m.sizes(), " for ", frames, " frames");
+    // A normal tensor (Encode runs under InferenceMode): the trainer's
+    // autograd may save it.
+    return m.to(at::kFloat).clone();
+  }
+
   at::Tensor Backbone(const backbones::Embedder& e, const float* signal, int64_t n) const {
     std::lock_guard<std::mutex> lock(backbone_mu);
     io::TensorMap m = e.Embed(signal, n);
@@ -160,13 +211,31 @@ struct SpeechFeaturizer::Impl {
   }
 };
 
-SpeechFeaturizer::SpeechFeaturizer(const SpeechFeatureConfig& config, const std::string& device)
+SpeechFeaturizer::SpeechFeaturizer(const SpeechFeatureConfig& config, const std::string& device,
+                                   std::shared_ptr<const mase::SpeechEncoder> encoder)
     : impl_(std::make_unique<Impl>()) {
   config.Validate();
   impl_->config = config;
   impl_->stack = config.mel_stack();
-  if (config.content == "mel" || config.emotion == "prosody")
+  if (config.content == "mel" || config.emotion == "prosody" || config.enhancement == "f0")
     impl_->front_end.emplace(config.front_end);
+  SpeechFeatureConfig& c = impl_->config;
+  if (encoder) {
+    impl_->mase = std::move(encoder);
+    c.mase_model = impl_->mase->config();
+  } else if (!config.mase_encoder.empty()) {
+    const std::string fp = latent::EncoderFingerprint(config.mase_encoder);
+    ETHEAD_CHECK(config.mase_fingerprint.empty() || config.mase_fingerprint == fp,
+                 "mase_encoder: '", config.mase_encoder, "/model.safetensors' is ", fp,
+                 ", the run was made with the encoder ", config.mase_fingerprint);
+    impl_->mase = std::make_shared<const mase::SpeechEncoder>(
+        mase::SpeechEncoder::Load(config.mase_encoder, c10::Device(c10::kCPU)));
+    c.mase_fingerprint = fp;
+    c.mase_model = impl_->mase->config();
+  } else {
+    ETHEAD_CHECK(!config.mase_model.has_value(), "mase_model: set, but no mase_encoder folder ",
+                 "and no checkpoint encoder to load it from");
+  }
   auto load = [&](const std::string& model, const std::string& weights, const std::string& layer) {
     backbones::EmbedOptions o;
     o.model = model;
@@ -186,14 +255,28 @@ SpeechFeaturizer::SpeechFeaturizer(const SpeechFeatureConfig& config, const std:
   const auto n = static_cast<int64_t>(probe.size());
   impl_->content_dim = impl_->wavlm ? impl_->Backbone(*impl_->wavlm, probe.data(), n).size(-1)
                                     : MelContentDim(config);
-  impl_->emotion_dim =
-      impl_->e2v ? impl_->Backbone(*impl_->e2v, probe.data(), n).size(-1) : kProsodyDim;
+  const int64_t mase_dim = impl_->mase ? impl_->mase->dim() : 0;
+  if (config.emotion == "mase")
+    impl_->emotion_dim = mase_dim;
+  else if (config.emotion == "none")
+    impl_->emotion_dim = 0;
+  else
+    impl_->emotion_dim =
+        impl_->e2v ? impl_->Backbone(*impl_->e2v, probe.data(), n).size(-1) : kProsodyDim;
+  impl_->enhancement_dim = config.enhancement == "mase" ? mase_dim
+                           : config.enhancement == "f0" ? kF0EnhancementDim
+                                                        : 0;
 }
 
 SpeechFeaturizer::~SpeechFeaturizer() = default;
 
 int64_t SpeechFeaturizer::content_dim() const { return impl_->content_dim; }
 int64_t SpeechFeaturizer::emotion_dim() const { return impl_->emotion_dim; }
+int64_t SpeechFeaturizer::enhancement_dim() const { return impl_->enhancement_dim; }
+int64_t SpeechFeaturizer::mase_dim() const { return impl_->mase ? impl_->mase->dim() : 0; }
+std::shared_ptr<const mase::SpeechEncoder> SpeechFeaturizer::mase_encoder() const {
+  return impl_->mase;
+}
 const SpeechFeatureConfig& SpeechFeaturizer::config() const { return impl_->config; }
 backbones::Embedder* SpeechFeaturizer::content_backbone() const { return impl_->wavlm.get(); }
 backbones::Embedder* SpeechFeaturizer::emotion_backbone() const { return impl_->e2v.get(); }
@@ -207,9 +290,18 @@ SpeechFeatureFrames SpeechFeaturizer::Compute(const float* signal, int64_t n) co
   SpeechFeatureFrames out;
   out.content =
       impl_->wavlm ? impl_->Backbone(*impl_->wavlm, signal, n) : impl_->MelContent(*f, frames);
-  out.emotion = impl_->e2v ? impl_->Backbone(*impl_->e2v, signal, n) : impl_->Prosody(*f, frames);
+  const std::string& emo = impl_->config.emotion;
+  if (impl_->mase) out.mase = impl_->Mase(signal, n, frames);
+  if (emo == "mase")
+    out.emotion = out.mase;
+  else if (emo == "none")
+    out.emotion = at::zeros({frames, 0}, at::kFloat);
+  else
+    out.emotion = impl_->e2v ? impl_->Backbone(*impl_->e2v, signal, n) : impl_->Prosody(*f, frames);
   if (out.content.dim() == 3) out.content = out.content.squeeze(0);
   if (out.emotion.dim() == 3) out.emotion = out.emotion.squeeze(0);
+  if (impl_->config.enhancement == "mase") out.enhancement = out.mase;
+  if (impl_->config.enhancement == "f0") out.enhancement = impl_->NormalisedF0(*f, frames);
   ETHEAD_CHECK(out.content.size(0) == frames && out.emotion.size(0) == frames,
                "speech features: expected ", frames, " frames, got ", out.content.size(0), " and ",
                out.emotion.size(0));

@@ -8,6 +8,7 @@
 #include "ethead/flame/rotations.h"
 #include "ethead/flame/synthetic.h"
 #include "ethead/io/checkpoint.h"
+#include "ethead/mase/speech_encoder.h"
 
 namespace ethead::model {
 
@@ -67,9 +68,11 @@ void TalkingHeadConfig::Validate() const {
   HeadDenoiser().Validate();
 }
 
-void TalkingHeadConfig::SetFeatureDims(int64_t content_dim, int64_t emotion_dim) {
+void TalkingHeadConfig::SetFeatureDims(int64_t content_dim, int64_t emotion_dim,
+                                       int64_t enhancement_dim) {
   face.content_dim = head.content_dim = content_dim;
   face.emotion_dim = head.emotion_dim = emotion_dim;
+  face.enhancement_dim = head.enhancement_dim = enhancement_dim;
 }
 
 TalkingHeadModel::TalkingHeadModel(TalkingHeadConfig config, MotionStats stats)
@@ -87,6 +90,8 @@ io::TensorMap TalkingHeadModel::Tensors() const {
   for (const auto& p : generator_->named_parameters()) m[p.key()] = p.value().detach().cpu();
   for (const auto& b : generator_->named_buffers()) m[b.key()] = b.value().detach().cpu();
   stats_.Save(m);
+  if (mase_)
+    for (const auto& [name, t] : mase_->State()) m[kMaseEncoderPrefix + name] = t.detach().cpu();
   return m;
 }
 
@@ -123,8 +128,22 @@ TalkingHeadModel TalkingHeadModel::Load(const std::string& dir, const c10::Devic
   });
   TalkingHeadModel model(config, MotionStats::Load(ckpt.model, dir + "/model.safetensors"));
   model.LoadTensors(ckpt.model, dir + "/model.safetensors");
-  for (const auto& [name, t] : ckpt.model)
+  io::TensorMap mase_state;
+  const std::string prefix = kMaseEncoderPrefix;
+  for (const auto& [name, t] : ckpt.model) {
     if (name.rfind("backbones.", 0) == 0) model.backbone_tensors_[name] = t;
+    if (name.rfind(prefix, 0) == 0) mase_state[name.substr(prefix.size())] = t;
+  }
+  if (config.features.uses_mase()) {
+    ETHEAD_CHECK(config.features.mase_model.has_value() && !mase_state.empty(), "checkpoint '", dir,
+                 "': the model reads MASE features (features.mase_encoder '",
+                 config.features.mase_encoder,
+                 "') but the checkpoint holds no encoder (features.mase_model and the ", prefix,
+                 "* tensors of model.safetensors)");
+    auto enc = std::make_shared<mase::SpeechEncoder>(*config.features.mase_model);
+    enc->LoadState(mase_state, dir + "/model.safetensors");
+    model.mase_ = std::move(enc);
+  }
   model.origin_ = dir;
   model.To(device);
   model.generator()->eval();
@@ -145,7 +164,8 @@ FlameMotion TalkingHeadModel::ToFlame(const at::Tensor& face, const at::Tensor& 
 
 std::unique_ptr<SpeechFeaturizer> TalkingHeadModel::MakeFeaturizer(
     const std::string& device) const {
-  auto featurizer = std::make_unique<SpeechFeaturizer>(config_.features, device);
+  // A checkpoint's own MASE encoder, else the export folder of the config.
+  auto featurizer = std::make_unique<SpeechFeaturizer>(config_.features, device, mase_);
   const std::string origin = origin_.empty() ? "model" : "checkpoint '" + origin_ + "'";
   // A fine-tuned run's backbones replace the published weights.
   auto has = [&](const char* prefix) {
@@ -158,10 +178,13 @@ std::unique_ptr<SpeechFeaturizer> TalkingHeadModel::MakeFeaturizer(
   if (auto* e = featurizer->emotion_backbone(); e && has(kEmotionBackbonePrefix))
     e->LoadState(backbone_tensors_, kEmotionBackbonePrefix, weights);
   ETHEAD_CHECK(featurizer->content_dim() == config_.face.content_dim &&
-                   featurizer->emotion_dim() == config_.face.emotion_dim,
+                   featurizer->emotion_dim() == config_.face.emotion_dim &&
+                   featurizer->enhancement_dim() == config_.face.enhancement_dim,
                origin, ": its features are ", config_.face.content_dim, " + ",
-               config_.face.emotion_dim, " wide, the configured sources give ",
-               featurizer->content_dim(), " + ", featurizer->emotion_dim());
+               config_.face.emotion_dim, " + ", config_.face.enhancement_dim,
+               " wide (content + emotion + enhancement), the configured sources give ",
+               featurizer->content_dim(), " + ", featurizer->emotion_dim(), " + ",
+               featurizer->enhancement_dim());
   return featurizer;
 }
 
@@ -177,17 +200,27 @@ std::vector<flame::FlameSequence> TalkingHeadModel::SampleSequences(
     const int64_t t = x.size(0);
     return t == n ? x : at::cat({x, x.narrow(0, t - 1, 1).expand({n - t, x.size(1)})}, 0);
   };
-  std::vector<at::Tensor> content, emotion, shape;
+  std::vector<at::Tensor> content, emotion, enhancement, shape;
   std::vector<int64_t> lengths;
+  const bool enhanced = config_.face.enhancement_dim > 0;
   for (const auto& u : batch) {
     content.push_back(pad(u.content));
     emotion.push_back(pad(u.emotion));
+    if (enhanced) {
+      ETHEAD_CHECK(u.enhancement.defined() && u.enhancement.dim() == 2 &&
+                       u.enhancement.size(0) == u.content.size(0) &&
+                       u.enhancement.size(1) == config_.face.enhancement_dim,
+                   "SampleSequences: the model needs enhancement features (T, ",
+                   config_.face.enhancement_dim, ")");
+      enhancement.push_back(pad(u.enhancement));
+    }
     shape.push_back(u.shape);
     lengths.push_back(u.content.size(0));
   }
   diffusion::SpeechFeatures sp;
   sp.content = at::stack(content).to(device);
   sp.emotion = at::stack(emotion).to(device);
+  if (enhanced) sp.enhancement = at::stack(enhancement).to(device);
   sp.shape = at::stack(shape).to(device);
   sp.lengths = at::tensor(lengths, at::kLong);
   const diffusion::GeneratedMotion out = generator_->Sample(sp, sampler, options);

@@ -113,6 +113,8 @@ std::vector<InferenceResult> TalkingHead::GenerateBatch(const std::vector<Uttera
       const model::SpeechFeatureFrames f = impl_->featurizer->Compute(u.samples.data(), n);
       inputs[i].content = stats.NormaliseContent(f.content);
       inputs[i].emotion = stats.NormaliseEmotion(f.emotion);
+      if (f.enhancement.defined())
+        inputs[i].enhancement = stats.NormaliseEnhancement(f.enhancement);
       inputs[i].shape =
           u.shape.defined() ? u.shape.to(at::kFloat).reshape({-1}) : at::zeros({flame::kNumShape});
     });

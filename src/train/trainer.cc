@@ -5,6 +5,7 @@
 #include <c10/core/InferenceMode.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +21,8 @@
 #include "ethead/flame/rotations.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/file_util.h"
+#include "ethead/latent/latent_space.h"
+#include "ethead/mase/speech_encoder.h"
 #include "ethead/metrics/flame_skinner.h"
 #include "ethead/train/autocast.h"
 #include "ethead/train/distributed.h"
@@ -44,6 +47,34 @@ void TrainLoopConfig::Validate() const {
   ETHEAD_CHECK(val_clips >= 0, "val_clips: must be >= 0, got ", val_clips);
   ETHEAD_CHECK(val_batch >= 1, "val_batch: must be >= 1, got ", val_batch);
   ParseDevice(device);
+}
+
+void OutputSupervisionConfig::Validate() const {
+  ETHEAD_CHECK(std::isfinite(lambda_emo) && lambda_emo >= 0, "lambda_emo: must be >= 0, got ",
+               lambda_emo);
+  ETHEAD_CHECK(lambda_emo == 0 || !latent.empty(), "latent: lambda_emo ", lambda_emo,
+               " enables L_emo, which needs a latent space (an `ethead train-latent` run folder)");
+}
+
+void RunConfig::Validate() const {
+  ETHEAD_CHECK(!output_supervision.enabled() || model.features.uses_mase(),
+               "model.features.mase_encoder: output_supervision.lambda_emo ",
+               output_supervision.lambda_emo,
+               " enables L_emo, whose E_sp is a MASE encoder: name its export folder "
+               "(ethead export-encoder)");
+}
+
+at::Tensor EmoSupervisionLoss(const latent::LatentSpace& space, const model::MotionStats& stats,
+                              const at::Tensor& face_pred, const at::Tensor& head_pred,
+                              const at::Tensor& mase, int64_t window) {
+  const int64_t l = face_pred.size(1);
+  ETHEAD_CHECK(window >= 1 && window <= l && head_pred.size(1) == l && mase.defined() &&
+                   mase.dim() == 3 && mase.size(1) == l,
+               "L_emo: predictions (B, ", l, ", .) and MASE frames (B, ", l,
+               ", D) expected, window ", window);
+  const at::Tensor face = stats.DenormaliseFace(face_pred.narrow(1, l - window, window));
+  const at::Tensor head = stats.DenormaliseHead(head_pred.narrow(1, l - window, window));
+  return space.EmoLoss(mase.narrow(1, l - window, window).to(at::kFloat), face, head);
 }
 
 diffusion::SamplerConfig TrainLoopConfig::DefaultValSampler() {
@@ -98,7 +129,8 @@ metrics::MetricsReport EvaluateModel(model::TalkingHeadModel& model,
     const size_t j = std::min(clips.size(), i + static_cast<size_t>(batch));
     std::vector<model::UtteranceInputs> inputs;
     for (size_t k = i; k < j; ++k)
-      inputs.push_back({clips[k].content, clips[k].emotion_features, clips[k].shape});
+      inputs.push_back(
+          {clips[k].content, clips[k].emotion_features, clips[k].shape, clips[k].enhancement});
     diffusion::SampleOptions so;
     so.seed = seed + i;
     const auto seqs = model.SampleSequences(inputs, sampler, so);
@@ -163,6 +195,8 @@ class Run {
   diffusion::LossTerms Forward(const data::WindowBatch& b);
   std::pair<at::Tensor, at::Tensor> WindowSpeech(const data::WindowBatch& cpu,
                                                  const at::Tensor& first);
+  // The latent space of L_emo, loaded and checked against the encoder.
+  void LoadLatent();
   std::pair<at::Tensor, at::Tensor> Predict(const data::WindowBatch& cpu, const at::Tensor& face,
                                             const at::Tensor& head, const at::Tensor& content,
                                             const at::Tensor& emotion, const at::Tensor& shape,
@@ -193,6 +227,7 @@ class Run {
   std::unique_ptr<AdamW> optim_;
   std::unique_ptr<data::WindowSampler> sampler_;
   std::unique_ptr<Distributed> dist_;
+  std::unique_ptr<latent::LatentSpace> latent_;  // L_emo's, or null
   std::vector<std::pair<std::string, at::Tensor>> params_;
   int64_t step_ = 0;
   bool baselines_logged_ = false;
@@ -239,22 +274,37 @@ std::string Run::CheckRunFolder() {
     const RunConfig old = WithContext("checkpoint '" + resume_from + "' config.json",
                                       [&] { return FromJson<RunConfig>(saved); });
     RunConfig mine = cfg_;
-    mine.model.SetFeatureDims(old.model.face.content_dim, old.model.face.emotion_dim);
-    ETHEAD_CHECK(
-        ToJson(mine.model) == ToJson(old.model) && ToJson(mine.losses) == ToJson(old.losses),
-        "--resume: the config's model or losses differ from the run's (",
-        (fs::path(resume_from) / "config.json").string(),
-        "); resume with the run's own config: ethead train --resume --config ",
-        (run_ / "config.json").string());
+    mine.model.SetFeatureDims(old.model.face.content_dim, old.model.face.emotion_dim,
+                              old.model.face.enhancement_dim);
+    // The encoder's identity is filled in by the featurizer; the featurizer
+    // checks the folder against the run's fingerprint (LoadData).
+    mine.model.features.mase_fingerprint = old.model.features.mase_fingerprint;
+    mine.model.features.mase_model = old.model.features.mase_model;
+    ETHEAD_CHECK(ToJson(mine.model) == ToJson(old.model) &&
+                     ToJson(mine.losses) == ToJson(old.losses) &&
+                     ToJson(mine.output_supervision) == ToJson(old.output_supervision),
+                 "--resume: the config's model or losses differ from the run's (",
+                 (fs::path(resume_from) / "config.json").string(),
+                 "); resume with the run's own config: ethead train --resume --config ",
+                 (run_ / "config.json").string());
     cfg_.model = old.model;
   }
   return resume_from;
 }
 
 void Run::LoadData() {
+  const int64_t resumed_enhancement = cfg_.model.face.enhancement_dim;
   featurizer_ = std::make_unique<model::SpeechFeaturizer>(cfg_.model.features, cfg_.train.device);
-  cfg_.model.SetFeatureDims(featurizer_->content_dim(), featurizer_->emotion_dim());
+  cfg_.model.features = featurizer_->config();  // with the MASE encoder's identity
+  if (opt_.resume && resumed_enhancement != featurizer_->enhancement_dim())
+    throw Error("'" + cfg_.model.features.mase_encoder + "/config.json' key 'model.width': the " +
+                "encoder gives " + std::to_string(featurizer_->enhancement_dim()) +
+                "-wide enhancement features, the run was trained with " +
+                std::to_string(resumed_enhancement));
+  cfg_.model.SetFeatureDims(featurizer_->content_dim(), featurizer_->emotion_dim(),
+                            featurizer_->enhancement_dim());
   cfg_.model.Validate();
+  LoadLatent();
 
   const bool finetune = cfg_.train.backbones == "finetune";
   if (finetune) {
@@ -292,12 +342,35 @@ void Run::LoadData() {
   regions_ = cfg_.model.flame.LoadRegions(flame_cpu_.num_vertices());
 }
 
+void Run::LoadLatent() {
+  const OutputSupervisionConfig& os = cfg_.output_supervision;
+  if (!os.enabled()) return;
+  const std::string& enc = cfg_.model.features.mase_encoder;
+  ETHEAD_CHECK(!enc.empty(), "model.features.mase_encoder: L_emo (output_supervision.lambda_emo ",
+               os.lambda_emo, ") needs the MASE export folder its latent space was trained with");
+  latent_ = std::make_unique<latent::LatentSpace>(latent::LatentSpace::Load(os.latent, device_));
+  const std::string src = "latent space '" + latent_->source() + "/config.json'";
+  ETHEAD_CHECK(latent_->dim() == featurizer_->mase_dim(), src,
+               " key 'model.speech_dim': ", latent_->dim(), ", but the MASE export '", enc,
+               "/config.json' (key 'model.width') is ", featurizer_->mase_dim(), " wide");
+  latent_->RequireEncoder(enc);
+  ETHEAD_CHECK(latent_->face_dim() == cfg_.model.face_dim(), src,
+               " key 'model.jaw_dims': its face ", "motion has ", latent_->face_dim(),
+               " channels, the generators' (model.jaw_dims ", cfg_.model.jaw_dims, ") ",
+               cfg_.model.face_dim());
+  ETHEAD_CHECK(latent_->window() >= cfg_.model.window, src,
+               " key 'model.window': ", latent_->window(),
+               " frames, shorter than the generators' window ", cfg_.model.window);
+  spdlog::info("L_emo: latent space '{}', lambda_emo {}", latent_->source(), os.lambda_emo);
+}
+
 void Run::BuildModel() {
   model::MotionStats stats = data::ComputeMotionStats(train_, cfg_.model.jaw_dims);
   data::NormaliseFeatures(stats, train_);
   data::NormaliseFeatures(stats, val_);
   SeedEverything(static_cast<uint64_t>(cfg_.train.seed));  // initial weights from the run's seed
   model_ = std::make_unique<model::TalkingHeadModel>(cfg_.model, stats);
+  model_->SetMaseEncoder(featurizer_->mase_encoder());  // stored with every checkpoint
   model_->To(device_);
   model_->generator()->train();
   for (const auto& p : model_->generator()->named_parameters())
@@ -374,6 +447,7 @@ std::pair<at::Tensor, at::Tensor> Run::Predict(const data::WindowBatch& cpu, con
                           content.narrow(1, tp, tw)},
                          1);
     in.emotion = emotion;
+    if (cpu.enhancement.defined()) in.enhancement = Dev(cpu.enhancement);
     in.padding = padding;
     return in;
   };
@@ -417,6 +491,13 @@ diffusion::LossTerms Run::Losses(const data::WindowBatch& cpu, const at::Tensor&
   const at::Tensor slot = at::arange(tp + tw, padding.options().dtype(at::kLong)).unsqueeze(0);
   const at::Tensor mask =
       padding.logical_not().logical_and((slot >= tp).logical_or(first.view({-1, 1}).logical_not()));
+  std::map<std::string, std::pair<double, at::Tensor>> extra;
+  if (latent_) {
+    ETHEAD_CHECK(cpu.mase.defined(), "L_emo: the window batch carries no MASE frames");
+    extra["emo"] = {
+        cfg_.output_supervision.lambda_emo,
+        EmoSupervisionLoss(*latent_, model_->stats(), face_pred, head_pred, Dev(cpu.mase), tw)};
+  }
   diffusion::CountReducer reduce;
   if (dist_) {
     const double world = static_cast<double>(opt_.world);
@@ -424,13 +505,17 @@ diffusion::LossTerms Run::Losses(const data::WindowBatch& cpu, const at::Tensor&
   }
   diffusion::LossTerms terms = diffusion::TalkingHeadLosses(
       at::cat({face, head}, -1), at::cat({face_pred, head_pred}, -1), gt_vertices, pred_vertices, r,
-      r_hat, mask, cfg_.losses, {}, reduce);
+      r_hat, mask, cfg_.losses, extra, reduce);
   // Reference levels, not losses: the acceleration terms of the ground truth
   // of the same windows: the level the prediction's smoothness terms should
   // reach once it moves like the data.
   at::NoGradGuard no_grad;
   terms["ref_fm_acc"] = diffusion::AccelerationEnergy(gt_vertices, mask);
   terms["ref_hm_acc"] = diffusion::AccelerationEnergy(r, mask);
+  // L_emo of the ground truth of the same windows: the level a prediction
+  // that moves like the data reaches.
+  if (latent_)
+    terms["ref_emo"] = EmoSupervisionLoss(*latent_, model_->stats(), face, head, Dev(cpu.mase), tw);
   return terms;
 }
 

@@ -45,6 +45,8 @@ struct MotionClip {
   at::Tensor shape;             // (100,)
   at::Tensor content;           // (T, content_dim)
   at::Tensor emotion_features;  // (T, emotion_dim)
+  at::Tensor enhancement;       // (T, enhancement_dim) input enhancement, or undefined
+  at::Tensor mase;              // (T, D_mase) raw MASE frames (never normalised), or undefined
   at::Tensor audio;             // (samples,) 16 kHz, kept for backbone fine-tuning
   int64_t frames() const { return exp.size(0); }
 };
@@ -67,7 +69,8 @@ std::vector<MotionClip> LoadClips(const std::string& root,
                                   const LoadOptions& options = {});
 
 // Writes the speech features of every clip of `root` to `cache`
-// (<cache>/<name>.npz with content (T, C), emotion (T, C)) and
+// (<cache>/<name>.npz with content (T, C), emotion (T, C), and where the
+// config has them enhancement (T, C) and mase (T, D)) and
 // <cache>/features.json; behind `ethead prep 3d`. Returns the clips written.
 int64_t WriteFeatureCache(const std::string& root, const std::string& cache,
                           const model::SpeechFeaturizer& featurizer);
@@ -84,6 +87,8 @@ struct WindowBatch {
   at::Tensor head;            // (B, L, 6) normalised
   at::Tensor content;         // (B, L, content_dim)
   at::Tensor emotion;         // (B, L, emotion_dim)
+  at::Tensor enhancement;     // (B, L, enhancement_dim) or undefined (prefix as emotion)
+  at::Tensor mase;            // (B, L, D_mase) raw MASE frames or undefined
   at::Tensor shape;           // (B, 100)
   at::Tensor first;           // (B,) bool: the window opens its clip (learned start prefix)
   at::Tensor padding;         // (B, L) bool: true = padded frame (past the clip's end)

@@ -7,8 +7,12 @@
 // predicts the clean motion of every frame, prefix included.
 //
 // Plug-in point 1 ("Input Enhancement"): with `enhancement_dim` > 0, a second
-// AdaLN lets the motion-aligned speech encoder's features modulate the
-// emotion features before they modulate the decoder output.
+// AdaLN lets the motion-aligned speech encoder's features (or the normalised
+// F0) modulate the emotion features before they modulate the decoder output:
+//   emotion' = LN(emotion) · (1 + γ(enh)) + β(enh), [γ, β] = W enh + b
+// (W, b zero-initialised: at the start emotion' = LN(emotion)).
+// With `emotion_dim` 0 (no emotion source) the decoder's AdaLN gets a
+// constant zero condition: a LayerNorm with a learned affine.
 // The head generator is the same network with `cond_motion_dim` > 0: the face
 // generator's output for the same frames joins the input MLP.
 #ifndef ETHEAD_DIFFUSION_DENOISER_H_
@@ -32,7 +36,8 @@ struct DenoiserConfig {
   int64_t motion_dim = 51;      // face: 50 expression + jaw pitch; head: 6 (6D rotation)
   int64_t cond_motion_dim = 0;  // head generator: the face motion it is conditioned on
   int64_t content_dim = 768;    // WavLM hidden size
-  int64_t emotion_dim = 768;    // emotion2vec hidden size
+  int64_t emotion_dim =
+      768;  // emotion2vec hidden size; 0 = no emotion source (AdaLN unconditioned)
   int64_t enhancement_dim = 0;  // motion-aligned encoder features; 0 = off
   int64_t shape_dim = 100;      // FLAME shape coefficients (the template)
   int64_t width = 512;
@@ -65,7 +70,7 @@ struct DenoiserInputs {
   at::Tensor timesteps;    // (B,) int64 diffusion timestep in [1, num_timesteps]
   at::Tensor shape;        // (B, shape_dim)
   at::Tensor content;      // (B, L, content_dim)
-  at::Tensor emotion;      // (B, L, emotion_dim)
+  at::Tensor emotion;      // (B, L, emotion_dim) (emotion_dim 0: (B, L, 0) or undefined)
   at::Tensor enhancement;  // (B, L, enhancement_dim), required iff enhancement_dim > 0
   at::Tensor cond_motion;  // (B, L, cond_motion_dim), required iff cond_motion_dim > 0
   at::Tensor padding;      // optional (B, L) bool, true = padded frame (not attended)

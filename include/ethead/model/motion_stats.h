@@ -20,6 +20,8 @@ struct MotionStats {
   at::Tensor head_mean, head_std;        // (6,)
   at::Tensor content_mean, content_std;  // (content_dim,)
   at::Tensor emotion_mean, emotion_std;  // (emotion_dim,)
+  // (enhancement_dim,), undefined without input enhancement (then not saved)
+  at::Tensor enhancement_mean, enhancement_std;
   // Tensors under "stats.face_mean" ... for the checkpoint.
   void Save(io::TensorMap& out) const;
   static MotionStats Load(const io::TensorMap& in, const std::string& origin);
@@ -29,6 +31,7 @@ struct MotionStats {
   at::Tensor DenormaliseHead(const at::Tensor& x) const;
   at::Tensor NormaliseContent(const at::Tensor& x) const;
   at::Tensor NormaliseEmotion(const at::Tensor& x) const;
+  at::Tensor NormaliseEnhancement(const at::Tensor& x) const;
   MotionStats To(const c10::Device& device) const;
 };
 

@@ -67,8 +67,9 @@ struct TalkingHeadConfig {
     v("schedule", schedule);
   }
   void Validate() const;
-  // Sets the denoisers' content_dim / emotion_dim to the feature widths.
-  void SetFeatureDims(int64_t content_dim, int64_t emotion_dim);
+  // Sets the denoisers' content_dim / emotion_dim / enhancement_dim to the
+  // feature widths.
+  void SetFeatureDims(int64_t content_dim, int64_t emotion_dim, int64_t enhancement_dim = 0);
   // The face denoiser in full: motion 50 + jaw_dims, no motion condition.
   diffusion::DenoiserConfig FaceDenoiser() const;
   // The head denoiser in full: motion 6 (6D), conditioned on the face motion.
@@ -92,9 +93,10 @@ inline constexpr const char* kEmotionBackbonePrefix = "backbones.emotion.";
 // One utterance's conditioning at the motion frame rate, as the network sees
 // it (standardised with the model's statistics, on any device).
 struct UtteranceInputs {
-  at::Tensor content;  // (T, content_dim)
-  at::Tensor emotion;  // (T, emotion_dim)
-  at::Tensor shape;    // (100,) the subject's FLAME shape
+  at::Tensor content;      // (T, content_dim)
+  at::Tensor emotion;      // (T, emotion_dim)
+  at::Tensor shape;        // (100,) the subject's FLAME shape
+  at::Tensor enhancement;  // (T, enhancement_dim), required iff the model has input enhancement
 };
 
 class TalkingHeadModel {
@@ -132,6 +134,14 @@ class TalkingHeadModel {
 
   const TalkingHeadConfig& config() const { return config_; }
   const MotionStats& stats() const { return stats_; }
+  // The MASE speech encoder a checkpoint carries (kMaseEncoderPrefix tensors
+  // and features.mase_model), or null.
+  std::shared_ptr<const mase::SpeechEncoder> mase_encoder() const { return mase_; }
+  // Stores `encoder` with the model (Tensors() then holds its weights under
+  // kMaseEncoderPrefix); the trainer passes its featurizer's.
+  void SetMaseEncoder(std::shared_ptr<const mase::SpeechEncoder> encoder) {
+    mase_ = std::move(encoder);
+  }
   // The fine-tuned backbones' tensors of a loaded checkpoint (kContentBackbonePrefix,
   // kEmotionBackbonePrefix names; CPU); empty for a frozen-backbone run.
   const io::TensorMap& backbone_tensors() const { return backbone_tensors_; }
@@ -143,6 +153,7 @@ class TalkingHeadModel {
   MotionStats stats_;
   diffusion::TalkingHeadGenerator generator_{nullptr};
   io::TensorMap backbone_tensors_;
+  std::shared_ptr<const mase::SpeechEncoder> mase_;
   std::string origin_;  // the checkpoint folder it was loaded from ("" if built)
 };
 

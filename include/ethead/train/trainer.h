@@ -28,6 +28,10 @@
 #include "ethead/model/talking_head_model.h"
 #include "ethead/train/optimizer.h"
 
+namespace ethead::latent {
+class LatentSpace;
+}
+
 namespace ethead::train {
 
 struct TrainLoopConfig {
@@ -78,20 +82,53 @@ struct TrainLoopConfig {
   static diffusion::SamplerConfig DefaultValSampler();
 };
 
-// configs/talking_head.json: {"model": ..., "losses": ..., "train": ..., "metrics": ...}.
+// Output supervision (the paper's "Dual-Role Expressiveness Enhancement"):
+//   L_emo = 2 − cos(E_sp(a), E_fm(ê)) − cos(E_sp(a), E_hm(p̂))
+// on the generators' x̂₀ of each training window's T_w frames, de-normalised
+// to physical units (expression, jaw radians; the head in 6D), E_sp the
+// frozen MASE encoder of model.features.mase_encoder, E_fm and E_hm the
+// frozen motion encoders of an `ethead train-latent` run trained against that
+// same encoder (fingerprints compared). Added to the loss with weight
+// lambda_emo; off when lambda_emo is 0.
+struct OutputSupervisionConfig {
+  std::string latent;       // train-latent run folder or checkpoint
+  double lambda_emo = 0.0;  // weight of L_emo (docs/ethead.md: the sweep)
+  template <typename V>
+  void Fields(V& v) {
+    v("latent", latent);
+    v("lambda_emo", lambda_emo);
+  }
+  void Validate() const;
+  bool enabled() const { return lambda_emo > 0; }
+};
+
+// configs/talking_head.json: {"model": ..., "losses": ..., "train": ...,
+// "metrics": ..., "output_supervision": ...}.
 struct RunConfig {
   model::TalkingHeadConfig model;
   diffusion::LossWeights losses;
   TrainLoopConfig train;
   metrics::MetricsConfig metrics;
+  OutputSupervisionConfig output_supervision;
   template <typename V>
   void Fields(V& v) {
     v("model", model);
     v("losses", losses);
     v("train", train);
     v("metrics", metrics);
+    v("output_supervision", output_supervision);
   }
+  // Cross-section checks (L_emo needs a MASE encoder); each section validates itself.
+  void Validate() const;
 };
+
+// L_emo of predicted windows (OutputSupervisionConfig): face_pred (B, L, 50 + J)
+// and head_pred (B, L, 6) in the network's normalised space, mase (B, L, D)
+// raw MASE frames of the same slots; the last `window` slots are scored.
+// Differentiable w.r.t. the predictions; the latent space stays frozen.
+at::Tensor EmoSupervisionLoss(const latent::LatentSpace& space, const model::MotionStats& stats,
+                              const at::Tensor& face_pred, const at::Tensor& head_pred,
+                              const at::Tensor& mase, int64_t window);
 
 struct TrainOptions {
   std::string data;       // training clips (folder tree)
