@@ -13,3 +13,7 @@ target_link_libraries(flame_lbs_bench PRIVATE ethead::flame)
 # MASE pre-training step speed, memory and MFU. See docs/mase.md.
 add_executable(mase_bench mase_bench.cc)
 target_link_libraries(mase_bench PRIVATE ethead::mase ethead::train)
+# Training steps per second of the generators for a run config. See docs/ethead.md.
+add_executable(train_bench train_bench.cc)
+target_link_libraries(train_bench PRIVATE ethead::train ethead::latent ethead::mase ethead::audio
+                                          ethead::flame)

@@ -1,6 +1,6 @@
 add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc export.cc eval.cc prep.cc
                       synth.cc train.cc pretrain.cc export_encoder.cc
-                      infer.cc bench.cc masks.cc prep_av.cc import.cc split.cc)
+                      infer.cc bench.cc masks.cc prep_av.cc import.cc split.cc ablate.cc)
 target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::backbones ethead::model
                                      ethead::flame ethead::metrics ethead::data
                                      ethead::train ethead::pipeline ethead::mase)

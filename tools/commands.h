@@ -23,6 +23,7 @@ int SynthMain(int argc, char** argv);
 int MasksMain(int argc, char** argv);
 int ImportMain(int argc, char** argv);
 int SplitMain(int argc, char** argv);
+int AblateMain(int argc, char** argv);
 #ifdef ETHEAD_WITH_RENDER
 int RenderMain(int argc, char** argv);
 #endif

@@ -51,6 +51,8 @@ const Command kCommands[] = {
      ethead::tools::ImportMain},
     {"split", "the paper's train/val/test sets (RAVDESS, out of domain) as link trees",
      ethead::tools::SplitMain},
+    {"ablate", "the paper's ablation tables (ab1, scaleup): pre-train, train, evaluate each row",
+     ethead::tools::AblateMain},
 #ifdef ETHEAD_WITH_RENDER
     {"render", "FLAME sequence -> shaded preview video (.mp4), audio muxed",
      ethead::tools::RenderMain},
