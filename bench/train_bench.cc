@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
                    "a random MASE encoder's config (configs/mase.json)");
     args.AddString("latent-config", &latent_config,
                    "a random latent space's config (configs/latent.json)");
-    if (!args.Parse(argc, argv)) return 0;
+    if (!args.Parse(argc - 1, argv + 1)) return 0;
     ETHEAD_CHECK(steps >= 1 && clips >= 1 && seconds >= 2.0,
                  "--steps and --clips >= 1, --seconds >= 2");
     const int64_t warmup = steps;
