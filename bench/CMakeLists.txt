@@ -17,3 +17,7 @@ target_link_libraries(mase_bench PRIVATE ethead::mase ethead::train)
 add_executable(train_bench train_bench.cc)
 target_link_libraries(train_bench PRIVATE ethead::train ethead::latent ethead::mase ethead::audio
                                           ethead::flame)
+# The probe of MASE's pooled features (emotion, motion energy; held-out speaker). See
+# docs/mase-training.md.
+add_executable(mase_probe mase_probe.cc)
+target_link_libraries(mase_probe PRIVATE ethead::mase ethead::data ethead::flame)

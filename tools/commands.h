@@ -15,6 +15,7 @@ int EvalMain(int argc, char** argv);
 int PrepMain(int argc, char** argv);
 int TrainMain(int argc, char** argv);
 int PretrainMain(int argc, char** argv);
+int TrainLatentMain(int argc, char** argv);
 int ExportEncoderMain(int argc, char** argv);
 int ExportEncoderMain(int argc, char** argv);
 int InferMain(int argc, char** argv);
@@ -24,6 +25,7 @@ int MasksMain(int argc, char** argv);
 int ImportMain(int argc, char** argv);
 int SplitMain(int argc, char** argv);
 int AblateMain(int argc, char** argv);
+int ViewMain(int argc, char** argv);
 #ifdef ETHEAD_WITH_RENDER
 int RenderMain(int argc, char** argv);
 #endif
