@@ -55,6 +55,8 @@ const Command kCommands[] = {
      ethead::tools::ImportMain},
     {"split", "the paper's train/val/test sets (RAVDESS, out of domain) as link trees",
      ethead::tools::SplitMain},
+    {"ablate", "the paper's ablation tables (ab1, scaleup): pre-train, train, evaluate each row",
+     ethead::tools::AblateMain},
     {"view", "FLAME sequence or .glb -> self-contained HTML page playing it with its audio",
      ethead::tools::ViewMain},
 #ifdef ETHEAD_WITH_RENDER
