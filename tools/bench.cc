@@ -94,7 +94,9 @@ int BenchMain(int argc, char** argv) {
                              at::zeros({cfg.face.content_dim}),
                              at::ones({cfg.face.content_dim}),
                              at::zeros({cfg.face.emotion_dim}),
-                             at::ones({cfg.face.emotion_dim})};
+                             at::ones({cfg.face.emotion_dim}),
+                             at::Tensor(),
+                             at::Tensor()};
     model = std::make_unique<model::TalkingHeadModel>(cfg, stats);
     model->To(dev);
   }

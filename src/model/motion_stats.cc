@@ -59,7 +59,8 @@ at::Tensor MotionStats::DenormaliseHead(const at::Tensor& x) const {
 }
 MotionStats MotionStats::To(const c10::Device& d) const {
   MotionStats s{face_mean.to(d),    face_std.to(d),    head_mean.to(d),    head_std.to(d),
-                content_mean.to(d), content_std.to(d), emotion_mean.to(d), emotion_std.to(d)};
+                content_mean.to(d), content_std.to(d), emotion_mean.to(d), emotion_std.to(d),
+                at::Tensor(),       at::Tensor()};
   if (enhancement_mean.defined()) {
     s.enhancement_mean = enhancement_mean.to(d);
     s.enhancement_std = enhancement_std.to(d);

@@ -1,3 +1,10 @@
+// GCC 12 at -O3 reports ResolveConfig<RunConfig>'s default-constructed
+// `defaults` (core/config.h) as maybe used uninitialised once inlined here: a
+// false positive (the object is fully constructed; no other caller warns).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
 #include "ethead/train/ablate.h"
 
 #include <ATen/ATen.h>
