@@ -380,7 +380,7 @@ case("export", "6000 frames stream (memory does not grow with the length)", long
      ["wrote 6000 frames"], rc=0, check=long_export_check,
      fault=("wrap", lambda cmd: [sys.executable, "-c", RSS] + cmd))
 case("export", "unknown format", lambda w: EXP + ["--input", SEQ, "--output", f"{w}/o",
-                                                  "--format", "xyz"], ["unknown mesh format 'xyz'"])
+                                                  "--format", "xyz"], ["unknown --format 'xyz'", "gltf or glb"])
 case("export", "npy format without .npy", lambda w: EXP + ["--input", SEQ, "--output", f"{w}/o.obj",
                                                            "--format", "npy"],
      ["o.obj", "ending in .npy"])

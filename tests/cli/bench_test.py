@@ -35,9 +35,10 @@ assert out["torch"] == info["torch_version"], (out["torch"], info["torch_version
 
 tiny = json.load(open(os.path.join(src, "tests/common/tiny_run.json")))
 f = out["features"]
-assert set(f) == {"content", "emotion", "seconds_per_audio_second"}, f
+assert set(f) == {"content", "emotion", "enhancement", "seconds_per_audio_second"}, f
 assert (f["content"], f["emotion"]) == (tiny["model"]["features"]["content"],
                                         tiny["model"]["features"]["emotion"]), f
+assert f["enhancement"] == tiny["model"]["features"].get("enhancement", "none"), f
 s = f["seconds_per_audio_second"]
 assert math.isfinite(s) and 0 < s < 1, s  # mel + prosody run faster than real time
 
