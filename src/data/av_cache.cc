@@ -78,8 +78,11 @@ AvCache AvCache::Open(const std::string& dir) {
   impl->index = ParseJson(io::ReadFile(ip), ip);  // errors name the file; nesting bounded
   const Json& j = impl->index;
   const std::string w = "'" + ip + "'";
-  ETHEAD_CHECK(j.is_object() && j.value("format", "") == kAvCacheFormat, w,
-               ": not an ethead audio-visual cache index (format must be \"", kAvCacheFormat,
+  // contains + is_string first: Json::value throws nlohmann's type_error for
+  // a "format" that is not a string (found by fuzz_av_cache in CI).
+  ETHEAD_CHECK(j.is_object() && j.contains("format") && j["format"].is_string() &&
+                   j["format"].get<std::string>() == kAvCacheFormat,
+               w, ": not an ethead audio-visual cache index (format must be \"", kAvCacheFormat,
                "\")");
   ETHEAD_CHECK(IntKey(j, "version", w) == kAvCacheVersion, w, ": version ", j["version"].dump(),
                ", this build reads version ", kAvCacheVersion);

@@ -379,4 +379,21 @@ TEST(AvCache, SyntheticVideosThroughPrepAvToTheSampler) {
 }
 
 }  // namespace
+// An index whose "format" is not a string (fuzz_av_cache's CI finding:
+// nlohmann's type_error escaped Json::value).
+TEST(AvCache, IndexFormatOfAnotherTypeIsAnError) {
+  ethead::testing::TempDir tmp;
+  const std::string dir = tmp.Path("c");
+  fs::create_directories(dir);
+  io::WriteFileAtomic(dir + "/index.json", "{\"format\": 5}");
+  try {
+    AvCache::Open(dir);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(dir + "/index.json"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("format must be"), std::string::npos) << msg;
+  }
+}
+
 }  // namespace ethead::data
