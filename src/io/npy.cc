@@ -16,6 +16,7 @@
 #include "ethead/io/file_util.h"
 #include "ethead/io/npy_header.h"
 #include "ethead/io/npz_reader.h"
+#include "ethead/io/tensor_checks.h"
 
 namespace ethead::io {
 namespace {
@@ -41,11 +42,9 @@ const DtypeInfo kDtypes[] = {
 // larger value is an error. Writing keeps the signed types.
 struct WideUnsigned {
   int size;
-  at::ScalarType storage;  // same size, signed: the bytes as read
-  at::ScalarType result;
+  at::ScalarType storage;  // same size, signed: the bytes as read (io::WidenUnsigned widens them)
 };
-const WideUnsigned kWideUnsigned[] = {
-    {2, at::kShort, at::kInt}, {4, at::kInt, at::kLong}, {8, at::kLong, at::kLong}};
+const WideUnsigned kWideUnsigned[] = {{2, at::kShort}, {4, at::kInt}, {8, at::kLong}};
 
 constexpr char kSupported[] = "float16/32/64, int8/16/32/64, uint8/16/32/64, bool";
 
@@ -212,18 +211,7 @@ at::Tensor DecodeNpy(const std::string& bytes, const std::string& origin) {
   // An empty array has no storage (data_ptr() is null): memcpy must not see it.
   if (nbytes > 0) std::memcpy(t.data_ptr(), bytes.data() + data_start, nbytes);
   if (order == '>' && size > 1) ByteSwap(static_cast<char*>(t.data_ptr()), numel, size);
-  if (wide && wide->size < 8) {
-    // Widen, then mask off the sign extension: int16 -1 -> 65535.
-    t = t.to(wide->result).bitwise_and((int64_t{1} << (8 * wide->size)) - 1);
-  } else if (wide) {
-    // uint64 bit patterns at or past 2^63 read as negative int64.
-    const at::Tensor over = t.lt(0);
-    if (over.any().item<bool>()) {
-      const uint64_t v = static_cast<uint64_t>(t.masked_select(over)[0].item<int64_t>());
-      ETHEAD_FAIL(origin, ": uint64 value ", v, " exceeds the int64 maximum ",
-                  std::numeric_limits<int64_t>::max(), "; uint64 arrays are read as int64");
-    }
-  }
+  if (wide) t = WidenUnsigned(t, wide->size, origin, "uint64");
   if (is_fortran && shape.size() > 1) {
     std::vector<int64_t> perm(shape.size());
     for (size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<int64_t>(perm.size() - 1 - i);

@@ -15,6 +15,7 @@
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/tensor_checks.h"
 
 namespace ethead::io {
 
@@ -203,15 +204,7 @@ at::Tensor SafeTensorsFile::Get(const std::string& name) const {
     }
   }
   if (!IsWideUnsigned(entry)) return t;
-  if (entry.size < 8)  // widen, then mask off the sign extension: int16 -1 -> 65535
-    return t.to(entry.result).bitwise_and((int64_t{1} << (8 * entry.size)) - 1);
-  const at::Tensor over = t.lt(0);  // uint64 bit patterns at or past 2^63
-  if (over.any().item<bool>()) {
-    const uint64_t v = static_cast<uint64_t>(t.masked_select(over)[0].item<int64_t>());
-    ETHEAD_FAIL("'", path_, "' tensor '", name, "': U64 value ", v, " exceeds the int64 maximum ",
-                INT64_MAX, "; U64 tensors are read as int64");
-  }
-  return t;
+  return WidenUnsigned(t, entry.size, "'" + path_ + "' tensor '" + name + "'", entry.name);
 }
 
 TensorMap SafeTensorsFile::GetAll() const {

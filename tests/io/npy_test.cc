@@ -262,6 +262,16 @@ std::string CorpusFile(const std::string& name) {
   return std::string(ETHEAD_SOURCE_DIR) + "/fuzz/corpus/" + name;
 }
 
+// The message of the ethead::Error ReadNpy(path) throws ("" if none).
+std::string NpyError(const std::string& path) {
+  try {
+    ReadNpy(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
 // fuzz_npz: 460 bytes whose central directory declares a 4 GB member; the
 // reader allocated what the archive claimed before reading a byte of it.
 TEST(NpzFuzzFindings, DeclaredSizesAreCheckedBeforeAllocating) {
@@ -291,12 +301,7 @@ TEST(NpyFuzzFindings, EmptyArrayIsRead) {
 // counted as 1) overflow int64; at::empty threw a c10::Error naming no file.
 TEST(NpyFuzzFindings, EmptyShapeWhoseStridesOverflowIsRefused) {
   const std::string path = CorpusFile("npy/crash-empty-shape-overflows-strides.npy");
-  std::string msg;
-  try {
-    ReadNpy(path);
-  } catch (const Error& e) {
-    msg = e.what();
-  }
+  const std::string msg = NpyError(path);
   EXPECT_NE(msg.find(path), std::string::npos) << msg;
   EXPECT_NE(msg.find("overflows int64 strides"), std::string::npos) << msg;
 }
@@ -305,12 +310,7 @@ TEST(NpyFuzzFindings, EmptyShapeWhoseStridesOverflowIsRefused) {
 // element, or the array is read but cannot be written back (fuzz_npy, CI).
 TEST(NpyFuzzFindings, WideUnsignedEmptyShapeIsBoundedAtItsResultWidth) {
   const std::string path = CorpusFile("npy/crash-wide-unsigned-empty-overflows-strides.npy");
-  std::string msg;
-  try {
-    ReadNpy(path);
-  } catch (const Error& e) {
-    msg = e.what();
-  }
+  const std::string msg = NpyError(path);
   EXPECT_NE(msg.find(path), std::string::npos) << msg;
   EXPECT_NE(msg.find("overflows int64 strides"), std::string::npos) << msg;
 }
