@@ -15,7 +15,7 @@ add_executable(mase_bench mase_bench.cc)
 target_link_libraries(mase_bench PRIVATE ethead::mase ethead::train)
 # Training steps per second of the generators for a run config. See docs/ethead.md.
 add_executable(train_bench train_bench.cc)
-target_link_libraries(train_bench PRIVATE ethead::train ethead::latent ethead::mase ethead::audio
+target_link_libraries(train_bench PRIVATE ethead::train ethead::latent ethead::mase ethead::backbones ethead::audio
                                           ethead::flame)
 # The probe of MASE's pooled features (emotion, motion energy; held-out speaker). See
 # docs/mase-training.md.

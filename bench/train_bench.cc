@@ -15,7 +15,11 @@
 // of --latent-config's "model" (configs/latent.json) against that encoder.
 // The run takes 2 x --steps steps and logs after each half; the figure is
 // the second half's steps_per_s (the timed steps alone; the one checkpoint at
-// the end is excluded, no validation). Prints JSON.
+// the end is excluded, no validation). Where content "wavlm" or emotion
+// "emotion2vec" names a weights file that does not exist, randomly initialised
+// WavLM base-plus / emotion2vec base weights (the published architectures) are
+// written into the work folder instead: speed does not depend on the weights,
+// and the published ones are not on every machine. Prints JSON.
 #include <ATen/ATen.h>
 
 #include <chrono>
@@ -27,6 +31,8 @@
 #include <vector>
 
 #include "ethead/audio/write.h"
+#include "ethead/backbones/emotion2vec.h"
+#include "ethead/backbones/wavlm.h"
 #include "ethead/core/args.h"
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
@@ -34,6 +40,7 @@
 #include "ethead/core/system_info.h"
 #include "ethead/flame/sequence.h"
 #include "ethead/io/checkpoint.h"
+#include "ethead/io/safetensors.h"
 #include "ethead/latent/latent_space.h"
 #include "ethead/mase/speech_encoder.h"
 #include "ethead/train/trainer.h"
@@ -69,6 +76,17 @@ void WriteClips(const std::string& dir, int64_t n, double seconds) {
     s.shape = at::randn({100}, gen) * 0.5;
     flame::WriteFlameSequence((folder / (std::string(name) + ".npz")).string(), s);
   }
+}
+
+// A module's parameters and buffers under their own names (which are the
+// published checkpoints' names: backbones::LoadInto matches them one to one).
+void SaveRandomBackbone(torch::nn::Module& m, const std::string& path, const Json& config) {
+  io::TensorMap t;
+  for (const auto& p : m.named_parameters(true)) t[p.key()] = p.value().detach();
+  for (const auto& b : m.named_buffers(true))
+    if (b.key() != "alibi_slopes") t[b.key()] = b.value();
+  io::SaveSafeTensors(path, t);
+  std::ofstream(fs::path(path).replace_extension(".json")) << config.dump(1);
 }
 
 }  // namespace
@@ -123,6 +141,21 @@ int main(int argc, char** argv) {
       mase::SpeechEncoder(mc).Save(mase_dir);
       f["mase_encoder"] = mase_dir;
       made["mase"] = {{"random_encoder", mase_config}, {"width", mc.width}};
+    }
+    if (f["content"] == "wavlm" && !fs::exists(f["wavlm_weights"].get<std::string>())) {
+      SeedEverything(3);
+      backbones::WavLM m(backbones::WavLMConfig::BasePlus());
+      f["wavlm_weights"] = work + "/wavlm_base_plus.safetensors";
+      SaveRandomBackbone(*m, f["wavlm_weights"], {{"model_type", "wavlm"}});
+      made["wavlm"] = "random, base-plus architecture";
+    }
+    if (f["emotion"] == "emotion2vec" && !fs::exists(f["emotion2vec_weights"].get<std::string>())) {
+      SeedEverything(4);
+      backbones::Emotion2vec m(backbones::Emotion2vecConfig::Base());
+      f["emotion2vec_weights"] = work + "/emotion2vec_base.safetensors";
+      SaveRandomBackbone(*m, f["emotion2vec_weights"],
+                         {{"model_type", "emotion2vec"}, {"modalities", {{"audio", Json::object()}}}});
+      made["emotion2vec"] = "random, base architecture";
     }
     if (l_emo && j["output_supervision"]["latent"].get<std::string>().empty()) {
       const Json lj = LoadJsonFile(latent_config);

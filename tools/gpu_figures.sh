@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The GPU figures of docs/performance.md and docs/talking-head.md, on one CUDA
 # host (docs/gpu.md has the build recipe):
-#   tools/gpu_figures.sh <corpus folder | corpus .tar.xz> <output folder> [stage ...]
-# Stages (default: all, in this order):
+#   tools/gpu_figures.sh <corpus folder | corpus .tar.xz | -> <output folder> [stage ...]
+# Stages (default: all but mase and ethead, in this order; "-" for the corpus where no
+# stage needs one: mase, ethead, and stream after ethead):
 #   build   tools/gpu_build.sh (LibTorch from the host's PyTorch)
 #   tests   the CUDA tests: graphs = eager loop, CPU = CUDA, C++ = eager PyTorch on the GPU
 #   train   configs/talking_head.json (the paper's generators; mel + prosody features in
@@ -11,9 +12,16 @@
 #   bench   `ethead bench` (CUDA graphs, bf16, eager) and bench/eager_reference.py
 #   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16),
 #           and both with the border blend of 4 frames
-#   stream  `ethead stream` latency per window on the trained model (bench/stream_latency.sh):
-#           20 s of actor 8's speech fed at the pace of its audio, DDIM 10/25/50 and DDPM 500,
-#           fp32 and bf16 (docs/streaming.md)
+#   mase    bench/mase_bench on configs/mase.json (the paper's MASE) at batch 64, bf16 and
+#           fp32: clips/s, peak memory, MFU (docs/mase-training.md)
+#   ethead  bench/train_bench on configs/ethead.json ("Ours full": WavLM and emotion2vec
+#           fine-tuned, MASE enhancement, L_emo) at batch 64, bf16; random backbone, MASE and
+#           latent weights (speed does not depend on them). Its run (one checkpoint) is the
+#           paper-configuration model that a later stream stage times (docs/ethead.md)
+#   stream  `ethead stream` latency per window (bench/stream_latency.sh) on the ethead stage's
+#           run if it ran, else the train stage's: 20 s of speech (actor 8's, or the ethead
+#           stage's clips without a corpus) fed at the pace of its audio, DDIM 10/25/50 and
+#           DDPM 500, fp32 and bf16 (docs/streaming.md)
 # Environment: TRAIN_STEPS (3000), TRAIN_SECONDS (stop training then and go on from the
 # last checkpoint; default no limit), VAL_EVERY (500, also the checkpoint cadence),
 # WARMUP (500), BENCH_DDPM_STEPS (time that many DDPM steps and scale to 500; default all),
@@ -35,7 +43,7 @@ say() { echo "[$(date +%T)] $*"; }
 
 if has build; then
   say "build"
-  TARGETS=${TARGETS-ethead pipeline_test pipeline_stream_test train_test} tools/gpu_build.sh > "$OUTD/build.log" 2>&1 || { tail -40 "$OUTD/build.log"; exit 1; }
+  TARGETS=${TARGETS-ethead pipeline_test pipeline_stream_test train_test mase_bench train_bench} tools/gpu_build.sh > "$OUTD/build.log" 2>&1 || { tail -40 "$OUTD/build.log"; exit 1; }
   "$E" info > "$OUTD/info.txt"
   grep -E "NCCL|error" "$OUTD/build.log" | head -5 || true
 fi
@@ -46,10 +54,12 @@ if [ -f "$CORPUS" ]; then
   CORPUS=$WORK/corpus
 fi
 SPLIT=$WORK/split
-rm -rf "$SPLIT"
-mkdir -p "$SPLIT/train" "$SPLIT/test"
-for a in 01 02 03 04 05 06 07; do ln -s "$(realpath "$CORPUS/Actor_$a")" "$SPLIT/train/Actor_$a"; done
-ln -s "$(realpath "$CORPUS/Actor_08")" "$SPLIT/test/Actor_08"
+if [ "$CORPUS" != - ]; then
+  rm -rf "$SPLIT"
+  mkdir -p "$SPLIT/train" "$SPLIT/test"
+  for a in 01 02 03 04 05 06 07; do ln -s "$(realpath "$CORPUS/Actor_$a")" "$SPLIT/train/Actor_$a"; done
+  ln -s "$(realpath "$CORPUS/Actor_08")" "$SPLIT/test/Actor_08"
+fi
 FEATURES=(--set model.features.content=mel --set model.features.emotion=prosody
           --set model.flame.model=synthetic --set model.flame.regions=synthetic
           --set train.backbones=frozen)
@@ -126,11 +136,34 @@ if has eval; then
   done
 fi
 
+if has mase; then
+  say "mase"
+  for prec in bf16 fp32; do
+    "$B/bench/mase_bench" --config configs/mase.json --batch 64 --device cuda --precision "$prec" \
+        > "$OUTD/mase_bench_$prec.jsonl" 2> "$OUTD/mase_bench_$prec.log" \
+        || { tail "$OUTD/mase_bench_$prec.log"; exit 1; }
+    cat "$OUTD/mase_bench_$prec.jsonl"
+  done
+fi
+
+if has ethead; then
+  say "ethead"
+  rm -rf "$WORK/ethead-bench"
+  "$B/bench/train_bench" --config configs/ethead.json --device cuda --steps "${BENCH_STEPS:-20}" \
+      --clips 64 --work "$WORK/ethead-bench" --set model.flame.model=synthetic \
+      --set model.flame.regions=synthetic > "$OUTD/train_bench_ethead.json" \
+      2> "$OUTD/train_bench_ethead.log" || { tail "$OUTD/train_bench_ethead.log"; exit 1; }
+  grep -E '"(steps_per_s|peak_gpu_mib|wall_s)"' "$OUTD/train_bench_ethead.json"
+  RUN=$WORK/ethead-bench/run
+fi
+
 if has stream; then
   say "stream"
   WAV=$WORK/stream_speech.wav
-  # 20 s of actor 8's clips end to end, one 16 kHz WAV.
-  "$PY" - "$SPLIT/test/Actor_08" "$WAV" <<'PY'
+  SPEECH=$SPLIT/test/Actor_08
+  [ -d "$SPEECH" ] || SPEECH=$WORK/ethead-bench/data/Actor_1
+  # 20 s of clips end to end, one 16 kHz WAV.
+  "$PY" - "$SPEECH" "$WAV" <<'PY'
 import glob, sys, wave
 import numpy as np
 parts, rate = [], None
