@@ -271,8 +271,22 @@ class Ablation {
   std::string FeatureCache(const model::SpeechFeatureConfig& features, const std::string& device,
                            const std::string& root, const std::string& which);
   Json Summarise(const std::vector<Json>& rows);
+  // Every table, row and config file is read once, by CheckArguments; later
+  // stages use these copies, so editing (or a `git pull` of) configs/ while an
+  // ablation runs cannot change or break it. <output>/inputs.json keeps them.
+  const Json& Input(const std::string& path);
+  template <typename T>
+  T Resolve(const std::string& file, const std::vector<std::string>& sets) {
+    const T defaults{};
+    Json j = ToJson(defaults);
+    MergeJson(j, Input(file), "'" + file + "'");
+    for (const auto& s : sets) ApplyOverride(j, s);
+    return WithContext("config '" + file + "'", [&] { return FromJson<T>(j, "", defaults); });
+  }
 
   AblateOptions o_;
+  std::map<std::string, Json> inputs_;
+  bool inputs_read_ = false;
   fs::path table_file_, out_, runs_;
   AblationTable table_;
   std::map<std::string, std::vector<std::string>> sets_;
@@ -282,6 +296,14 @@ class Ablation {
   double unit_seconds_ = 0;
 };
 
+const Json& Ablation::Input(const std::string& path) {
+  const std::string key = fs::path(path).lexically_normal().string();
+  auto it = inputs_.find(key);
+  if (it != inputs_.end()) return it->second;
+  ETHEAD_CHECK(!inputs_read_, "ablate: '", key, "' was not read before the first stage");
+  return inputs_.emplace(key, LoadJsonFile(key)).first->second;
+}
+
 void Ablation::CheckArguments() {
   table_file_ = o_.table;
   // A bare name ("ab1", "scaleup", "sweep_lambda_emo") is a table of --tables.
@@ -290,7 +312,7 @@ void Ablation::CheckArguments() {
   ETHEAD_CHECK(fs::is_regular_file(table_file_), "--table '", o_.table, "': no table file '",
                table_file_.string(), "' (ab1, scaleup or a table .json)");
   table_ = WithContext("table '" + table_file_.string() + "'",
-                       [&] { return FromJson<AblationTable>(LoadJsonFile(table_file_.string())); });
+                       [&] { return FromJson<AblationTable>(Input(table_file_.string())); });
   for (const auto& [name, folder] : std::vector<std::pair<const char*, const std::string*>>{
            {"--data", &o_.data}, {"--val", &o_.val}, {"--test", &o_.test}}) {
     ETHEAD_CHECK(!folder->empty(), name, ": required");
@@ -304,7 +326,7 @@ void Ablation::CheckArguments() {
     const fs::path p = table_file_.parent_path() / table_.paper;
     ETHEAD_CHECK(fs::is_regular_file(p), "table '", table_file_.string(),
                  "' key 'paper': no file '", p.string(), "'");
-    paper_ = LoadJsonFile(p.string());
+    paper_ = Input(p.string());
   }
   // Every row, stage file and config resolves before any work.
   bool needs_av = false;
@@ -313,22 +335,22 @@ void Ablation::CheckArguments() {
     ETHEAD_CHECK(fs::is_regular_file(rf), "table '", table_file_.string(), "': no row file '",
                  rf.string(), "'");
     const AblationRow row = WithContext("row '" + rf.string() + "'", [&] {
-      return FromJson<AblationRow>(LoadJsonFile(rf.string()));
+      return FromJson<AblationRow>(Input(rf.string()));
     });
     if (row.mase) {
       needs_av = true;
-      ResolveConfig<PretrainConfig>(StageFile(*row.mase, rf, o_.tiny, "mase"),
+      Resolve<PretrainConfig>(StageFile(*row.mase, rf, o_.tiny, "mase"),
                                     Concat(row.mase->set, sets_["mase"]));
     }
     if (row.latent)
-      ResolveConfig<LatentTrainConfig>(StageFile(*row.latent, rf, o_.tiny, "latent"),
+      Resolve<LatentTrainConfig>(StageFile(*row.latent, rf, o_.tiny, "latent"),
                                        Concat(row.latent->set, sets_["latent"]));
     // The generator config is resolved with stand-ins for the folders the
     // earlier stages make (the real ones are filled in at run time).
     std::vector<std::string> g = Concat(row.generator.set, sets_["generator"]);
     if (row.mase) g.push_back("model.features.mase_encoder=<export>");
     if (row.latent) g.push_back("output_supervision.latent=<latent run>");
-    ResolveConfig<RunConfig>(StageFile(row.generator, rf, o_.tiny, "generator"), g);
+    Resolve<RunConfig>(StageFile(row.generator, rf, o_.tiny, "generator"), g);
   }
   if (needs_av) {
     ETHEAD_CHECK(!o_.av.empty(),
@@ -345,10 +367,14 @@ void Ablation::CheckArguments() {
     io::CheckNoAlias(o_.runs, {o_.data, o_.val, o_.test});
     io::ClaimOutputFolder(o_.runs, "ethead ablate");
   }
+  inputs_read_ = true;
+  Json inputs = Json::object();
+  for (const auto& [path, j] : inputs_) inputs[path] = j;
+  io::WriteFileAtomic((out_ / "inputs.json").string(), inputs.dump(1) + "\n");
 }
 
 std::string Ablation::Mase(const AblationRow& row, const fs::path& rf) {
-  PretrainConfig cfg = ResolveConfig<PretrainConfig>(StageFile(*row.mase, rf, o_.tiny, "mase"),
+  PretrainConfig cfg = Resolve<PretrainConfig>(StageFile(*row.mase, rf, o_.tiny, "mase"),
                                                      Concat(row.mase->set, sets_["mase"]));
   if (!o_.device.empty()) cfg.train.device = o_.device;
   const std::string av = AvSubset(o_.av, row.mase->data_fraction, runs_);
@@ -360,6 +386,7 @@ std::string Ablation::Mase(const AblationRow& row, const fs::path& rf) {
   po.data = av;
   po.output = run.string();
   po.resume = HasCheckpoint(run);
+  if (o_.before_stage) o_.before_stage("mase");
   const PretrainResult r = Pretrain(cfg, po);
   ETHEAD_CHECK(r.final_step == cfg.train.steps && !r.checkpoint.empty(), "ablate: MASE run '",
                run.string(), "' stopped at step ", r.final_step, " of ", cfg.train.steps);
@@ -376,7 +403,7 @@ std::string Ablation::Mase(const AblationRow& row, const fs::path& rf) {
 }
 
 std::string Ablation::Latent(const AblationRow& row, const fs::path& rf, const std::string& enc) {
-  LatentTrainConfig cfg = ResolveConfig<LatentTrainConfig>(
+  LatentTrainConfig cfg = Resolve<LatentTrainConfig>(
       StageFile(*row.latent, rf, o_.tiny, "latent"), Concat(row.latent->set, sets_["latent"]));
   if (!o_.device.empty()) cfg.train.device = o_.device;
   const std::string fp = latent::EncoderFingerprint(enc);
@@ -391,6 +418,7 @@ std::string Ablation::Latent(const AblationRow& row, const fs::path& rf, const s
   // at least val_candidates windows, more than a small --val may hold.
   lo.output = run.string();
   lo.resume = HasCheckpoint(run);
+  if (o_.before_stage) o_.before_stage("latent");
   const LatentTrainResult r = TrainLatent(cfg, lo);
   ETHEAD_CHECK(r.final_step == cfg.train.steps && !r.checkpoint.empty(), "ablate: latent run '",
                run.string(), "' stopped at step ", r.final_step, " of ", cfg.train.steps);
@@ -425,7 +453,7 @@ Json Ablation::Generator(const AblationRow& row, const fs::path& rf, const std::
   sets.push_back("train.seed=" + std::to_string(seed));
   if (!o_.device.empty()) sets.push_back("train.device=" + o_.device);
   const RunConfig cfg =
-      ResolveConfig<RunConfig>(StageFile(row.generator, rf, o_.tiny, "generator"), sets);
+      Resolve<RunConfig>(StageFile(row.generator, rf, o_.tiny, "generator"), sets);
   const std::string key = ToJson(cfg).dump() + fs::absolute(o_.data).string() +
                           fs::absolute(o_.val).string() + fs::absolute(o_.test).string();
   const fs::path run = runs_ / ("gen-" + Hash(key) + "-s" + std::to_string(seed));
@@ -451,6 +479,7 @@ Json Ablation::Generator(const AblationRow& row, const fs::path& rf, const std::
     to.val_cache = val_cache;
     to.output = run.string();
     to.resume = HasCheckpoint(run);
+    if (o_.before_stage) o_.before_stage("generator");
     const TrainResult r = Train(cfg, to);
     ETHEAD_CHECK(r.final_step == cfg.train.steps && !r.checkpoint.empty(), "ablate: run '",
                  run.string(), "' stopped at step ", r.final_step, " of ", cfg.train.steps);
@@ -491,7 +520,7 @@ Json Ablation::Go() {
   std::vector<Loaded> rows;
   for (const auto& e : table_.rows) {
     const fs::path rf = table_file_.parent_path() / e.row;
-    rows.push_back({e, FromJson<AblationRow>(LoadJsonFile(rf.string())), rf});
+    rows.push_back({e, FromJson<AblationRow>(Input(rf.string())), rf});
   }
   units_total_ = static_cast<int64_t>(rows.size()) * o_.seeds;
   std::vector<Json> out_rows;
@@ -548,7 +577,7 @@ Json Ablation::Go() {
       r["paper"] = paper_["rows"][row.paper];
     // The sources the row's generators actually used.
     const RunConfig cfg =
-        ResolveConfig<RunConfig>(StageFile(row.generator, rf, o_.tiny, "generator"), [&] {
+        Resolve<RunConfig>(StageFile(row.generator, rf, o_.tiny, "generator"), [&] {
           std::vector<std::string> g = Concat(row.generator.set, sets_["generator"]);
           if (!enc.empty()) g.push_back("model.features.mase_encoder=" + enc);
           if (!latent_run.empty()) g.push_back("output_supervision.latent=" + latent_run);

@@ -432,5 +432,55 @@ TEST_F(EtheadTest, AblateRunsATableResumesAndRefusesBadArguments) {
   EXPECT_FALSE(fs::exists(dir_->Path("ablate_real")));
 }
 
+TEST_F(EtheadTest, AblateUsesTheFilesAsReadAtTheStart) {
+  // A one-row table whose row and generator config are rewritten (to
+  // 5 steps, then to garbage) while the generators train: the run must use the
+  // files as read at the start, and inputs.json keeps that copy.
+  const std::string tables = dir_->Path("snap");
+  fs::create_directories(tables + "/t");
+  fs::copy_file(SourcePath("configs/talking_head_tiny.json"), tables + "/t/gen.json");
+  const Json row = {{"label", "base"},
+                    {"paper", "ab1.wo_both"},
+                    {"generator",
+                     {{"config", "gen.json"},
+                      {"set",
+                       {"train.steps=2", "train.batch=2", "train.val_sampler.sampling_steps=2",
+                        "train.checkpoint_every=2", "train.log_every=1"}}}}};
+  std::ofstream(tables + "/t/base.json") << row.dump();
+  std::ofstream(tables + "/snap.json") << Json{
+      {"table", "snap"},
+      {"caption", "test"},
+      {"rows", {{{"section", "lower"}, {"row", "t/base.json"}}}}}.dump();
+  AblateOptions o;
+  o.table = tables + "/snap.json";
+  o.data = dir_->Path("train");
+  o.val = dir_->Path("val");
+  o.test = dir_->Path("val");
+  o.output = dir_->Path("ablate_snap");
+  o.seeds = 1;
+  int calls = 0;
+  o.before_stage = [&](const std::string& stage) {
+    EXPECT_EQ(stage, "generator");
+    ++calls;
+    Json changed = row;
+    changed["generator"]["set"][0] = "train.steps=5";
+    std::ofstream(tables + "/t/base.json") << changed.dump();
+    std::ofstream(tables + "/t/gen.json") << "{ not json";
+  };
+  const Json t = RunAblation(o);
+  EXPECT_EQ(calls, 1);
+  ASSERT_EQ(t["rows"].size(), 1u);
+  int64_t steps = -1;
+  for (const auto& d : fs::directory_iterator(dir_->Path("ablate_snap") + "/runs"))
+    if (d.path().filename().string().rfind("gen-", 0) == 0)
+      steps = LoadJsonFile((d.path() / "config.json").string())["train"]["steps"].get<int64_t>();
+  EXPECT_EQ(steps, 2);
+  const Json inputs = LoadJsonFile(dir_->Path("ablate_snap") + "/inputs.json");
+  const std::string gen = (fs::path(tables) / "t/gen.json").lexically_normal().string();
+  ASSERT_TRUE(inputs.contains(gen)) << inputs.dump();
+  EXPECT_EQ(inputs[gen], LoadJsonFile(SourcePath("configs/talking_head_tiny.json")));
+  EXPECT_EQ(inputs[(fs::path(tables) / "t/base.json").lexically_normal().string()], row);
+}
+
 }  // namespace
 }  // namespace ethead::train

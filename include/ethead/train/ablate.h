@@ -33,6 +33,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -109,6 +110,9 @@ struct AblateOptions {
   bool tiny = false;             // the rows' tiny configs
   std::vector<std::string> set;  // "generator.<key>=v", "mase.<key>=v", "latent.<key>=v"
   std::string device = "";       // "" = each config's own; else overrides train.device
+  // Called with "mase", "latent" or "generator" before each stage that trains
+  // (not for reused ones); tests use it to change files under a running table.
+  std::function<void(const std::string& stage)> before_stage;
 };
 
 // Runs (or resumes) the table; writes <output>/table.md and table.json and
