@@ -351,21 +351,37 @@ LatentTrainResult LatentRun::Go() {
   auto due = [&](int64_t every) { return step_ % every == 0 || step_ == tc.steps; };
   auto& fe = space_->face_encoder();
   auto& he = space_->head_encoder();
+  struct StepOut {
+    at::Tensor loss, l_face, l_head, sp, fm, hm, grad_norm;
+  };
   while (step_ < tc.steps) {
-    const at::Tensor idx = Draw(step_);  // (B, W)
-    const at::Tensor flat = idx.reshape({-1});
-    const int64_t b = idx.size(0), w = idx.size(1);
-    const at::Tensor face = face_all_.index_select(0, flat).view({b, w, -1});
-    const at::Tensor head = head_all_.index_select(0, flat).view({b, w, -1});
-    const at::Tensor sp = space_->Speech(speech_all_.index_select(0, flat).view({b, w, -1}));
-    const at::Tensor fm = fe->forward(face), hm = he->forward(head);
-    const at::Tensor l_face = latent::InfoNce(sp, fm, tau), l_head = latent::InfoNce(sp, hm, tau);
-    const at::Tensor loss = l_face + l_head;
-    loss.backward();
-    const at::Tensor grad_norm = optim_->ClipGradients();
     const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
-    optim_->Step(lr);
-    optim_->ZeroGrad();
+    const StepOut so = GuardMemory(
+        [&] {
+          const at::Tensor idx = Draw(step_);  // (B, W)
+          const at::Tensor flat = idx.reshape({-1});
+          const int64_t b = idx.size(0), w = idx.size(1);
+          const at::Tensor face = face_all_.index_select(0, flat).view({b, w, -1});
+          const at::Tensor head = head_all_.index_select(0, flat).view({b, w, -1});
+          StepOut o;
+          o.sp = space_->Speech(speech_all_.index_select(0, flat).view({b, w, -1}));
+          o.fm = fe->forward(face);
+          o.hm = he->forward(head);
+          o.l_face = latent::InfoNce(o.sp, o.fm, tau);
+          o.l_head = latent::InfoNce(o.sp, o.hm, tau);
+          o.loss = o.l_face + o.l_head;
+          o.loss.backward();
+          o.grad_norm = optim_->ClipGradients();
+          optim_->Step(lr);
+          optim_->ZeroGrad();
+          return o;
+        },
+        [&] {
+          return "train-latent step " + std::to_string(step_ + 1) + " of run '" + opt_.output +
+                 "' (train.batch = " + std::to_string(tc.batch) + ", data '" + opt_.data + "')";
+        });
+    const at::Tensor &loss = so.loss, &l_face = so.l_face, &l_head = so.l_head, &sp = so.sp,
+                     &fm = so.fm, &hm = so.hm, &grad_norm = so.grad_norm;
     ++step_;
     {
       at::NoGradGuard no_grad;

@@ -527,6 +527,68 @@ case("train", "resume without state.json (not 'a config file')", no_state,
      ["state.json", "JSON file"])
 
 
+# train-latent (the MASE export it trains against is checked before the run folder is made)
+LATENT = ["train-latent", "--config", os.path.join(src, "configs/latent_tiny.json"), "--data",
+          f"{fx}/data"]
+case("train-latent", "missing encoder folder",
+     lambda w: LATENT + ["--encoder", f"{w}/none", "--output", f"{w}/run"],
+     ["speech encoder folder", "none", "does not exist"])
+case("train-latent", "encoder folder that is no MASE export",
+     lambda w: (os.makedirs(f"{w}/enc"), open(f"{w}/enc/config.json", "w").write('{"width": 8}'),
+                LATENT + ["--encoder", f"{w}/enc", "--output", f"{w}/run"])[-1],
+     ["enc/config.json", "\"model\" object"])
+case("train-latent", "batch 1 (no negatives)",
+     lambda w: LATENT + ["--encoder", f"{w}/none", "--output", f"{w}/run", "--set",
+                         "train.batch=1"], ["latent_tiny.json", "batch: must be in [2, 4096]"])
+
+
+# view
+case("view", "missing input", lambda w: ["view", f"{w}/none.npz", "--output", f"{w}/v.html"],
+     ["none.npz", "no such file"])
+case("view", "a WAV as input", lambda w: ["view", WAV, "--output", f"{w}/v.html"],
+     [CLIP_NAME + ".wav", "neither a sequence .npz nor a .glb"])
+case("view", "a sequence without --flame", lambda w: ["view", SEQ, "--output", f"{w}/v.html"],
+     [CLIP_NAME + ".npz", "--flame model.npz is needed"])
+case("view", "output that is not .html",
+     lambda w: ["view", SEQ, "--flame", FLAME, "--output", f"{w}/v.glb"],
+     ["--output", "must end in .html"])
+
+
+# ablate
+def ablate_table(w):
+    os.makedirs(f"{w}/t")
+    row = {"label": "base", "paper": "ab1.wo_both",
+           "generator": {"config": os.path.join(src, "tests/common/tiny_run.json"), "set": []}}
+    with open(f"{w}/t/base.json", "w") as f:
+        json.dump(row, f)
+    with open(f"{w}/t.json", "w") as f:
+        json.dump({"table": "t", "caption": "test",
+                   "rows": [{"section": "lower", "row": "t/base.json"}]}, f)
+    return f"{w}/t.json"
+
+
+ABLATE = ["ablate", "--data", f"{fx}/data", "--val", f"{fx}/data", "--test", f"{fx}/data"]
+case("ablate", "unknown table",
+     lambda w: ABLATE + ["--table", "ab2", "--tables", os.path.join(src, "configs/ablations"),
+                         "--output", f"{w}/a"], ["--table 'ab2'", "no table file"])
+case("ablate", "--seeds 0", lambda w: ABLATE + ["--table", ablate_table(w), "--seeds", "0",
+                                                "--output", f"{w}/a"], ["--seeds 0"])
+case("ablate", "MASE rows without --av",
+     lambda w: ABLATE + ["--table", "ab1", "--tables", os.path.join(src, "configs/ablations"),
+                         "--tiny", "--output", f"{w}/a"], ["--av", "prep av"])
+case("ablate", "a row naming a missing config",
+     lambda w: (ablate_table(w), open(f"{w}/t/base.json", "w").write(json.dumps(
+         {"label": "base", "generator": {"config": "nothing.json"}})),
+                ABLATE + ["--table", f"{w}/t.json", "--output", f"{w}/a"])[-1],
+     ["base.json", "generator.config", "nothing.json"])
+case("ablate", "output folder is someone else's",
+     lambda w: ABLATE + ["--table", ablate_table(w), "--output",
+                         user_folder(f"{w}/mine", ("table.md",))], ["mine", "not written by ethead"])
+case("ablate", "unknown --set stage",
+     lambda w: ABLATE + ["--table", ablate_table(w), "--set", "train.steps=3", "--output",
+                         f"{w}/a"], ["generator."])
+
+
 # infer
 def infer_args(w, inp=None, out=None, extra=()):
     return (["infer", "--checkpoint", RUN, "--input", inp or WAV, "--output", out or f"{w}/out"]
