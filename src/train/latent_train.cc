@@ -344,11 +344,8 @@ LatentTrainResult LatentRun::Go() {
   const auto& tc = cfg_.train;
   const double tau = cfg_.model.temperature;
   Progress progress("train-latent", tc.steps - step_, "steps");
-  std::vector<at::Tensor> sums;  // loss, face, head, top1 face, top1 head, grad norm
-  int64_t in_window = 0;
+  StepWindow window;
   Json last = Json::object(), last_val = Json::object();
-  auto window_start = std::chrono::steady_clock::now();
-  auto due = [&](int64_t every) { return step_ % every == 0 || step_ == tc.steps; };
   auto& fe = space_->face_encoder();
   auto& he = space_->head_encoder();
   struct StepOut {
@@ -380,56 +377,39 @@ LatentTrainResult LatentRun::Go() {
           return "train-latent step " + std::to_string(step_ + 1) + " of run '" + opt_.output +
                  "' (train.batch = " + std::to_string(tc.batch) + ", data '" + opt_.data + "')";
         });
-    const at::Tensor &loss = so.loss, &l_face = so.l_face, &l_head = so.l_head, &sp = so.sp,
-                     &fm = so.fm, &hm = so.hm, &grad_norm = so.grad_norm;
     ++step_;
     {
       at::NoGradGuard no_grad;
-      const at::Tensor terms[6] = {loss.detach(),
-                                   l_face.detach(),
-                                   l_head.detach(),
-                                   latent::RetrievalTopK(sp, fm.detach(), 1),
-                                   latent::RetrievalTopK(sp, hm.detach(), 1),
-                                   grad_norm.detach()};
-      if (sums.empty()) {
-        for (const auto& t : terms) sums.push_back(t.to(at::kDouble));
-      } else {
-        for (size_t i = 0; i < 6; ++i) sums[i].add_(terms[i]);
-      }
+      window.Add({{"total", so.loss},
+                  {"face", so.l_face},
+                  {"head", so.l_head},
+                  {"top1_face", latent::RetrievalTopK(so.sp, so.fm.detach(), 1)},
+                  {"top1_head", latent::RetrievalTopK(so.sp, so.hm.detach(), 1)},
+                  {"grad_norm", so.grad_norm}});
     }
-    ++in_window;
     progress.Advance();
-    if (due(tc.log_every)) {
-      const double secs =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
-      const at::Tensor means = at::stack(sums).cpu() / static_cast<double>(in_window);
-      const double* m = means.data_ptr<double>();
+    if (Due(step_, tc.log_every, tc.steps)) {
+      const double rate = window.StepsPerSecond();
+      const auto m = window.Means();
       last = {{"type", "train"},
               {"step", step_},
               {"lr", lr},
-              {"loss", {{"total", m[0]}, {"face", m[1]}, {"head", m[2]}}},
-              {"top1", {{"face", m[3]}, {"head", m[4]}, {"chance", 1.0 / double(tc.batch)}}},
-              {"grad_norm", m[5]},
-              {"steps_per_s", in_window / std::max(secs, 1e-9)},
-              {"windows_per_s", in_window * tc.batch / std::max(secs, 1e-9)}};
+              {"loss", {{"total", m[0].second}, {"face", m[1].second}, {"head", m[2].second}}},
+              {"top1",
+               {{"face", m[3].second}, {"head", m[4].second}, {"chance", 1.0 / double(tc.batch)}}},
+              {"grad_norm", m[5].second},
+              {"steps_per_s", rate},
+              {"windows_per_s", rate * tc.batch}};
       folder_->Log(last);
       char status[128];
-      std::snprintf(status, sizeof status, "loss %.4g top1 face %.2f head %.2f", m[0], m[3], m[4]);
+      std::snprintf(status, sizeof status, "loss %.4g top1 face %.2f head %.2f", m[0].second,
+                    m[3].second, m[4].second);
       progress.SetStatus(status);
-      sums.clear();
-      in_window = 0;
-      window_start = std::chrono::steady_clock::now();
+      window.Reset();
     }
-    if (!val_.empty() && due(tc.val_every)) {
-      const auto t0 = std::chrono::steady_clock::now();
-      last_val = Validate();
-      window_start += std::chrono::steady_clock::now() - t0;
-    }
-    if (due(tc.checkpoint_every)) {
-      const auto t0 = std::chrono::steady_clock::now();
-      SaveCheckpoint();
-      window_start += std::chrono::steady_clock::now() - t0;
-    }
+    if (!val_.empty() && Due(step_, tc.val_every, tc.steps))
+      window.Exclude([&] { last_val = Validate(); });
+    if (Due(step_, tc.checkpoint_every, tc.steps)) window.Exclude([&] { SaveCheckpoint(); });
   }
   progress.Finish();
   if (last_checkpoint_.empty()) SaveCheckpoint();

@@ -178,11 +178,8 @@ PretrainResult PretrainRun::Go() {
   result.start_step = step_;
   const auto& tc = cfg_.train;
   Progress progress("pretrain", tc.steps - step_, "steps");
-  std::vector<at::Tensor> sums;  // StepTerms order, then the gradient norm
-  int64_t in_window = 0;
+  StepWindow window;
   Json last = Json::object();
-  auto window_start = std::chrono::steady_clock::now();
-  auto due = [&](int64_t every) { return step_ % every == 0 || step_ == tc.steps; };
   while (step_ < tc.steps) {
     const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
     at::Tensor grad_norm;
@@ -210,51 +207,35 @@ PretrainResult PretrainRun::Go() {
                  "' (train.batch = " + std::to_string(tc.batch) + ", cache '" + opt_.data + "')";
         });
     ++step_;
-    // Sums stay on the device until a log step reads them.
-    {
-      at::NoGradGuard no_grad;
-      const auto terms = StepTerms(out);
-      if (sums.empty()) {
-        for (const auto& t : terms) sums.push_back(t.second.detach().to(at::kDouble));
-        sums.push_back(grad_norm.detach().to(at::kDouble));
-      } else {
-        for (size_t i = 0; i < terms.size(); ++i) sums[i].add_(terms[i].second.detach());
-        sums.back().add_(grad_norm.detach());
-      }
-    }
-    ++in_window;
+    StepWindow::Terms terms;
+    for (const auto& [name, t] : StepTerms(out)) terms.emplace_back(name, t);
+    terms.emplace_back("grad_norm", grad_norm);
+    window.Add(terms);
     progress.Advance();
-    if (due(tc.log_every)) {
-      const double secs =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
-      const at::Tensor means = at::stack(sums).cpu() / static_cast<double>(in_window);
-      const double* m = means.data_ptr<double>();
-      const auto names = StepTerms(out);
-      Json losses = {{"total", m[0]}, {"reg", m[1]}, {"cls", m[2]}, {"prosody", m[3]}};
+    if (Due(step_, tc.log_every, tc.steps)) {
+      const double rate = window.StepsPerSecond();
+      const auto m = window.Means();  // StepTerms order, then the gradient norm
       last = {{"type", "train"},
               {"step", step_},
               {"lr", lr},
-              {"loss", losses},
-              {"grad_norm", m[names.size()]},
-              {"steps_per_s", in_window / std::max(secs, 1e-9)},
-              {"clips_per_s", in_window * tc.batch / std::max(secs, 1e-9)}};
-      for (size_t i = 4; i < names.size(); ++i) last[names[i].first] = m[i];
+              {"loss",
+               {{"total", m[0].second},
+                {"reg", m[1].second},
+                {"cls", m[2].second},
+                {"prosody", m[3].second}}},
+              {"steps_per_s", rate},
+              {"clips_per_s", rate * tc.batch}};
+      for (size_t i = 4; i < m.size(); ++i) last[m[i].first] = m[i].second;
       if (device_.is_cuda()) last["peak_gpu_mib"] = PeakCudaMemoryMiB(device_);
       folder_->Log(last);
       char status[128];
-      std::snprintf(status, sizeof status, "loss %.4g (reg %.3g cls %.3g) lr %.2g", m[0], m[1],
-                    m[2], lr);
+      std::snprintf(status, sizeof status, "loss %.4g (reg %.3g cls %.3g) lr %.2g", m[0].second,
+                    m[1].second, m[2].second, lr);
       progress.SetStatus(status);
-      sums.clear();
-      in_window = 0;
-      window_start = std::chrono::steady_clock::now();
+      window.Reset();
     }
-    if (due(tc.checkpoint_every)) {
-      // clips_per_s counts training steps alone: the checkpoint's time moves the window's start.
-      const auto t0 = std::chrono::steady_clock::now();
-      SaveCheckpoint();
-      window_start += std::chrono::steady_clock::now() - t0;
-    }
+    // clips_per_s counts training steps alone: the checkpoint's time is excluded.
+    if (Due(step_, tc.checkpoint_every, tc.steps)) window.Exclude([&] { SaveCheckpoint(); });
   }
   progress.Finish();
   if (last_checkpoint_.empty()) SaveCheckpoint();

@@ -3,11 +3,13 @@
 #include <ATen/Context.h>
 #include <ATen/core/Generator.h>
 #include <ATen/ops/empty.h>
+#include <ATen/ops/stack.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +20,49 @@
 #include "ethead/io/output_policy.h"
 
 namespace ethead::train {
+
+void StepWindow::Add(const Terms& terms) {
+  if (steps_ == 0) {
+    names_.clear();
+    sums_.clear();
+    for (const auto& [name, t] : terms) {
+      names_.push_back(name);
+      sums_.push_back(t.detach().to(at::kDouble));
+    }
+  } else {
+    ETHEAD_CHECK(terms.size() == names_.size(), "StepWindow: ", terms.size(),
+                 " terms after a first step of ", names_.size());
+    for (size_t i = 0; i < terms.size(); ++i) {
+      ETHEAD_CHECK(terms[i].first == names_[i], "StepWindow: term '", terms[i].first,
+                   "' where the first step had '", names_[i], "'");
+      sums_[i].add_(terms[i].second.detach());
+    }
+  }
+  ++steps_;
+}
+
+std::vector<std::pair<std::string, double>> StepWindow::Means() const {
+  std::vector<std::pair<std::string, double>> out;
+  if (steps_ == 0) return out;
+  const at::Tensor m = at::stack(sums_).cpu().div(static_cast<double>(steps_));
+  const double* p = m.data_ptr<double>();
+  for (size_t i = 0; i < names_.size(); ++i) out.emplace_back(names_[i], p[i]);
+  return out;
+}
+
+double StepWindow::StepsPerSecond() const {
+  const double secs =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  return steps_ / std::max(secs, 1e-9);
+}
+
+void StepWindow::Reset() {
+  names_.clear();
+  sums_.clear();
+  steps_ = 0;
+  start_ = std::chrono::steady_clock::now();
+}
+
 namespace fs = std::filesystem;
 
 namespace {

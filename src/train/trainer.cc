@@ -594,11 +594,7 @@ TrainResult Run::Go() {
   const auto& tc = cfg_.train;
   const int64_t local_batch = tc.batch / opt_.world;
   Progress progress("train", tc.steps - step_, "steps");
-  diffusion::LossTerms sums;
-  int64_t in_window = 0;
-  auto window_start = std::chrono::steady_clock::now();
-  // Logging, checkpoints and validation: every N steps, and at the last one.
-  auto due = [&](int64_t every) { return step_ % every == 0 || step_ == tc.steps; };
+  StepWindow window;
   while (step_ < tc.steps) {
     const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
     at::Tensor grad_norm;
@@ -618,25 +614,15 @@ TrainResult Run::Go() {
                  "' (train.batch = " + std::to_string(tc.batch) + ", data '" + opt_.data + "')";
         });
     ++step_;
-    // Sums stay on the device until a log step reads them.
-    for (auto& [k, v] : terms) {
-      at::Tensor d = v.detach();
-      auto it = sums.find(k);
-      if (it == sums.end())
-        sums.emplace(k, d.clone());
-      else
-        it->second.add_(d);
-    }
-    sums["grad_norm"] = sums.count("grad_norm") ? sums["grad_norm"] + grad_norm : grad_norm.clone();
-    ++in_window;
+    StepWindow::Terms logged(terms.begin(), terms.end());
+    logged.emplace_back("grad_norm", grad_norm);
+    window.Add(logged);
     progress.Advance();
-    if (due(tc.log_every)) {
-      const double secs =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
+    if (Due(step_, tc.log_every, tc.steps)) {
+      const double rate = window.StepsPerSecond();
       Json losses = Json::object();
       double grad = 0.0;
-      for (const auto& [k, v] : sums) {
-        const double mean = v.item<double>() / in_window;
+      for (const auto& [k, mean] : window.Means()) {
         if (k == "grad_norm")
           grad = mean;
         else
@@ -648,23 +634,22 @@ TrainResult Run::Go() {
                      {"lr", lr},
                      {"loss", losses},
                      {"grad_norm", grad},
-                     {"steps_per_s", in_window / std::max(secs, 1e-9)}};
+                     {"steps_per_s", rate}};
       if (device_.is_cuda()) last_train_["peak_gpu_mib"] = PeakCudaMemoryMiB(device_);
       Log(last_train_);
       char status[96];
       std::snprintf(status, sizeof status, "loss %.4g lr %.2g", losses["total"].get<double>(), lr);
       progress.SetStatus(status);
-      sums.clear();
-      in_window = 0;
-      window_start = std::chrono::steady_clock::now();
+      window.Reset();
     }
-    if (due(tc.checkpoint_every) || due(tc.validate_every)) {
-      // steps_per_s counts training steps alone: the time spent here moves the window's start.
-      const auto t0 = std::chrono::steady_clock::now();
-      if (due(tc.checkpoint_every)) SaveCheckpoint(step_);
-      if (due(tc.validate_every)) Validate(step_);
-      window_start += std::chrono::steady_clock::now() - t0;
-    }
+    const bool checkpoint = Due(step_, tc.checkpoint_every, tc.steps);
+    const bool validate = Due(step_, tc.validate_every, tc.steps);
+    // steps_per_s counts training steps alone: checkpoints and validation are excluded.
+    if (checkpoint || validate)
+      window.Exclude([&] {
+        if (checkpoint) SaveCheckpoint(step_);
+        if (validate) Validate(step_);
+      });
   }
   progress.Finish();
   if (last_checkpoint_.empty() && lead_) SaveCheckpoint(step_);

@@ -30,6 +30,31 @@ io::Checkpoint Small(float v) {
   return ck;
 }
 
+TEST(StepWindowTest, MeansInFloat64ExcludedTimeAndFixedNames) {
+  StepWindow w;
+  // float32 terms whose float32 running sum would round: 1e8 + 1 + 1 + 1.
+  const std::vector<float> big = {1e8f, 1.f, 1.f, 1.f}, small = {0.25f, 0.5f, 0.75f, 1.f};
+  for (size_t i = 0; i < big.size(); ++i)
+    w.Add({{"big", at::scalar_tensor(big[i])}, {"small", at::scalar_tensor(small[i])}});
+  EXPECT_EQ(w.steps(), 4);
+  const auto m = w.Means();
+  ASSERT_EQ(m.size(), 2u);
+  EXPECT_EQ(m[0].first, "big");
+  EXPECT_DOUBLE_EQ(m[0].second, (1e8 + 3.0) / 4.0);
+  EXPECT_DOUBLE_EQ(m[1].second, 2.5 / 4.0);
+  // A second's sleep inside Exclude is not training time.
+  w.Exclude([] { usleep(1000 * 1000); });
+  EXPECT_GT(w.StepsPerSecond(), 8.0);
+  EXPECT_THROW(w.Add({{"big", at::scalar_tensor(1.f)}}), Error);
+  EXPECT_THROW(w.Add({{"small", at::scalar_tensor(1.f)}, {"big", at::scalar_tensor(1.f)}}), Error);
+  w.Reset();
+  EXPECT_EQ(w.steps(), 0);
+  EXPECT_TRUE(w.Means().empty());
+  w.Add({{"other", at::scalar_tensor(2.f)}});  // a new window may log other names
+  EXPECT_DOUBLE_EQ(w.Means()[0].second, 2.0);
+  EXPECT_TRUE(Due(10, 5, 12) && Due(12, 5, 12) && !Due(11, 5, 12));
+}
+
 TEST(RunFolderTest, SecondWriterIsRefusedWithTheOwnersPid) {
   TempDir tmp;
   const std::string run = tmp.Path("run");

@@ -19,11 +19,15 @@
 #ifndef ETHEAD_TRAIN_RUN_FOLDER_H_
 #define ETHEAD_TRAIN_RUN_FOLDER_H_
 
+#include <ATen/core/Tensor.h>
 #include <c10/core/Device.h>
 
+#include <chrono>
 #include <cstdint>
 #include <new>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "ethead/core/config.h"
 #include "ethead/io/checkpoint.h"
@@ -58,6 +62,44 @@ auto GuardMemory(Fn&& fn, Context&& context) -> decltype(fn()) {
     ThrowOutOfMemory(context(), e);
   }
 }
+
+// Logging, checkpoints and validation fall due every `every` steps and at
+// the run's last step.
+inline bool Due(int64_t step, int64_t every, int64_t last) {
+  return step % every == 0 || step == last;
+}
+
+// The training steps since the last log record, as every trainer's loop keeps
+// them: per-step scalars summed on their device (float64; no host
+// synchronisation until Means), the number of steps, and the wall time of the
+// steps alone (Exclude takes checkpoints and validation out of it).
+class StepWindow {
+ public:
+  using Terms = std::vector<std::pair<std::string, at::Tensor>>;
+  StepWindow() { Reset(); }
+  // One step's scalars (0-dim tensors), detached; the first step of a window
+  // fixes the names and their order, later steps must give the same.
+  void Add(const Terms& terms);
+  int64_t steps() const { return steps_; }
+  // The mean of every term over the window, by name, in the order added (one
+  // device-to-host copy).
+  std::vector<std::pair<std::string, double>> Means() const;
+  double StepsPerSecond() const;
+  // Runs fn without counting its time as training time.
+  template <typename Fn>
+  void Exclude(Fn&& fn) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    start_ += std::chrono::steady_clock::now() - t0;
+  }
+  void Reset();  // after a log record: an empty window starting now
+
+ private:
+  std::vector<std::string> names_;
+  std::vector<at::Tensor> sums_;
+  int64_t steps_ = 0;
+  std::chrono::steady_clock::time_point start_;
+};
 
 class RunFolder {
  public:
