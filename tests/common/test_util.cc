@@ -1,6 +1,7 @@
 #include "common/test_util.h"
 
 #include <ATen/ATen.h>
+#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -57,6 +58,49 @@ CommandResult RunPython(const std::string& script, const std::string& args) {
   return ::testing::AssertionFailure()
          << "`" << result.command << "` exited with " << result.exit_code << ":\n"
          << result.output;
+}
+
+std::string JoinArgs(const std::vector<std::string>& args) {
+  std::string s;
+  for (const auto& a : args) s += (s.empty() ? "" : " ") + a;
+  return s;
+}
+
+pid_t SpawnQuiet(const std::vector<std::string>& args) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int null = open("/dev/null", O_WRONLY);
+    dup2(null, 1);
+    dup2(null, 2);
+    std::vector<char*> argv;
+    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+std::vector<Json> LogRecords(const std::string& log_jsonl, const std::string& type) {
+  std::vector<Json> out;
+  std::ifstream f(log_jsonl);
+  EXPECT_TRUE(f) << "cannot read " << log_jsonl;
+  std::string line;
+  while (std::getline(f, line)) {
+    const Json j = Json::parse(line);
+    if (j.value("type", "") == type) out.push_back(j);
+  }
+  return out;
+}
+
+double MeanOf(const std::vector<Json>& records, size_t from, size_t to, const std::string& key,
+              const std::string& sub) {
+  EXPECT_LT(from, to);
+  EXPECT_LE(to, records.size());
+  double s = 0;
+  for (size_t i = from; i < to && i < records.size(); ++i)
+    s += (sub.empty() ? records[i][key] : records[i][key][sub]).get<double>();
+  return s / static_cast<double>(to - from);
 }
 
 bool HaveProgram(const std::string& name) {

@@ -7,11 +7,14 @@
 #define ETHEAD_TESTS_COMMON_TEST_UTIL_H_
 
 #include <gtest/gtest.h>
+#include <sys/types.h>
 
 #include <cstdint>
 #include <fstream>
 #include <string>
 #include <vector>
+
+#include "ethead/core/config.h"
 
 namespace at {
 class Tensor;
@@ -56,6 +59,20 @@ CommandResult RunPython(const std::string& script, const std::string& args = "")
 // For ASSERT_TRUE / EXPECT_TRUE: success when the command exited with 0; the
 // failure message holds the command, its exit status and its output.
 ::testing::AssertionResult Succeeded(const CommandResult& result);
+
+// The arguments joined by spaces into one command line (none holds a space).
+std::string JoinArgs(const std::vector<std::string>& args);
+
+// Starts argv[0] with `args` (no shell), its output to /dev/null, and returns
+// its pid without waiting: for tests that kill a run part-way.
+pid_t SpawnQuiet(const std::vector<std::string>& args);
+
+// The records of a run's log.jsonl whose "type" is `type`, in order.
+std::vector<Json> LogRecords(const std::string& log_jsonl, const std::string& type);
+
+// The mean of records[from..to)[key] (or [key][sub]).
+double MeanOf(const std::vector<Json>& records, size_t from, size_t to, const std::string& key,
+              const std::string& sub = "");
 
 // Whether `name` is a program on PATH.
 bool HaveProgram(const std::string& name);

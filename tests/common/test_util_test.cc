@@ -6,9 +6,11 @@
 
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 
 namespace ethead::testing {
@@ -164,6 +166,30 @@ TEST(RawFiles, RoundTripAndNumpyReadsThem) {
                                      (dir / "v.f32"));
   ASSERT_TRUE(Succeeded(r));
   EXPECT_EQ(r.output, "[1.5, -2.25, 3.0]\n");
+}
+
+}  // namespace
+}  // namespace ethead::testing
+
+namespace ethead::testing {
+namespace {
+
+TEST(TestUtil, LogRecordsMeanOfSpawnQuiet) {
+  TempDir d;
+  std::ofstream(d / "log.jsonl") << R"({"type":"train","step":1,"loss":{"total":1.0}})" << "\n"
+                                 << R"({"type":"val","step":1})" << "\n"
+                                 << R"({"type":"train","step":2,"loss":{"total":3.0}})" << "\n";
+  const std::vector<Json> r = LogRecords(d / "log.jsonl", "train");
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_EQ(r[1]["step"], 2);
+  EXPECT_DOUBLE_EQ(MeanOf(r, 0, 2, "loss", "total"), 2.0);
+  EXPECT_DOUBLE_EQ(MeanOf(r, 0, 2, "step"), 1.5);
+  EXPECT_EQ(JoinArgs({"a", "b c", "d"}), "a b c d");
+  const pid_t pid = SpawnQuiet({"/bin/sh", "-c", "echo noise; exit 3"});
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 3);
 }
 
 }  // namespace

@@ -30,7 +30,11 @@ namespace ethead::latent {
 namespace {
 
 namespace fs = std::filesystem;
+using ethead::testing::JoinArgs;
+using ethead::testing::LogRecords;
+using ethead::testing::MeanOf;
 using ethead::testing::RunCommand;
+using ethead::testing::SpawnQuiet;
 using ethead::testing::RunPython;
 using ethead::testing::SourcePath;
 using ethead::testing::Succeeded;
@@ -57,45 +61,6 @@ std::vector<std::string> Args(const TempDir& root, const std::string& run, bool 
   return a;
 }
 
-std::string Join(const std::vector<std::string>& a) {
-  std::string s;
-  for (const auto& x : a) s += (s.empty() ? "" : " ") + x;
-  return s;
-}
-
-pid_t Spawn(const std::vector<std::string>& args) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int null = open("/dev/null", O_WRONLY);
-    dup2(null, 1);
-    dup2(null, 2);
-    std::vector<char*> argv;
-    for (const auto& s : args) argv.push_back(const_cast<char*>(s.c_str()));
-    argv.push_back(nullptr);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return pid;
-}
-
-std::vector<Json> Records(const std::string& log, const std::string& type) {
-  std::vector<Json> out;
-  std::ifstream f(log);
-  std::string line;
-  while (std::getline(f, line)) {
-    const Json j = Json::parse(line);
-    if (j["type"] == type) out.push_back(j);
-  }
-  return out;
-}
-
-double MeanOf(const std::vector<Json>& r, size_t from, size_t to, const std::string& key,
-              const std::string& sub) {
-  double s = 0;
-  for (size_t i = from; i < to; ++i) s += r[i][key][sub].get<double>();
-  return s / static_cast<double>(to - from);
-}
-
 void MakeEncoders(const TempDir& root) {
   mase::MaseConfig c = mase::LoadMaseModelConfig(SourcePath("configs/mase_tiny.json"));
   torch::manual_seed(1);
@@ -113,8 +78,8 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
   ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", root / "data" + " 12 5 2.0 3.5")));
 
   // 1. An uninterrupted run.
-  ASSERT_TRUE(Succeeded(RunCommand(Join(Args(root, "a", false)))));
-  const std::vector<Json> log = Records(root / "a/log.jsonl", "train");
+  ASSERT_TRUE(Succeeded(RunCommand(JoinArgs(Args(root, "a", false)))));
+  const std::vector<Json> log = LogRecords(root / "a/log.jsonl", "train");
   ASSERT_EQ(log.size(), static_cast<size_t>(kSteps));
   for (size_t i = 0; i < log.size(); ++i) EXPECT_EQ(log[i]["step"], static_cast<int64_t>(i + 1));
   for (const char* k : {"total", "face", "head"})
@@ -126,7 +91,7 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
   EXPECT_GT(log.back()["windows_per_s"].get<double>(), 0.0);
 
   // 2. The same run killed with -9 after a checkpoint, then resumed.
-  const pid_t pid = Spawn(Args(root, "b", false));
+  const pid_t pid = SpawnQuiet(Args(root, "b", false));
   ASSERT_GT(pid, 0);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   bool killed = false;
@@ -145,17 +110,17 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
   waitpid(pid, &status, 0);
   ASSERT_TRUE(killed) << "no checkpoint at step 20 within 120 s";
   // Resuming against another encoder is refused, naming both files.
-  const testing::CommandResult other = RunCommand(Join(Args(root, "b", true, "enc2")));
+  const testing::CommandResult other = RunCommand(JoinArgs(Args(root, "b", true, "enc2")));
   EXPECT_FALSE(other.ok());
   EXPECT_NE(other.output.find("enc2/model.safetensors"), std::string::npos) << other.output;
   EXPECT_NE(other.output.find("config.json"), std::string::npos) << other.output;
-  ASSERT_TRUE(Succeeded(RunCommand(Join(Args(root, "b", true)))));
+  ASSERT_TRUE(Succeeded(RunCommand(JoinArgs(Args(root, "b", true)))));
   const std::string final_name = "checkpoints/" + io::CheckpointDirName(kSteps);
   for (const char* f : {"model.safetensors", "optimizer.safetensors", "state.json", "config.json"})
     EXPECT_EQ(io::ReadFile(root / ("a/" + final_name + "/" + f)),
               io::ReadFile(root / ("b/" + final_name + "/" + f)))
         << f << " differs after kill -9 and --resume";
-  const std::vector<Json> resumed = Records(root / "b/log.jsonl", "train");
+  const std::vector<Json> resumed = LogRecords(root / "b/log.jsonl", "train");
   ASSERT_EQ(resumed.size(), log.size());
   for (size_t i = 0; i < log.size(); ++i)
     EXPECT_EQ(resumed[i]["loss"], log[i]["loss"]) << "step " << i + 1;
@@ -197,7 +162,7 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
   // 5. Bad input, each refused before the run folder exists.
   auto refused = [&](const std::vector<std::string>& args, const std::string& run,
                      const std::string& needle) {
-    const testing::CommandResult r = RunCommand(Join(args));
+    const testing::CommandResult r = RunCommand(JoinArgs(args));
     EXPECT_FALSE(r.ok()) << r.command;
     EXPECT_NE(r.output.find(needle), std::string::npos) << r.command << "\n" << r.output;
     EXPECT_FALSE(fs::exists(root / run)) << run << " was created";
@@ -212,7 +177,7 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
   std::vector<std::string> no_enc = Args(root, "e", false, "missing");
   refused(no_enc, "e", root / "missing");
   // Resuming run a with an encoder of another width.
-  const testing::CommandResult r = RunCommand(Join(Args(root, "a", true, "wide")));
+  const testing::CommandResult r = RunCommand(JoinArgs(Args(root, "a", true, "wide")));
   EXPECT_FALSE(r.ok());
   EXPECT_NE(r.output.find("speech_dim"), std::string::npos) << r.output;
 }

@@ -39,7 +39,11 @@ namespace ethead::train {
 namespace {
 
 namespace fs = std::filesystem;
+using ethead::testing::JoinArgs;
+using ethead::testing::LogRecords;
+using ethead::testing::MeanOf;
 using ethead::testing::RunCommand;
+using ethead::testing::SpawnQuiet;
 using ethead::testing::SourcePath;
 using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
@@ -95,45 +99,6 @@ std::vector<std::string> PretrainArgs(const TempDir& root, const std::string& ru
   return a;
 }
 
-std::string Join(const std::vector<std::string>& a) {
-  std::string s;
-  for (const auto& x : a) s += (s.empty() ? "" : " ") + x;
-  return s;
-}
-
-pid_t Spawn(const std::vector<std::string>& args) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int null = open("/dev/null", O_WRONLY);
-    dup2(null, 1);
-    dup2(null, 2);
-    std::vector<char*> argv;
-    for (const auto& s : args) argv.push_back(const_cast<char*>(s.c_str()));
-    argv.push_back(nullptr);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return pid;
-}
-
-std::vector<Json> TrainRecords(const std::string& log) {
-  std::vector<Json> out;
-  std::ifstream f(log);
-  std::string line;
-  while (std::getline(f, line)) {
-    const Json j = Json::parse(line);
-    if (j["type"] == "train") out.push_back(j);
-  }
-  return out;
-}
-
-double MeanOf(const std::vector<Json>& r, size_t from, size_t to, const std::string& key,
-              const std::string& sub = "") {
-  double s = 0;
-  for (size_t i = from; i < to; ++i) s += (sub.empty() ? r[i][key] : r[i][key][sub]).get<double>();
-  return s / static_cast<double>(to - from);
-}
-
 // One TEST: ctest runs each TEST in a process of its own, and the cache is
 // built once.
 TEST(PretrainTest, TinyRunLearnsAndResumesBitForBit) {
@@ -142,8 +107,8 @@ TEST(PretrainTest, TinyRunLearnsAndResumesBitForBit) {
   if (HasFatalFailure()) return;
 
   // 1. An uninterrupted run.
-  ASSERT_TRUE(Succeeded(RunCommand(Join(PretrainArgs(root, "a", false)))));
-  const std::vector<Json> log = TrainRecords(root / "a/log.jsonl");
+  ASSERT_TRUE(Succeeded(RunCommand(JoinArgs(PretrainArgs(root, "a", false)))));
+  const std::vector<Json> log = LogRecords(root / "a/log.jsonl", "train");
   ASSERT_EQ(log.size(), static_cast<size_t>(kSteps));
   for (size_t i = 0; i < log.size(); ++i) EXPECT_EQ(log[i]["step"], static_cast<int64_t>(i + 1));
   // The loss falls: the last 10 steps' mean against the first 10's. L_cls
@@ -164,7 +129,7 @@ TEST(PretrainTest, TinyRunLearnsAndResumesBitForBit) {
   }
 
   // 2. The same run killed with -9 after a checkpoint, then resumed.
-  const pid_t pid = Spawn(PretrainArgs(root, "b", false));
+  const pid_t pid = SpawnQuiet(PretrainArgs(root, "b", false));
   ASSERT_GT(pid, 0);
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
   bool killed = false;
@@ -182,13 +147,13 @@ TEST(PretrainTest, TinyRunLearnsAndResumesBitForBit) {
   int status = 0;
   waitpid(pid, &status, 0);
   ASSERT_TRUE(killed) << "no checkpoint at step 20 within 120 s";
-  ASSERT_TRUE(Succeeded(RunCommand(Join(PretrainArgs(root, "b", true)))));
+  ASSERT_TRUE(Succeeded(RunCommand(JoinArgs(PretrainArgs(root, "b", true)))));
   const std::string final_name = "checkpoints/" + io::CheckpointDirName(kSteps);
   for (const char* f : {"model.safetensors", "optimizer.safetensors", "state.json"})
     EXPECT_EQ(io::ReadFile(root / ("a/" + final_name + "/" + f)),
               io::ReadFile(root / ("b/" + final_name + "/" + f)))
         << f << " differs after kill -9 and --resume";
-  const std::vector<Json> resumed = TrainRecords(root / "b/log.jsonl");
+  const std::vector<Json> resumed = LogRecords(root / "b/log.jsonl", "train");
   ASSERT_EQ(resumed.size(), log.size());
   for (size_t i = 0; i < log.size(); ++i)
     EXPECT_EQ(resumed[i]["loss"], log[i]["loss"]) << "step " << i + 1;
