@@ -66,7 +66,8 @@ int InferMain(int argc, char** argv) {
 #endif
   const auto mesh_format =
       meshes.empty() ? flame::MeshFormat::kNpy : flame::ParseMeshFormat(meshes);
-  ETHEAD_CHECK(meshes.empty() || mesh_format != flame::MeshFormat::kNpy,
+  ETHEAD_CHECK(meshes.empty() || mesh_format == flame::MeshFormat::kObj ||
+                   mesh_format == flame::MeshFormat::kPly,
                "--meshes: obj or ply, got '", meshes, "'");
 
   // The output folder is checked before any work: never the input's folder

@@ -4,6 +4,7 @@
 #include <c10/core/InferenceMode.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <functional>
@@ -114,7 +115,8 @@ MeshFormat ParseMeshFormat(const std::string& name) {
   if (name == "npy") return MeshFormat::kNpy;
   if (name == "obj") return MeshFormat::kObj;
   if (name == "ply") return MeshFormat::kPly;
-  ETHEAD_FAIL("unknown mesh format '", name, "' (expected npy, obj or ply)");
+  if (name == "pc2") return MeshFormat::kPc2;
+  ETHEAD_FAIL("unknown mesh format '", name, "' (expected npy, obj, ply or pc2)");
 }
 
 namespace {
@@ -168,12 +170,36 @@ void WritePly(const std::string& path, const at::Tensor& vertices, const at::Ten
   io::WriteFileAtomic(path, out);
 }
 
+std::string Pc2Header(int64_t points, int64_t samples) {
+  ETHEAD_CHECK(points > 0 && points <= INT32_MAX && samples >= 0 && samples <= INT32_MAX,
+               "PC2: ", points, " points x ", samples, " samples do not fit its int32 header");
+  static_assert(sizeof(float) == 4 && sizeof(int32_t) == 4, "PC2 needs 4-byte fields");
+  static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "PC2 is little endian: a host order");
+  std::string h("POINTCACHE2\0", 12);
+  auto put = [&](const void* p) { h.append(static_cast<const char*>(p), 4); };  // little endian
+  const int32_t version = 1, n = static_cast<int32_t>(points), k = static_cast<int32_t>(samples);
+  const float start = 0.0f, rate = 1.0f;
+  put(&version);
+  put(&n);
+  put(&start);
+  put(&rate);
+  put(&k);
+  return h;
+}
+
 void ExportMeshes(const at::Tensor& vertices, const at::Tensor& faces, const std::string& path,
                   MeshFormat format) {
   ETHEAD_CHECK(vertices.dim() == 3 && vertices.size(2) == 3, path,
                ": vertices must have shape (T, V, 3), got ", vertices.sizes());
   if (format == MeshFormat::kNpy) {
     io::WriteNpy(path, vertices.to(at::kFloat));
+    return;
+  }
+  if (format == MeshFormat::kPc2) {
+    const at::Tensor v = vertices.to(at::kCPU, at::kFloat).contiguous();
+    std::string out = Pc2Header(v.size(1), v.size(0));
+    out.append(reinterpret_cast<const char*>(v.data_ptr<float>()), v.numel() * sizeof(float));
+    io::WriteFileAtomic(path, out);
     return;
   }
   io::AtomicDirectory dir(path);
@@ -215,11 +241,14 @@ void ExportSequenceMeshes(const FlameModel& model, const FlameSequence& seq, boo
       progress.Advance(t1 - t0);
     }
   };
-  if (format == MeshFormat::kNpy) {
+  if (format == MeshFormat::kNpy || format == MeshFormat::kPc2) {
+    // One file: a header, then the float32 vertices frame after frame.
     io::WriteAtomicWith(path, [&](const std::string& tmp) {
       std::unique_ptr<FILE, int (*)(FILE*)> f(std::fopen(tmp.c_str(), "wb"), &std::fclose);
       ETHEAD_CHECK(f, "cannot create '", tmp, "': ", std::strerror(errno));
-      const std::string header = io::NpyHeader(at::kFloat, {T, model.num_vertices(), 3});
+      const std::string header = format == MeshFormat::kNpy
+                                     ? io::NpyHeader(at::kFloat, {T, model.num_vertices(), 3})
+                                     : Pc2Header(model.num_vertices(), T);
       bool ok = std::fwrite(header.data(), 1, header.size(), f.get()) == header.size();
       for_each_chunk([&](int64_t, const at::Tensor& v) {
         const size_t bytes = static_cast<size_t>(v.numel()) * sizeof(float);

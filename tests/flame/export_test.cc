@@ -99,6 +99,7 @@ TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
   ASSERT_TRUE(Succeeded(RunCommand(cli + " --zero-pose --output " + tmp.Path("z.npy"))));
   ASSERT_TRUE(Succeeded(RunCommand(cli + " --output " + tmp.Path("objs"))));
   ASSERT_TRUE(Succeeded(RunCommand(cli + " --format ply --output " + tmp.Path("plys"))));
+  ASSERT_TRUE(Succeeded(RunCommand(cli + " --chunk 3 --output " + tmp.Path("v.pc2"))));
   // Streamed in chunks of 3 frames (two chunks for T = 4): every frame as skinned at once.
   ASSERT_TRUE(Succeeded(RunCommand(cli + " --chunk 3 --output " + tmp.Path("c.npy"))));
   EXPECT_ALLCLOSE(io::ReadNpy(tmp.Path("c.npy")).to(at::kDouble), posed.to(at::kDouble), 1e-6,
@@ -121,6 +122,17 @@ TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
   EXPECT_EQ(npy["dtype"], "float32");
   // rtol 0 for the .npy, which holds the float32 values themselves.
   EXPECT_ALLCLOSE(vec_of(npy), posed[0], 1e-7, 0.0);
+  // The point cache holds every frame's float32 vertices (two chunks here).
+  const nlohmann::json pc2 = read("v.pc2");
+  EXPECT_EQ(pc2["frames"], T);
+  EXPECT_EQ(pc2["vertices"], 5023);
+  EXPECT_EQ(pc2["version"], 1);
+  EXPECT_EQ(pc2["start_frame"], 0.0);
+  EXPECT_EQ(pc2["sample_rate"], 1.0);
+  EXPECT_ALLCLOSE(vec_of(pc2), posed[0], 1e-7, 0.0);
+  nlohmann::json last = pc2;
+  last["frame0"] = pc2["frame_last"];
+  EXPECT_ALLCLOSE(vec_of(last), posed[T - 1], 1e-7, 0.0);
   const nlohmann::json z = read("z.npy");
   EXPECT_ALLCLOSE(vec_of(z), zero[0], 1e-7, 0.0);
   for (const char* folder : {"objs", "plys"}) {
@@ -144,6 +156,10 @@ TEST(FlameExport, CliWritesNpyObjPlyThatOthersRead) {
   r = RunCommand(cli + " --format npy --output " + tmp.Path("folder"));
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find(".npy"), std::string::npos) << r.output;
+  r = RunCommand(cli + " --format pc2 --output " + tmp.Path("v.mdd"));
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("--format pc2 needs an --output ending in .pc2"), std::string::npos)
+      << r.output;
 }
 
 }  // namespace

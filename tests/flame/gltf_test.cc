@@ -192,7 +192,7 @@ TEST_F(GltfExport, BadInputsAreClearErrors) {
     EXPECT_NE(r.output.find(text), std::string::npos) << r.command << "\n" << r.output;
   };
   expect_error(Export(tmp_ / "a.fbx", "--format fbx"),
-               "unknown --format 'fbx' (expected npy, obj, ply, gltf or glb)");
+               "unknown --format 'fbx' (expected npy, obj, ply, pc2, gltf or glb)");
   expect_error(Export(tmp_ / "a.glb", "--format gltf"),
                "--format gltf needs an --output ending in .gltf");
   // A sequence with NaN.

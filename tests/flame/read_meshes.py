@@ -1,8 +1,15 @@
 """Reads what `ethead export` wrote with nothing but numpy and prints JSON:
-frame count, vertex and face counts, and the vertices of frame 0.
+frame count, vertex and face counts, and the vertices of frame 0 (and of the
+last frame for a point cache).
 
-usage: read_meshes.py <out.npy | folder of .obj | folder of .ply>
+usage: read_meshes.py <out.npy | out.pc2 | folder of .obj | folder of .ply>
+
+PC2 as its format defines it (the point cache of 3ds Max, Blender's Mesh Cache
+modifier, Maya): char[12] "POINTCACHE2\0", int32 version (1), int32 points,
+float32 start frame, float32 sample rate, int32 samples, then float32 x, y, z
+per point per sample, little endian.
 """
+import struct
 import json
 import os
 import sys
@@ -39,9 +46,22 @@ def read_ply(path):
     return verts.astype(np.float64), faces["i"].astype(np.int64)
 
 
+def read_pc2(path):
+    with open(path, "rb") as f:
+        data = f.read()
+    sig, version, points, start, rate, samples = struct.unpack_from("<12siiffi", data, 0)
+    assert sig == b"POINTCACHE2\0", sig
+    assert len(data) == 32 + samples * points * 12, (len(data), samples, points)
+    v = np.frombuffer(data, dtype="<f4", offset=32).reshape(samples, points, 3)
+    return {"frames": samples, "vertices": points, "version": version, "start_frame": start,
+            "sample_rate": rate, "frame0": v[0].tolist(), "frame_last": v[-1].tolist()}
+
+
 def main():
     path = sys.argv[1]
-    if path.endswith(".npy"):
+    if path.endswith(".pc2"):
+        out = read_pc2(path)
+    elif path.endswith(".npy"):
         arr = np.load(path)
         out = {"frames": arr.shape[0], "vertices": arr.shape[1], "dims": arr.shape[2],
                "dtype": str(arr.dtype), "frame0": arr[0].tolist()}

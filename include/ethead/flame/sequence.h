@@ -50,9 +50,12 @@ SkinnedFrames SkinFrames(const FlameModel& model, const at::Tensor& exp, const a
 at::Tensor SequenceVertices(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
                             int64_t chunk_frames = 64);
 
-enum class MeshFormat { kNpy, kObj, kPly };
+// kPc2: a point cache (the PC2 format Blender's Mesh Cache modifier, 3ds Max
+// and Maya read): one file, every frame's vertex positions, no faces; the
+// topology is FLAME's, as in any frame's .obj (same vertex order).
+enum class MeshFormat { kNpy, kObj, kPly, kPc2 };
 
-// "npy" / "obj" / "ply"; throws naming the bad value.
+// "npy" / "obj" / "ply" / "pc2"; throws naming the bad value.
 MeshFormat ParseMeshFormat(const std::string& name);
 
 // One mesh: vertices (V, 3), faces (F, 3) zero-based. OBJ is text with
@@ -60,9 +63,15 @@ MeshFormat ParseMeshFormat(const std::string& name);
 void WriteObj(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces);
 void WritePly(const std::string& path, const at::Tensor& vertices, const at::Tensor& faces);
 
-// vertices (T, V, 3). kNpy writes `path` as one float32 array; kObj / kPly
-// write <path>/frame_000000.<ext> ... into a folder that appears complete or
-// not at all.
+// The PC2 header of a cache of `samples` frames of `points` vertices (32
+// bytes: "POINTCACHE2\0", int32 version 1, int32 points, float32 start frame
+// 0, float32 sample rate 1 = one sample a frame, int32 samples; little
+// endian); float32 x, y, z per vertex per frame follow it.
+std::string Pc2Header(int64_t points, int64_t samples);
+
+// vertices (T, V, 3). kNpy writes `path` as one float32 array, kPc2 as one
+// point cache; kObj / kPly write <path>/frame_000000.<ext> ... into a folder
+// that appears complete or not at all.
 void ExportMeshes(const at::Tensor& vertices, const at::Tensor& faces, const std::string& path,
                   MeshFormat format);
 
