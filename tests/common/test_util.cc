@@ -5,13 +5,16 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <iomanip>
 #include <limits>
 #include <sstream>
+#include <thread>
 
 namespace ethead::testing {
 
@@ -79,6 +82,31 @@ pid_t SpawnQuiet(const std::vector<std::string>& args) {
     _exit(127);
   }
   return pid;
+}
+
+::testing::AssertionResult KillWhen(const std::vector<std::string>& args,
+                                    const std::function<bool()>& ready, double seconds) {
+  const pid_t pid = SpawnQuiet(args);
+  if (pid <= 0) return ::testing::AssertionFailure() << "cannot start " << JoinArgs(args);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (ready()) {
+      kill(pid, SIGKILL);
+      int status = 0;
+      waitpid(pid, &status, 0);
+      return ::testing::AssertionSuccess();
+    }
+    int status = 0;
+    if (waitpid(pid, &status, WNOHANG) == pid)
+      return ::testing::AssertionFailure()
+             << JoinArgs(args) << " ended (status " << status << ") before it was killed";
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return ::testing::AssertionFailure()
+         << "the condition did not hold within " << seconds << " s of " << JoinArgs(args);
 }
 
 std::vector<Json> LogRecords(const std::string& log_jsonl, const std::string& type) {

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <fstream>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -66,6 +67,13 @@ std::string JoinArgs(const std::vector<std::string>& args);
 // Starts argv[0] with `args` (no shell), its output to /dev/null, and returns
 // its pid without waiting: for tests that kill a run part-way.
 pid_t SpawnQuiet(const std::vector<std::string>& args);
+
+// Starts `args` as SpawnQuiet does and kills it with SIGKILL as soon as
+// `ready()` holds (polled every 5 ms), then reaps it. Fails when the process
+// ends by itself first, or when `ready` does not hold within `seconds`: the
+// kill -9 half of the resume tests.
+::testing::AssertionResult KillWhen(const std::vector<std::string>& args,
+                                    const std::function<bool()>& ready, double seconds);
 
 // The records of a run's log.jsonl whose "type" is `type`, in order.
 std::vector<Json> LogRecords(const std::string& log_jsonl, const std::string& type);

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -190,6 +191,14 @@ TEST(TestUtil, LogRecordsMeanOfSpawnQuiet) {
   ASSERT_EQ(waitpid(pid, &status, 0), pid);
   EXPECT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 3);
+  // KillWhen: killed once the condition holds; a process that ends first fails.
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_TRUE(KillWhen(
+      {"/bin/sleep", "30"},
+      [&] { return std::chrono::steady_clock::now() - t0 > std::chrono::milliseconds(100); }, 10));
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
+  EXPECT_FALSE(KillWhen({"/bin/true"}, [] { return false; }, 10));
+  EXPECT_FALSE(KillWhen({"/bin/sleep", "30"}, [] { return false; }, 0.2));
 }
 
 }  // namespace

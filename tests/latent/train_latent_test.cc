@@ -31,10 +31,10 @@ namespace {
 
 namespace fs = std::filesystem;
 using ethead::testing::JoinArgs;
+using ethead::testing::KillWhen;
 using ethead::testing::LogRecords;
 using ethead::testing::MeanOf;
 using ethead::testing::RunCommand;
-using ethead::testing::SpawnQuiet;
 using ethead::testing::RunPython;
 using ethead::testing::SourcePath;
 using ethead::testing::Succeeded;
@@ -91,24 +91,13 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
   EXPECT_GT(log.back()["windows_per_s"].get<double>(), 0.0);
 
   // 2. The same run killed with -9 after a checkpoint, then resumed.
-  const pid_t pid = SpawnQuiet(Args(root, "b", false));
-  ASSERT_GT(pid, 0);
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  bool killed = false;
-  while (std::chrono::steady_clock::now() < deadline) {
-    const auto list = io::ListCheckpoints(root / "b");
-    if (!list.empty() && list.back().first >= 20) {
-      kill(pid, SIGKILL);
-      killed = true;
-      break;
-    }
-    int status = 0;
-    ASSERT_EQ(waitpid(pid, &status, WNOHANG), 0) << "the run ended before it was killed";
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  int status = 0;
-  waitpid(pid, &status, 0);
-  ASSERT_TRUE(killed) << "no checkpoint at step 20 within 120 s";
+  ASSERT_TRUE(KillWhen(
+      Args(root, "b", false),
+      [&] {
+        const auto list = io::ListCheckpoints(root / "b");
+        return !list.empty() && list.back().first >= 20;
+      },
+      120));
   // Resuming against another encoder is refused, naming both files.
   const testing::CommandResult other = RunCommand(JoinArgs(Args(root, "b", true, "enc2")));
   EXPECT_FALSE(other.ok());
