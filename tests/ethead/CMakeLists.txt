@@ -1,3 +1,6 @@
 # The full ETHead (input enhancement, L_emo, emotion none, ablate).
 ethead_add_test(ethead_full_test SOURCES ethead_test.cc
                 DEPS ethead::train ethead::latent ethead::mase ethead::io)
+add_test(NAME ethead.ablate_paired
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ablate_paired_test.py
+                 ${PROJECT_SOURCE_DIR}/tools/ablate_paired.py)
