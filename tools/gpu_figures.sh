@@ -25,7 +25,7 @@
 # Environment: TRAIN_STEPS (3000), TRAIN_SECONDS (stop training then and go on from the
 # last checkpoint; default no limit), VAL_EVERY (500, also the checkpoint cadence),
 # WARMUP (500), BENCH_DDPM_STEPS (time that many DDPM steps and scale to 500; default all),
-# PYTHON (python3).
+# STREAM_PRECISIONS ("fp32 bf16"), PYTHON (python3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CORPUS=$1
@@ -178,8 +178,11 @@ x = np.concatenate(parts)[: 20 * rate]
 with wave.open(sys.argv[2], "wb") as w:
     w.setnchannels(1); w.setsampwidth(2); w.setframerate(rate); w.writeframes(x.tobytes())
 PY
-  PYTHON="$PY" bench/stream_latency.sh "$E" "$RUN" "$WAV" cuda "$OUTD/stream_fp32"
-  PYTHON="$PY" bench/stream_latency.sh "$E" "$RUN" "$WAV" cuda "$OUTD/stream_bf16" --bf16
+  for prec in ${STREAM_PRECISIONS:-fp32 bf16}; do
+    flag=()
+    [ "$prec" = bf16 ] && flag=(--bf16)
+    PYTHON="$PY" bench/stream_latency.sh "$E" "$RUN" "$WAV" cuda "$OUTD/stream_$prec" "${flag[@]}"
+  done
 fi
 
 say "done"

@@ -37,6 +37,7 @@ struct MotionStream::Impl {
   std::unique_ptr<diffusion::WindowStream> windows;
   // Pushed frames not yet needed by every later window: frames [base, pushed).
   at::Tensor content, emotion;  // (pushed - base, C) CPU
+  at::Tensor enhancement;       // (pushed - base, E) CPU; undefined without enhancement
   int64_t base = 0, pushed = 0, emitted = 0;
 
   // Frames [from, to) of the buffer, on the device, (1, to - from, C).
@@ -62,6 +63,8 @@ MotionStream::MotionStream(model::TalkingHeadModel& model, const diffusion::Samp
       std::make_unique<diffusion::WindowStream>(model.generator(), sampler, options, 1, m.device);
   m.content = at::empty({0, model.config().face.content_dim});
   m.emotion = at::empty({0, model.config().face.emotion_dim});
+  if (model.config().face.enhancement_dim > 0)
+    m.enhancement = at::empty({0, model.config().face.enhancement_dim});
 }
 
 MotionStream::~MotionStream() = default;
@@ -69,15 +72,29 @@ MotionStream::~MotionStream() = default;
 int64_t MotionStream::frames_pushed() const { return impl_->pushed; }
 int64_t MotionStream::frames_emitted() const { return impl_->emitted; }
 
-void MotionStream::Push(const at::Tensor& content, const at::Tensor& emotion) {
+void MotionStream::Push(const at::Tensor& content, const at::Tensor& emotion,
+                        const at::Tensor& enhancement) {
   Impl& m = *impl_;
   ETHEAD_CHECK(content.dim() == 2 && emotion.dim() == 2 && content.size(0) == emotion.size(0) &&
                    content.size(1) == m.content.size(1) && emotion.size(1) == m.emotion.size(1),
                "MotionStream: expected content (k, ", m.content.size(1), ") and emotion (k, ",
                m.emotion.size(1), "), got ", content.sizes(), " and ", emotion.sizes());
+  if (m.enhancement.defined()) {
+    ETHEAD_CHECK(enhancement.defined() && enhancement.dim() == 2 &&
+                     enhancement.size(0) == content.size(0) &&
+                     enhancement.size(1) == m.enhancement.size(1),
+                 "MotionStream: the model's input enhancement needs enhancement (",
+                 content.size(0), ", ", m.enhancement.size(1), "), got ",
+                 enhancement.defined() ? c10::str(enhancement.sizes()) : std::string("none"));
+  } else {
+    ETHEAD_CHECK(!enhancement.defined(),
+                 "MotionStream: enhancement features for a model without input enhancement");
+  }
   if (content.size(0) == 0) return;
   m.content = at::cat({m.content, content.to(at::kCPU, at::kFloat)});
   m.emotion = at::cat({m.emotion, emotion.to(at::kCPU, at::kFloat)});
+  if (m.enhancement.defined())
+    m.enhancement = at::cat({m.enhancement, enhancement.to(at::kCPU, at::kFloat)});
   m.pushed += content.size(0);
 }
 
@@ -93,6 +110,7 @@ StreamFrames MotionStream::Pull(int64_t max_windows, bool last) {
     diffusion::SpeechFeatures sp;
     sp.content = m.Slice(m.content, from, b);
     sp.emotion = m.Slice(m.emotion, from, b);
+    if (m.enhancement.defined()) sp.enhancement = m.Slice(m.enhancement, from, b);
     sp.shape = m.shape;
     const diffusion::GeneratedMotion g = m.windows->Next(sp);
     const model::FlameMotion f = m.model->ToFlame(g.face, g.head);
@@ -104,6 +122,8 @@ StreamFrames MotionStream::Pull(int64_t max_windows, bool last) {
     const int64_t keep_from = std::max<int64_t>(m.base, m.emitted - m.tp);
     m.content = m.content.narrow(0, keep_from - m.base, m.pushed - keep_from);
     m.emotion = m.emotion.narrow(0, keep_from - m.base, m.pushed - keep_from);
+    if (m.enhancement.defined())
+      m.enhancement = m.enhancement.narrow(0, keep_from - m.base, m.pushed - keep_from);
     m.base = keep_from;
   }
   if (exp.empty()) {
@@ -177,8 +197,13 @@ struct StreamingTalkingHead::Impl {
     const int64_t first = a - s0 / spf;
     ETHEAD_CHECK(f.content.size(0) >= first + (b - a), "streaming features: ", f.content.size(0),
                  " frames from samples [", s0, ", ", s1, "), frames [", a, ", ", b, ") needed");
+    const bool enhanced = config().face.enhancement_dim > 0;
+    ETHEAD_CHECK(!enhanced || f.enhancement.defined(),
+                 "streaming features: the model has input enhancement, its featurizer gave none");
     motion->Push(stats_cpu.NormaliseContent(f.content.narrow(0, first, b - a)),
-                 stats_cpu.NormaliseEmotion(f.emotion.narrow(0, first, b - a)));
+                 stats_cpu.NormaliseEmotion(f.emotion.narrow(0, first, b - a)),
+                 enhanced ? stats_cpu.NormaliseEnhancement(f.enhancement.narrow(0, first, b - a))
+                          : at::Tensor());
     featurized = b;
     // The next window's features start no earlier than this.
     const int64_t keep = std::min(SliceStart(featurized), received);
@@ -236,8 +261,10 @@ StreamingTalkingHead::StreamingTalkingHead(const std::string& checkpoint, Stream
     for (int64_t k : {m.tw, m.tw - 1}) {
       if (k < 1) continue;
       MotionStream warm(*m.model, options.sampler, m.sample_options, shape);
+      const int64_t e = m.config().face.enhancement_dim;
       warm.Push(at::zeros({k, m.config().face.content_dim}),
-                at::zeros({k, m.config().face.emotion_dim}));
+                at::zeros({k, m.config().face.emotion_dim}),
+                e > 0 ? at::zeros({k, e}) : at::Tensor());
       warm.Pull(-1, /*last=*/true);
     }
   }

@@ -38,6 +38,11 @@ class StreamingTest : public ::testing::Test {
     o.data = dir_->Path("data");
     o.output = dir_->Path("run");
     train::Train(c, o);
+    // A model with input enhancement (the normalised F0, parameter-free, in
+    // place of MASE's features: the same path through the stream).
+    c.model.features.enhancement = "f0";
+    o.output = dir_->Path("run_f0");
+    train::Train(c, o);
   }
   static void TearDownTestSuite() {
     delete dir_;
@@ -157,6 +162,62 @@ TEST_F(StreamingTest, MotionStreamEqualsOfflineBitForBit) {
           << MaxDiff(s, offline.sequence);
     }
   }
+}
+
+// A model with input enhancement ("Ours full" streams MASE's features this
+// way; here the normalised F0): its offline features pushed in pieces give the
+// offline frames bit for bit, the audio stream gives round(duration x 25)
+// frames, and a stream that leaves the enhancement out is refused.
+TEST_F(StreamingTest, EnhancedModelStreamsWithItsEnhancementFeatures) {
+  c10::InferenceMode guard;
+  const std::string ck = io::ResolveCheckpoint(dir_->Path("run_f0"));
+  auto model = model::TalkingHeadModel::Load(ck, c10::Device(c10::kCPU));
+  ASSERT_GT(model.config().face.enhancement_dim, 0);
+  const auto featurizer = model.MakeFeaturizer("cpu");
+  const auto x = Speech(3.7);
+  const model::SpeechFeatureFrames f = featurizer->Compute(x.data(), x.size());
+  ASSERT_TRUE(f.enhancement.defined());
+  const at::Tensor content = model.stats().NormaliseContent(f.content);
+  const at::Tensor emotion = model.stats().NormaliseEmotion(f.emotion);
+  const at::Tensor enhancement = model.stats().NormaliseEnhancement(f.enhancement);
+  InferenceOptions io;
+  io.device = "cpu";
+  io.sampler = Ddim();
+  io.seed = 5;
+  const InferenceResult offline =
+      TalkingHead(dir_->Path("run_f0"), io).Generate(x.data(), static_cast<int64_t>(x.size()), 16000);
+  diffusion::SampleOptions so;
+  so.seed = 5;
+  so.row_seeds = {5};
+  MotionStream stream(model, Ddim(), so);
+  std::vector<StreamFrames> parts;
+  const int64_t n = content.size(0);
+  for (int64_t i = 0; i < n; i += 10) {
+    const int64_t k = std::min<int64_t>(10, n - i);
+    stream.Push(content.narrow(0, i, k), emotion.narrow(0, i, k), enhancement.narrow(0, i, k));
+    parts.push_back(stream.Pull());
+  }
+  parts.push_back(stream.Pull(-1, /*last=*/true));
+  const StreamFrames s = Concat(parts);
+  ASSERT_EQ(s.frames(), n);
+  EXPECT_TRUE(Same(s, offline.sequence)) << "max diff " << MaxDiff(s, offline.sequence);
+  // Without the enhancement features: an error naming them.
+  MotionStream bare(model, Ddim(), so);
+  try {
+    bare.Push(content.narrow(0, 0, 4), emotion.narrow(0, 0, 4));
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("input enhancement needs enhancement"), std::string::npos)
+        << e.what();
+  }
+  // From audio: every frame, finite.
+  StreamingOptions opt;
+  opt.device = "cpu";
+  opt.sampler = Ddim();
+  StreamingTalkingHead head(dir_->Path("run_f0"), opt);
+  const StreamFrames a = Stream(head, x, 1600);
+  EXPECT_EQ(a.frames(), n);
+  EXPECT_TRUE(at::isfinite(a.exp).all().item<bool>());
 }
 
 // On CUDA (graphs on): a stream runs face w then head w, offline runs head w

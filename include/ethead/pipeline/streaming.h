@@ -95,8 +95,11 @@ class MotionStream {
   MotionStream(const MotionStream&) = delete;
   MotionStream& operator=(const MotionStream&) = delete;
 
-  // Appends k >= 0 frames: content (k, content_dim), emotion (k, emotion_dim).
-  void Push(const at::Tensor& content, const at::Tensor& emotion);
+  // Appends k >= 0 frames: content (k, content_dim), emotion (k, emotion_dim)
+  // and, for a model with input enhancement (enhancement_dim > 0, e.g.
+  // "Ours full"), enhancement (k, enhancement_dim); undefined otherwise.
+  void Push(const at::Tensor& content, const at::Tensor& emotion,
+            const at::Tensor& enhancement = {});
   // Generates up to `max_windows` (< 0: all) of the windows whose frames have
   // all been pushed; with `last`, the frames pushed are the utterance's and
   // its short last window is generated too. Returns their frames (k may be 0).
