@@ -153,8 +153,9 @@ int main(int argc, char** argv) {
       SeedEverything(4);
       backbones::Emotion2vec m(backbones::Emotion2vecConfig::Base());
       f["emotion2vec_weights"] = work + "/emotion2vec_base.safetensors";
-      SaveRandomBackbone(*m, f["emotion2vec_weights"],
-                         {{"model_type", "emotion2vec"}, {"modalities", {{"audio", Json::object()}}}});
+      SaveRandomBackbone(
+          *m, f["emotion2vec_weights"],
+          {{"model_type", "emotion2vec"}, {"modalities", {{"audio", Json::object()}}}});
       made["emotion2vec"] = "random, base architecture";
     }
     if (l_emo && j["output_supervision"]["latent"].get<std::string>().empty()) {

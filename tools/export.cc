@@ -54,11 +54,11 @@ int ExportMain(int argc, char** argv) {
   };
   const bool is_npy = ends_with(".npy");
   if (format.empty()) {
-    format = is_npy                ? "npy"
-             : ends_with(".pc2")   ? "pc2"
-             : ends_with(".gltf")  ? "gltf"
-             : ends_with(".glb")   ? "glb"
-                                   : "obj";
+    format = is_npy               ? "npy"
+             : ends_with(".pc2")  ? "pc2"
+             : ends_with(".gltf") ? "gltf"
+             : ends_with(".glb")  ? "glb"
+                                  : "obj";
   }
   ETHEAD_CHECK(format == "npy" || format == "obj" || format == "ply" || format == "pc2" ||
                    format == "gltf" || format == "glb",

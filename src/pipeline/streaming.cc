@@ -83,8 +83,8 @@ void MotionStream::Push(const at::Tensor& content, const at::Tensor& emotion,
     ETHEAD_CHECK(enhancement.defined() && enhancement.dim() == 2 &&
                      enhancement.size(0) == content.size(0) &&
                      enhancement.size(1) == m.enhancement.size(1),
-                 "MotionStream: the model's input enhancement needs enhancement (",
-                 content.size(0), ", ", m.enhancement.size(1), "), got ",
+                 "MotionStream: the model's input enhancement needs enhancement (", content.size(0),
+                 ", ", m.enhancement.size(1), "), got ",
                  enhancement.defined() ? c10::str(enhancement.sizes()) : std::string("none"));
   } else {
     ETHEAD_CHECK(!enhancement.defined(),

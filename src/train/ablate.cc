@@ -334,17 +334,16 @@ void Ablation::CheckArguments() {
     const fs::path rf = table_file_.parent_path() / e.row;
     ETHEAD_CHECK(fs::is_regular_file(rf), "table '", table_file_.string(), "': no row file '",
                  rf.string(), "'");
-    const AblationRow row = WithContext("row '" + rf.string() + "'", [&] {
-      return FromJson<AblationRow>(Input(rf.string()));
-    });
+    const AblationRow row = WithContext("row '" + rf.string() + "'",
+                                        [&] { return FromJson<AblationRow>(Input(rf.string())); });
     if (row.mase) {
       needs_av = true;
       Resolve<PretrainConfig>(StageFile(*row.mase, rf, o_.tiny, "mase"),
-                                    Concat(row.mase->set, sets_["mase"]));
+                              Concat(row.mase->set, sets_["mase"]));
     }
     if (row.latent)
       Resolve<LatentTrainConfig>(StageFile(*row.latent, rf, o_.tiny, "latent"),
-                                       Concat(row.latent->set, sets_["latent"]));
+                                 Concat(row.latent->set, sets_["latent"]));
     // The generator config is resolved with stand-ins for the folders the
     // earlier stages make (the real ones are filled in at run time).
     std::vector<std::string> g = Concat(row.generator.set, sets_["generator"]);
@@ -375,7 +374,7 @@ void Ablation::CheckArguments() {
 
 std::string Ablation::Mase(const AblationRow& row, const fs::path& rf) {
   PretrainConfig cfg = Resolve<PretrainConfig>(StageFile(*row.mase, rf, o_.tiny, "mase"),
-                                                     Concat(row.mase->set, sets_["mase"]));
+                                               Concat(row.mase->set, sets_["mase"]));
   if (!o_.device.empty()) cfg.train.device = o_.device;
   const std::string av = AvSubset(o_.av, row.mase->data_fraction, runs_);
   const fs::path run = runs_ / ("mase-" + Hash(ToJson(cfg).dump() + fs::absolute(av).string()));
@@ -403,8 +402,8 @@ std::string Ablation::Mase(const AblationRow& row, const fs::path& rf) {
 }
 
 std::string Ablation::Latent(const AblationRow& row, const fs::path& rf, const std::string& enc) {
-  LatentTrainConfig cfg = Resolve<LatentTrainConfig>(
-      StageFile(*row.latent, rf, o_.tiny, "latent"), Concat(row.latent->set, sets_["latent"]));
+  LatentTrainConfig cfg = Resolve<LatentTrainConfig>(StageFile(*row.latent, rf, o_.tiny, "latent"),
+                                                     Concat(row.latent->set, sets_["latent"]));
   if (!o_.device.empty()) cfg.train.device = o_.device;
   const std::string fp = latent::EncoderFingerprint(enc);
   const fs::path run =

@@ -628,12 +628,8 @@ TrainResult Run::Go() {
         else
           losses[k] = mean;
       }
-      last_train_ = {{"type", "train"},
-                     {"step", step_},
-                     {"epoch", sampler_->epoch()},
-                     {"lr", lr},
-                     {"loss", losses},
-                     {"grad_norm", grad},
+      last_train_ = {{"type", "train"},    {"step", step_},  {"epoch", sampler_->epoch()},
+                     {"lr", lr},           {"loss", losses}, {"grad_norm", grad},
                      {"steps_per_s", rate}};
       if (device_.is_cuda()) last_train_["peak_gpu_mib"] = PeakCudaMemoryMiB(device_);
       Log(last_train_);

@@ -177,9 +177,12 @@ namespace {
 
 TEST(TestUtil, LogRecordsMeanOfSpawnQuiet) {
   TempDir d;
-  std::ofstream(d / "log.jsonl") << R"({"type":"train","step":1,"loss":{"total":1.0}})" << "\n"
-                                 << R"({"type":"val","step":1})" << "\n"
-                                 << R"({"type":"train","step":2,"loss":{"total":3.0}})" << "\n";
+  std::ofstream(d / "log.jsonl") << R"({"type":"train","step":1,"loss":{"total":1.0}})"
+                                 << "\n"
+                                 << R"({"type":"val","step":1})"
+                                 << "\n"
+                                 << R"({"type":"train","step":2,"loss":{"total":3.0}})"
+                                 << "\n";
   const std::vector<Json> r = LogRecords(d / "log.jsonl", "train");
   ASSERT_EQ(r.size(), 2u);
   EXPECT_EQ(r[1]["step"], 2);
@@ -197,8 +200,10 @@ TEST(TestUtil, LogRecordsMeanOfSpawnQuiet) {
       {"/bin/sleep", "30"},
       [&] { return std::chrono::steady_clock::now() - t0 > std::chrono::milliseconds(100); }, 10));
   EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
-  EXPECT_FALSE(KillWhen({"/bin/true"}, [] { return false; }, 10));
-  EXPECT_FALSE(KillWhen({"/bin/sleep", "30"}, [] { return false; }, 0.2));
+  EXPECT_FALSE(KillWhen(
+      {"/bin/true"}, [] { return false; }, 10));
+  EXPECT_FALSE(KillWhen(
+      {"/bin/sleep", "30"}, [] { return false; }, 0.2));
 }
 
 }  // namespace

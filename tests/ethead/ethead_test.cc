@@ -447,10 +447,11 @@ TEST_F(EtheadTest, AblateUsesTheFilesAsReadAtTheStart) {
                        {"train.steps=2", "train.batch=2", "train.val_sampler.sampling_steps=2",
                         "train.checkpoint_every=2", "train.log_every=1"}}}}};
   std::ofstream(tables + "/t/base.json") << row.dump();
-  std::ofstream(tables + "/snap.json") << Json{
-      {"table", "snap"},
-      {"caption", "test"},
-      {"rows", {{{"section", "lower"}, {"row", "t/base.json"}}}}}.dump();
+  std::ofstream(tables + "/snap.json")
+      << Json{{"table", "snap"},
+              {"caption", "test"},
+              {"rows", {{{"section", "lower"}, {"row", "t/base.json"}}}}}
+             .dump();
   AblateOptions o;
   o.table = tables + "/snap.json";
   o.data = dir_->Path("train");

@@ -184,8 +184,8 @@ TEST_F(StreamingTest, EnhancedModelStreamsWithItsEnhancementFeatures) {
   io.device = "cpu";
   io.sampler = Ddim();
   io.seed = 5;
-  const InferenceResult offline =
-      TalkingHead(dir_->Path("run_f0"), io).Generate(x.data(), static_cast<int64_t>(x.size()), 16000);
+  const InferenceResult offline = TalkingHead(dir_->Path("run_f0"), io)
+                                      .Generate(x.data(), static_cast<int64_t>(x.size()), 16000);
   diffusion::SampleOptions so;
   so.seed = 5;
   so.row_seeds = {5};
