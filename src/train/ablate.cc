@@ -278,10 +278,7 @@ class Ablation {
   template <typename T>
   T Resolve(const std::string& file, const std::vector<std::string>& sets) {
     const T defaults{};
-    Json j = ToJson(defaults);
-    MergeJson(j, Input(file), "'" + file + "'");
-    for (const auto& s : sets) ApplyOverride(j, s);
-    return WithContext("config '" + file + "'", [&] { return FromJson<T>(j, "", defaults); });
+    return ResolveConfigJson<T>(Input(file), file, sets, defaults);
   }
 
   AblateOptions o_;

@@ -213,13 +213,20 @@ T FromJson(const Json& j, const std::string& path = "") {
 // The whole chain a tool applies: the struct's defaults, then the user's file
 // (if `file` is non-empty; optionally the sub-object `section` of it), then the
 // --set overrides, then validation.
+// The same chain on a user file already read: `user` is the content of the
+// file `origin` names (for messages; "" = no file, `user` ignored).
+template <typename T>
+T ResolveConfigJson(const Json& user, const std::string& origin,
+                    const std::vector<std::string>& sets, const T& defaults) {
+  Json j = ToJson(defaults);
+  if (!origin.empty()) MergeJson(j, user, "'" + origin + "'");
+  for (const auto& s : sets) ApplyOverride(j, s);
+  return WithContext(origin.empty() ? "config" : "config '" + origin + "'",
+                     [&] { return FromJson<T>(j, "", defaults); });
+}
 template <typename T>
 T ResolveConfig(const std::string& file, const std::vector<std::string>& sets, const T& defaults) {
-  Json j = ToJson(defaults);
-  if (!file.empty()) MergeJson(j, LoadJsonFile(file), "'" + file + "'");
-  for (const auto& s : sets) ApplyOverride(j, s);
-  return WithContext(file.empty() ? "config" : "config '" + file + "'",
-                     [&] { return FromJson<T>(j, "", defaults); });
+  return ResolveConfigJson<T>(file.empty() ? Json() : LoadJsonFile(file), file, sets, defaults);
 }
 template <typename T>
 T ResolveConfig(const std::string& file, const std::vector<std::string>& sets) {
