@@ -121,6 +121,14 @@ std::vector<Json> LogRecords(const std::string& log_jsonl, const std::string& ty
   return out;
 }
 
+Json LastJsonLine(const std::string& output) {
+  std::istringstream in(output);
+  std::string line, last;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] == '{') last = line;
+  return Json::parse(last);
+}
+
 double MeanOf(const std::vector<Json>& records, size_t from, size_t to, const std::string& key,
               const std::string& sub) {
   EXPECT_LT(from, to);

@@ -78,6 +78,10 @@ pid_t SpawnQuiet(const std::vector<std::string>& args);
 // The records of a run's log.jsonl whose "type" is `type`, in order.
 std::vector<Json> LogRecords(const std::string& log_jsonl, const std::string& type);
 
+// The last line of a command's output that starts with '{', parsed: the JSON
+// summary a command prints after its log lines.
+Json LastJsonLine(const std::string& output);
+
 // The mean of records[from..to)[key] (or [key][sub]).
 double MeanOf(const std::vector<Json>& records, size_t from, size_t to, const std::string& key,
               const std::string& sub = "");

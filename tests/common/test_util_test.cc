@@ -189,6 +189,8 @@ TEST(TestUtil, LogRecordsMeanOfSpawnQuiet) {
   EXPECT_DOUBLE_EQ(MeanOf(r, 0, 2, "loss", "total"), 2.0);
   EXPECT_DOUBLE_EQ(MeanOf(r, 0, 2, "step"), 1.5);
   EXPECT_EQ(JoinArgs({"a", "b c", "d"}), "a b c d");
+  EXPECT_EQ(LastJsonLine("log\n{\"a\": 1}\nmore\n{\"b\": 2}\ntail\n")["b"], 2);
+  EXPECT_THROW(LastJsonLine("no json here\n"), Json::exception);
   const pid_t pid = SpawnQuiet({"/bin/sh", "-c", "echo noise; exit 3"});
   int status = 0;
   ASSERT_EQ(waitpid(pid, &status, 0), pid);

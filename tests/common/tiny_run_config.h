@@ -4,6 +4,7 @@
 #ifndef ETHEAD_TESTS_COMMON_TINY_RUN_CONFIG_H_
 #define ETHEAD_TESTS_COMMON_TINY_RUN_CONFIG_H_
 
+#include "common/test_util.h"
 #include "ethead/train/trainer.h"
 
 namespace ethead::testing {
@@ -20,6 +21,20 @@ inline train::RunConfig TinyRunConfig() {
   }
   c.train.batch = 4;
   c.train.device = "cpu";
+  return c;
+}
+
+// The pipeline tests' model: six clips of tests/train/make_clips.py (seed 5,
+// 1.0 to 3.2 s) in <dir>/data and a 3-step TinyRunConfig run of them in
+// <dir>/run. Returns that run's config, to train variants on the same clips.
+inline train::RunConfig MakeTinyPipelineRun(const TempDir& dir) {
+  EXPECT_TRUE(Succeeded(RunPython("train/make_clips.py", dir.Path("data") + " 6 5 1.0 3.2")));
+  train::RunConfig c = TinyRunConfig();
+  c.train.steps = 3;
+  train::TrainOptions o;
+  o.data = dir.Path("data");
+  o.output = dir.Path("run");
+  train::Train(c, o);
   return c;
 }
 

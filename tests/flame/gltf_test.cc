@@ -10,7 +10,6 @@
 #include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 
 #include "common/test_util.h"
@@ -27,6 +26,7 @@ namespace {
 
 using ethead::testing::CommandResult;
 using ethead::testing::HaveProgram;
+using ethead::testing::LastJsonLine;
 using ethead::testing::RunCommand;
 using ethead::testing::RunPython;
 using ethead::testing::SourcePath;
@@ -53,14 +53,6 @@ FlameSequence MovingSequence(int64_t T) {
 }
 
 std::string Quote(const std::string& s) { return "'" + s + "'"; }
-
-nlohmann::json LastJsonLine(const std::string& out) {
-  std::istringstream in(out);
-  std::string line, last;
-  while (std::getline(in, line))
-    if (!line.empty() && line[0] == '{') last = line;
-  return nlohmann::json::parse(last);
-}
 
 class GltfExport : public ::testing::Test {
  protected:

@@ -23,24 +23,18 @@
 namespace ethead::pipeline {
 namespace {
 
-using ethead::testing::RunPython;
-using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
 class StreamingTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir_->Path("data") + " 6 5 1.0 3.2")));
-    train::RunConfig c = ethead::testing::TinyRunConfig();
-    c.train.steps = 3;
-    train::TrainOptions o;
-    o.data = dir_->Path("data");
-    o.output = dir_->Path("run");
-    train::Train(c, o);
+    train::RunConfig c = ethead::testing::MakeTinyPipelineRun(*dir_);
     // A model with input enhancement (the normalised F0, parameter-free, in
     // place of MASE's features: the same path through the stream).
     c.model.features.enhancement = "f0";
+    train::TrainOptions o;
+    o.data = dir_->Path("data");
     o.output = dir_->Path("run_f0");
     train::Train(c, o);
   }

@@ -21,7 +21,6 @@
 namespace ethead::pipeline {
 namespace {
 
-using ethead::testing::RunPython;
 using ethead::testing::Succeeded;
 using ethead::testing::TempDir;
 
@@ -29,13 +28,7 @@ class PipelineTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    ASSERT_TRUE(Succeeded(RunPython("train/make_clips.py", dir_->Path("data") + " 6 5 1.0 3.2")));
-    train::RunConfig c = ethead::testing::TinyRunConfig();
-    c.train.steps = 3;
-    train::TrainOptions o;
-    o.data = dir_->Path("data");
-    o.output = dir_->Path("run");
-    train::Train(c, o);
+    ethead::testing::MakeTinyPipelineRun(*dir_);
   }
   static void TearDownTestSuite() {
     delete dir_;

@@ -11,7 +11,6 @@
 #include <cstdint>
 #include <filesystem>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 
 #include "common/test_util.h"
@@ -24,6 +23,7 @@ namespace {
 
 using ethead::testing::CommandResult;
 using ethead::testing::HaveProgram;
+using ethead::testing::LastJsonLine;
 using ethead::testing::RunCommand;
 using ethead::testing::RunPython;
 using ethead::testing::Succeeded;
@@ -34,14 +34,6 @@ const std::string kCli = ETHEAD_CLI;
 constexpr double kMinIou = 0.97, kMinSsim = 0.97, kMaxMad = 4.0;
 
 std::string Quote(const std::string& s) { return "'" + s + "'"; }
-
-nlohmann::json LastJsonLine(const std::string& out) {
-  std::istringstream in(out);
-  std::string line, last;
-  while (std::getline(in, line))
-    if (!line.empty() && line[0] == '{') last = line;
-  return nlohmann::json::parse(last);
-}
 
 // 16-bit mono PCM WAV of a 220 Hz tone, `seconds` long.
 std::string Wav(double seconds) {
