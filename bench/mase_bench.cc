@@ -4,6 +4,7 @@
 //
 //   mase_bench [--config configs/mase.json] [--set model.k=v ...] [--batch 64]
 //              [--steps 10] [--warmup 3] [--device auto] [--precision bf16|fp32]
+//              [--profile trace.json]
 //
 // Prints one JSON line per visual mask ratio (the schedule's start and end:
 // the student sees most and fewest visual tokens) with clips per second,
@@ -11,10 +12,20 @@
 // products counted from the geometry, forward once for the teacher and three
 // times for the student's forward + backward) and the model-FLOPs utilisation
 // against --peak-tflops (989.4: the H100/H200 SXM dense bf16 figure).
+//
+// --profile writes a Chrome trace (PyTorch's Kineto profiler, CPU and CUDA
+// activity) of two more steps at the schedule's start to that file; the step's
+// phases are marked as user scopes ("mase.teacher", "mase.student",
+// "step.backward", ...). bench/trace_summary.py turns it into a table: GPU
+// busy time, time per phase and the kernels that take it.
 #include <ATen/ATen.h>
+#include <ATen/record_function.h>
+#include <torch/csrc/autograd/profiler_kineto.h>
 #include <torch/types.h>
 
 #include <cstdio>
+#include <functional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -58,11 +69,29 @@ double ForwardFlops(const mase::MaseConfig& c, int64_t visual_tokens) {
   return f;
 }
 
+// Runs `fn` under the Kineto profiler and saves the Chrome trace to `path`.
+void Profile(const c10::Device& dev, const std::function<void()>& fn, const std::string& path) {
+  namespace prof = torch::profiler::impl;
+  const prof::ProfilerConfig config(prof::ProfilerState::KINETO);
+  std::set<prof::ActivityType> activities{prof::ActivityType::CPU};
+  if (dev.is_cuda()) activities.insert(prof::ActivityType::CUDA);
+  try {
+    torch::autograd::profiler::prepareProfiler(config, activities);
+    torch::autograd::profiler::enableProfiler(config, activities);
+    fn();
+    Synchronize(dev);
+    torch::autograd::profiler::disableProfiler()->save(path);
+  } catch (const c10::Error& e) {  // e.g. a LibTorch built without Kineto (Debian's)
+    throw Error(std::string("--profile ") + path + ": " + e.what_without_backtrace());
+  }
+  std::fprintf(stderr, "mase_bench: profile of two steps written to %s\n", path.c_str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
-    std::string config_file = "configs/mase.json", device = "auto", precision = "bf16";
+    std::string config_file = "configs/mase.json", device = "auto", precision = "bf16", profile;
     std::vector<std::string> sets;
     int64_t batch = 64, steps = 10, warmup = 3;
     double peak_tflops = 989.4;
@@ -75,6 +104,7 @@ int main(int argc, char** argv) {
     args.AddString("device", &device, "cpu | cuda[:N] | auto");
     args.AddString("precision", &precision, "bf16 (autocast, CUDA only) | fp32");
     args.AddDouble("peak-tflops", &peak_tflops, "the device's dense peak for the MFU");
+    args.AddString("profile", &profile, "write a Chrome trace of two steps to this file");
     if (!args.Parse(argc - 1, argv + 1)) return 0;
     ETHEAD_CHECK(batch >= 1 && steps >= 1 && warmup >= 0, "--batch and --steps must be >= 1");
     ETHEAD_CHECK(precision == "bf16" || precision == "fp32", "--precision: bf16 or fp32, got '",
@@ -114,9 +144,19 @@ int main(int argc, char** argv) {
           train::Autocast autocast(bf16);
           out = model->Forward(b, at_step, 1);
         }
-        out.loss.backward();
-        optim.ClipGradients();
-        optim.Step(oc.lr);
+        {
+          RECORD_USER_SCOPE("step.backward");
+          out.loss.backward();
+        }
+        {
+          RECORD_USER_SCOPE("step.clip");
+          optim.ClipGradients();
+        }
+        {
+          RECORD_USER_SCOPE("step.adamw");
+          optim.Step(oc.lr);
+        }
+        RECORD_USER_SCOPE("step.ema");
         model->UpdateTeacher(at_step, 1);
       };
       ResetPeakCudaMemory(dev);
@@ -137,6 +177,9 @@ int main(int argc, char** argv) {
           static_cast<long long>(n_params), seconds * 1e3, batch / seconds, PeakCudaMemoryMiB(dev),
           flops / 1e12, tflops, tflops / peak_tflops);
       std::fflush(stdout);
+      if (!profile.empty() && at_step == 0)
+        Profile(
+            dev, [&] { step(), step(); }, profile);
     }
     return 0;
   } catch (const std::exception& e) {

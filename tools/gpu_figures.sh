@@ -13,7 +13,8 @@
 #   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16),
 #           and both with the border blend of 4 frames
 #   mase    bench/mase_bench on configs/mase.json (the paper's MASE) at batch 64, bf16 and
-#           fp32: clips/s, peak memory, MFU (docs/mase-training.md)
+#           fp32: clips/s, peak memory, MFU (docs/mase-training.md); a profile of two bf16
+#           steps, summarised by bench/trace_summary.py into mase_profile.md
 #   ethead  bench/train_bench on configs/ethead.json ("Ours full": WavLM and emotion2vec
 #           fine-tuned, MASE enhancement, L_emo) at batch 64, bf16; random backbone, MASE and
 #           latent weights (speed does not depend on them). Its run (one checkpoint) is the
@@ -139,11 +140,15 @@ fi
 if has mase; then
   say "mase"
   for prec in bf16 fp32; do
+    prof=()
+    [ "$prec" = bf16 ] && prof=(--profile "$WORK/mase_trace.json")
     "$B/bench/mase_bench" --config configs/mase.json --batch 64 --device cuda --precision "$prec" \
-        > "$OUTD/mase_bench_$prec.jsonl" 2> "$OUTD/mase_bench_$prec.log" \
+        "${prof[@]}" > "$OUTD/mase_bench_$prec.jsonl" 2> "$OUTD/mase_bench_$prec.log" \
         || { tail "$OUTD/mase_bench_$prec.log"; exit 1; }
     cat "$OUTD/mase_bench_$prec.jsonl"
   done
+  "$PY" bench/trace_summary.py "$WORK/mase_trace.json" --top 25 > "$OUTD/mase_profile.md"
+  head -16 "$OUTD/mase_profile.md"
 fi
 
 if has ethead; then

@@ -1,6 +1,7 @@
 #include "ethead/mase/self_distillation.h"
 
 #include <ATen/ATen.h>
+#include <ATen/record_function.h>
 #include <c10/core/GradMode.h>
 
 #include "ethead/core/error.h"
@@ -42,36 +43,46 @@ MaseStepOutput SelfDistillationImpl::Forward(const MaseBatch& batch, int64_t ste
                batch.saliency.defined() ? batch.saliency.sizes() : at::IntArrayRef{});
   const auto opts = batch.mel.options();
 
+  // The phases are profiler scopes (bench/mase_bench --profile); free otherwise.
   // The teacher sees everything (its own modality dropout aside).
   MaseNetworkOutput t;
   {
+    RECORD_USER_SCOPE("mase.teacher");
     c10::NoGradGuard no_grad;
     t = teacher->forward(batch.mel, batch.frames, at::Tensor(), at::Tensor(), DrawDropout(b, opts));
   }
 
   MaseStepOutput out;
-  at::Tensor audio_mask = AudioMask(c, batch.saliency);  // (B, N_a)
-  at::Tensor keep;
+  at::Tensor audio_mask, keep;
   out.prosody = at::zeros({}, opts.dtype(at::kFloat));
   out.visual_ratio = at::zeros({}, opts.dtype(at::kFloat));
-  if (c.visual_branch) {
-    const int64_t nv = c.VisualTokens(), k = VisualMaskCount(c, step, total_steps);
-    at::Tensor visual_mask;
-    if (c.masking.visual_masking == "emotion") {
-      at::Tensor prosody = prosody_encoder(batch.saliency);  // (B, T_v, D)
-      at::Tensor target = t.visual.detach();
-      out.prosody = ProsodyInfoNce(prosody, target, c.masking.prosody_temperature);
-      visual_mask =
-          RankedMask(ProsodyScores(target, prosody.detach()), k, c.masking.candidate_factor);
-    } else {
-      visual_mask = RandomMask(b, nv, k, opts);
+  {
+    RECORD_USER_SCOPE("mase.masking");
+    audio_mask = AudioMask(c, batch.saliency);  // (B, N_a)
+    if (c.visual_branch) {
+      const int64_t nv = c.VisualTokens(), k = VisualMaskCount(c, step, total_steps);
+      at::Tensor visual_mask;
+      if (c.masking.visual_masking == "emotion") {
+        at::Tensor prosody = prosody_encoder(batch.saliency);  // (B, T_v, D)
+        at::Tensor target = t.visual.detach();
+        out.prosody = ProsodyInfoNce(prosody, target, c.masking.prosody_temperature);
+        visual_mask =
+            RankedMask(ProsodyScores(target, prosody.detach()), k, c.masking.candidate_factor);
+      } else {
+        visual_mask = RandomMask(b, nv, k, opts);
+      }
+      keep = VisibleIndices(visual_mask, k);
+      out.visual_ratio = at::scalar_tensor(double(k) / double(nv), opts.dtype(at::kFloat));
     }
-    keep = VisibleIndices(visual_mask, k);
-    out.visual_ratio = at::scalar_tensor(double(k) / double(nv), opts.dtype(at::kFloat));
   }
   at::Tensor dropped = DrawDropout(b, opts);
-  MaseNetworkOutput s = student->forward(batch.mel, batch.frames, audio_mask, keep, dropped);
+  MaseNetworkOutput s;
+  {
+    RECORD_USER_SCOPE("mase.student");
+    s = student->forward(batch.mel, batch.frames, audio_mask, keep, dropped);
+  }
 
+  RECORD_USER_SCOPE("mase.losses");
   const int64_t na = c.AudioTokens();
   out.reg = MaskedRegressionLoss(s.z.narrow(1, 1, na), t.z.narrow(1, 1, na), audio_mask);
   const double tau_t = TeacherTemperature(d, step);
