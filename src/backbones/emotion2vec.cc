@@ -12,6 +12,7 @@
 
 #include "ethead/core/error.h"
 #include "ethead/io/safetensors.h"
+#include "ethead/nn/linear.h"
 #include "weights_util.h"
 
 namespace ethead::backbones {
@@ -232,7 +233,7 @@ at::Tensor Emotion2vecAttentionImpl::forward(const at::Tensor& x, const at::Tens
   const int64_t h = options.num_heads, d = c / h;
   const bool train = is_training();
   // qkv: (B, N, 3, H, D) -> 3 x (B, H, N, D)
-  at::Tensor qkv_heads = qkv->forward(x).view({b, n, 3, h, d}).permute({2, 0, 3, 1, 4});
+  at::Tensor qkv_heads = nn::Linear(qkv, x).view({b, n, 3, h, d}).permute({2, 0, 3, 1, 4});
   at::Tensor a;
 #if TORCH_VERSION_MAJOR >= 2
   if (x.is_cuda() && (!bias.defined() || bias.size(1) == h)) {
@@ -247,7 +248,7 @@ at::Tensor Emotion2vecAttentionImpl::forward(const at::Tensor& x, const at::Tens
 #endif
   if (!a.defined())
     a = Attend(qkv_heads, bias, b, n, c, h, d, train ? options.attention_dropout : 0.0);
-  return proj->forward(a);
+  return nn::Linear(proj, a);
 }
 
 Emotion2vecMlpImpl::Emotion2vecMlpImpl(Emotion2vecConfig o) : options(std::move(o)) { reset(); }
@@ -260,10 +261,10 @@ void Emotion2vecMlpImpl::reset() {
 }
 
 at::Tensor Emotion2vecMlpImpl::forward(const at::Tensor& x) {
-  at::Tensor m = at::gelu(fc1->forward(x));
+  at::Tensor m = at::gelu(nn::Linear(fc1, x));
   if (is_training() && options.activation_dropout > 0)
     m = at::dropout(m, options.activation_dropout, true);
-  return fc2->forward(m);
+  return nn::Linear(fc2, m);
 }
 
 Emotion2vecBlockImpl::Emotion2vecBlockImpl(Emotion2vecConfig o) : options(std::move(o)) { reset(); }

@@ -12,6 +12,7 @@
 
 #include "ethead/core/error.h"
 #include "ethead/io/safetensors.h"
+#include "ethead/nn/linear.h"
 #include "weights_util.h"
 
 namespace ethead::backbones {
@@ -227,22 +228,22 @@ at::Tensor WavLMAttentionImpl::forward(const at::Tensor& x, at::Tensor& position
 
   // Gate of the relative position bias from the (per-head) input.
   at::Tensor gated = x.view({b, t, h, d}).permute({0, 2, 1, 3});  // (B, H, T, D)
-  at::Tensor proj = gru_rel_pos_linear->forward(gated).view({b, h, t, 2, 4}).sum(-1);
+  at::Tensor proj = nn::Linear(gru_rel_pos_linear, gated).view({b, h, t, 2, 4}).sum(-1);
   auto gates = at::sigmoid(proj).chunk(2, -1);  // 2 x (B, H, T, 1)
   at::Tensor gate = gates[0] * (gates[1] * gru_rel_pos_const - 1.0) + 2.0;
   at::Tensor bias = gate * position_bias.to(x.scalar_type());  // (B, H, T, T)
 
   auto heads = [&](const at::Tensor& y) { return y.view({b, t, h, d}).transpose(1, 2); };
-  at::Tensor q = heads(q_proj->forward(x));
-  at::Tensor k = heads(k_proj->forward(x));
-  at::Tensor v = heads(v_proj->forward(x));
+  at::Tensor q = heads(nn::Linear(q_proj, x));
+  at::Tensor k = heads(nn::Linear(k_proj, x));
+  at::Tensor v = heads(nn::Linear(v_proj, x));
 #if TORCH_VERSION_MAJOR >= 2
   if (x.is_cuda()) {
     // Fused kernel with the additive bias; CPU keeps the explicit path the
     // parity tests cover.
     const double p = is_training() ? options.attention_dropout : 0.0;
     at::Tensor o = at::scaled_dot_product_attention(q, k, v, bias, p);
-    return out_proj->forward(o.transpose(1, 2).reshape({b, t, c}));
+    return nn::Linear(out_proj, o.transpose(1, 2).reshape({b, t, c}));
   }
 #endif
   q = q * std::pow(static_cast<double>(d), -0.5);
@@ -253,7 +254,7 @@ at::Tensor WavLMAttentionImpl::forward(const at::Tensor& x, at::Tensor& position
     probs = at::dropout(probs, options.attention_dropout, true);
   at::Tensor out = at::bmm(probs, v.reshape({b * h, t, d}));  // (B*H, T, D)
   out = out.view({b, h, t, d}).transpose(1, 2).reshape({b, t, c});
-  return out_proj->forward(out);
+  return nn::Linear(out_proj, out);
 }
 
 // ------------------------------------------------------------------------ encoder layer
@@ -269,9 +270,9 @@ void WavLMFeedForwardImpl::reset() {
 
 at::Tensor WavLMFeedForwardImpl::forward(const at::Tensor& x) {
   const bool train = is_training();
-  at::Tensor z = at::gelu(intermediate_dense->forward(x));
+  at::Tensor z = at::gelu(nn::Linear(intermediate_dense, x));
   if (train && options.activation_dropout > 0) z = at::dropout(z, options.activation_dropout, true);
-  z = output_dense->forward(z);
+  z = nn::Linear(output_dense, z);
   if (train && options.hidden_dropout > 0) z = at::dropout(z, options.hidden_dropout, true);
   return z;
 }
@@ -375,7 +376,7 @@ WavLMOutput WavLMImpl::forward(const at::Tensor& waveform) {
   features = features.transpose(1, 2);  // (B, T, C_conv)
   WavLMOutput out;
   out.extract_features = feature_projection->layer_norm->forward(features);
-  at::Tensor h = feature_projection->projection->forward(out.extract_features);
+  at::Tensor h = nn::Linear(feature_projection->projection, out.extract_features);
   if (train && options.feat_proj_dropout > 0) h = at::dropout(h, options.feat_proj_dropout, true);
 
   h = h + encoder->pos_conv_embed->forward(h);

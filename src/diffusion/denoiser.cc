@@ -6,6 +6,7 @@
 #include <tuple>
 
 #include "ethead/core/error.h"
+#include "ethead/nn/linear.h"
 
 namespace ethead::diffusion {
 
@@ -103,11 +104,11 @@ DenoiserCondition DenoiserImpl::Condition(const DenoiserInputs& in) {
   c.frame = shape_proj(in.shape).unsqueeze(1) + pos_embed;
   if (config.cond_motion_dim > 0) {
     CheckFrames(in.cond_motion, "cond_motion", b, l, config.cond_motion_dim);
-    c.frame = c.frame + cond_proj(in.cond_motion);
+    c.frame = c.frame + nn::Linear(cond_proj, in.cond_motion);
   }
   // The cross-attention of alignment_mask, computed as what it is: frame i
   // reads speech frame i alone (MultiheadAttention::ForwardAligned).
-  c.cross = decoder->Cross(content_proj(in.content));
+  c.cross = decoder->Cross(nn::Linear(content_proj, in.content));
   at::Tensor emotion = in.emotion;
   // No emotion source: the AdaLN sees a constant zero condition, i.e. a
   // LayerNorm with the learned affine 1 + b_γ, b_β of its projection's bias.
@@ -128,7 +129,8 @@ at::Tensor DenoiserImpl::Denoise(const at::Tensor& motion, const at::Tensor& tim
   CheckFrames(motion, "motion", b, l, config.motion_dim);
   ETHEAD_CHECK(timesteps.defined() && timesteps.dim() == 1 && timesteps.size(0) == b,
                "denoiser: 'timesteps' must be (", b, ")");
-  const at::Tensor h = motion_proj(motion) + time_embed(timesteps).unsqueeze(1) + c.frame;
+  const at::Tensor h =
+      nn::Linear(motion_proj, motion) + time_embed(timesteps).unsqueeze(1) + c.frame;
   const at::Tensor out =
       decoder->ForwardWithCross(h, c.cross, /*tgt_mask=*/at::Tensor(), c.padding);
   return head(emotion_norm->Modulate(out, {c.emotion_scale, c.emotion_shift}));

@@ -10,6 +10,7 @@
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/safetensors.h"
 #include "ethead/mase/config.h"
+#include "ethead/nn/linear.h"
 #include "ethead/nn/vit.h"
 
 namespace ethead::latent {
@@ -61,7 +62,7 @@ at::Tensor MotionEncoderImpl::forward(const at::Tensor& x) {
   const int64_t t = x.size(1);
   ETHEAD_CHECK(t >= 1 && t <= config.window, "motion encoder: ", t, " frames; a window holds 1 to ",
                config.window);
-  at::Tensor h = in_proj((x.to(mean.scalar_type()) - mean) / std) + pos.narrow(0, 0, t);
+  at::Tensor h = nn::Linear(in_proj, (x.to(mean.scalar_type()) - mean) / std) + pos.narrow(0, 0, t);
   for (const auto& b : *blocks) h = b->as<nn::VitBlock>()->forward(h);
   return UnitNorm(out_proj(norm(h).mean(1)));
 }

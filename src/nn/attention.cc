@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "ethead/core/error.h"
+#include "ethead/nn/linear.h"
 
 namespace ethead::nn {
 
@@ -112,7 +113,7 @@ at::Tensor MultiheadAttentionImpl::forward(const at::Tensor& query, const at::Te
   at::Tensor out = ScaledDotProductAttention(heads(q, lq), heads(k, lk), heads(v, lk),
                                              MergeMasks(attn_mask, key_padding_mask),
                                              options.dropout(), is_training());
-  return out_proj(out.transpose(1, 2).reshape({b, lq, e}));
+  return Linear(out_proj, out.transpose(1, 2).reshape({b, lq, e}));
 }
 
 at::Tensor MultiheadAttentionImpl::ForwardAligned(const at::Tensor& value) {
@@ -126,7 +127,7 @@ at::Tensor MultiheadAttentionImpl::ForwardAligned(const at::Tensor& value) {
     const at::Tensor keep = at::empty({b, l, h, 1}, v.options()).bernoulli_(1.0 - p) / (1.0 - p);
     v = (v.view({b, l, h, e / h}) * keep).view({b, l, e});
   }
-  return out_proj(v);
+  return Linear(out_proj, v);
 }
 
 }  // namespace ethead::nn

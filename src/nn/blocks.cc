@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "ethead/core/error.h"
+#include "ethead/nn/linear.h"
 
 namespace ethead::nn {
 
@@ -21,7 +22,7 @@ void MlpImpl::reset() {
 }
 
 at::Tensor MlpImpl::forward(const at::Tensor& x) {
-  at::Tensor h = fc1(x);
+  at::Tensor h = Linear(fc1, x);
   if (options.activation() == "gelu") {
     h = at::gelu(h);
   } else if (options.activation() == "relu") {
@@ -29,7 +30,7 @@ at::Tensor MlpImpl::forward(const at::Tensor& x) {
   } else {
     h = at::silu(h);
   }
-  return fc2(h);
+  return Linear(fc2, h);
 }
 
 AdaLayerNormImpl::AdaLayerNormImpl(AdaLayerNormOptions o) : options(std::move(o)) { reset(); }
@@ -50,7 +51,7 @@ std::pair<at::Tensor, at::Tensor> AdaLayerNormImpl::Modulation(const at::Tensor&
                "AdaLN: condition must be (B, ", cond_dim, ") or (B, T, ", cond_dim, "), got ",
                cond.sizes());
   at::Tensor c = cond.dim() == 2 ? cond.unsqueeze(1) : cond;  // (B, 1|T, C)
-  auto gb = proj(c).chunk(2, -1);
+  auto gb = Linear(proj, c).chunk(2, -1);
   return {1 + gb[0], gb[1]};
 }
 

@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 
 #include "ethead/core/error.h"
+#include "ethead/nn/linear.h"
 
 namespace ethead::nn {
 
@@ -32,9 +33,9 @@ void TransformerDecoderLayerImpl::reset() {
 }
 
 at::Tensor TransformerDecoderLayerImpl::FeedForward(const at::Tensor& x) {
-  at::Tensor h = linear1(x);
+  at::Tensor h = Linear(linear1, x);
   h = options.activation() == "gelu" ? at::gelu(h) : at::relu(h);
-  return dropout3(linear2(dropout(h)));
+  return dropout3(Linear(linear2, dropout(h)));
 }
 
 template <typename CrossFn>

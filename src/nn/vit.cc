@@ -7,6 +7,7 @@
 
 #include "ethead/core/error.h"
 #include "ethead/nn/attention.h"
+#include "ethead/nn/linear.h"
 
 namespace ethead::nn {
 namespace {
@@ -37,11 +38,11 @@ at::Tensor VitAttentionImpl::forward(const at::Tensor& x, const at::Tensor& key_
                x.sizes());
   const int64_t b = x.size(0), l = x.size(1);
   // (B, L, 3, H, D) -> (3, B, H, L, D), timm's layout of the fused projection.
-  at::Tensor qkv_ = qkv(x).view({b, l, 3, h, d / h}).permute({2, 0, 3, 1, 4});
+  at::Tensor qkv_ = Linear(qkv, x).view({b, l, 3, h, d / h}).permute({2, 0, 3, 1, 4});
   at::Tensor out = ScaledDotProductAttention(qkv_[0], qkv_[1], qkv_[2],
                                              MergeMasks(at::Tensor(), key_padding_mask),
                                              options.attn_dropout(), is_training());
-  return proj(out.transpose(1, 2).reshape({b, l, d}));
+  return Linear(proj, out.transpose(1, 2).reshape({b, l, d}));
 }
 
 VitMlpImpl::VitMlpImpl(int64_t dim_, int64_t hidden_) : dim(dim_), hidden(hidden_) { reset(); }
@@ -53,7 +54,9 @@ void VitMlpImpl::reset() {
   fc2 = register_module("fc2", XavierLinear(hidden, dim, true));
 }
 
-at::Tensor VitMlpImpl::forward(const at::Tensor& x) { return fc2(at::gelu(fc1(x))); }
+at::Tensor VitMlpImpl::forward(const at::Tensor& x) {
+  return Linear(fc2, at::gelu(Linear(fc1, x)));
+}
 
 VitBlockImpl::VitBlockImpl(VitBlockOptions o) : options(std::move(o)) { reset(); }
 
