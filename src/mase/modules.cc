@@ -80,7 +80,17 @@ at::Tensor AudioPatchEmbedImpl::forward(const at::Tensor& mel) {
       mel.dim() == 3 && mel.size(1) == config.MelFrames() && mel.size(2) == config.audio.mel.n_mels,
       "mase audio: log-Mel must be (B, ", config.MelFrames(), ", ", config.audio.mel.n_mels,
       "), got ", mel.sizes());
-  return proj(mel.unsqueeze(1)).flatten(2).transpose(1, 2);  // (B, Tp * Fp, width)
+  // The stride-equals-kernel convolution as one matrix product over the
+  // flattened 16 x 16 patches, row-major (time patch, frequency patch): the
+  // convolution's result, without cuDNN's slow path for such kernels.
+  const auto& a = config.audio;
+  const int64_t b = mel.size(0), tp = config.TimePatches(), fp = config.FreqPatches();
+  at::Tensor patches = mel.narrow(1, 0, tp * a.patch_time)
+                           .narrow(2, 0, fp * a.patch_freq)
+                           .reshape({b, tp, a.patch_time, fp, a.patch_freq})
+                           .permute({0, 1, 3, 2, 4})
+                           .reshape({b, tp * fp, a.patch_time * a.patch_freq});
+  return at::linear(patches, proj->weight.flatten(1), proj->bias);  // (B, Tp * Fp, width)
 }
 
 TubeletEmbedImpl::TubeletEmbedImpl(const MaseConfig& c) : config(c) { reset(); }
@@ -103,10 +113,23 @@ at::Tensor TubeletEmbedImpl::forward(const at::Tensor& frames) {
                    frames.size(3) == s && frames.size(4) == s,
                "mase visual: frames must be (B, ", config.window_frames, ", 3, ", s, ", ", s,
                "), got ", frames.sizes());
+  // The stride-equals-kernel Conv3d as one matrix product over the flattened
+  // tubelets (channel, frame, row, column: the kernel's order), tokens
+  // row-major (time, row, column) as the convolution's output flattens.
+  // cuDNN runs this Conv3d as an implicit-GEMM fallback: 9 ms for a batch of
+  // 64 on an H200, against well under 1 ms for the product.
+  const auto& v = config.visual;
+  const int64_t b = frames.size(0), tt = config.VisualTimeSteps(), side = config.VisualSide();
   at::Tensor x = frames.scalar_type() == at::kByte ? frames.to(proj->weight.scalar_type()) / 255.0
                                                    : frames.to(proj->weight.scalar_type());
-  x = (x.transpose(1, 2) - mean) / std;  // (B, 3, T, H, W)
-  return proj(x).flatten(2).transpose(1, 2);
+  x = (x - mean.view({1, 1, 3, 1, 1})) / std.view({1, 1, 3, 1, 1});  // (B, T, 3, H, W)
+  x = x.narrow(1, 0, tt * v.tubelet_frames)
+          .narrow(3, 0, side * v.patch_size)
+          .narrow(4, 0, side * v.patch_size)
+          .reshape({b, tt, v.tubelet_frames, 3, side, v.patch_size, side, v.patch_size})
+          .permute({0, 1, 4, 6, 3, 2, 5, 7})  // (B, T', H', W', 3, t, h, w)
+          .reshape({b, tt * side * side, 3 * v.tubelet_frames * v.patch_size * v.patch_size});
+  return at::linear(x, proj->weight.flatten(1), proj->bias);
 }
 
 AudioBranchImpl::AudioBranchImpl(const MaseConfig& c) : config(c) { reset(); }

@@ -2,7 +2,8 @@
 // files' JSON round trip and validation messages; the ViT block, the fusion,
 // the DINO head, DINO's loss and centre, L_reg, the sin-cos table and the EMA
 // momentum against tests/mase/mase_reference.py (torch, from the formulas);
-// the EMA update against its formula.
+// the patch embeddings against the convolutions they compute; the EMA update
+// against its formula.
 #include "ethead/mase/modules.h"
 
 #include <ATen/ATen.h>
@@ -185,6 +186,44 @@ TEST(MaseLosses, EmaUpdateFollowsItsFormula) {
   }
   EmaUpdate(t, s, m);
   for (size_t i = 0; i < t.size(); ++i) EXPECT_ALLCLOSE(t[i], want[i], 1e-6, 1e-6);
+}
+
+// The patch embeddings compute their strided convolutions as one matrix product
+// over the flattened patches: the same as at::conv2d / at::conv3d (what
+// Audio-MAE's and VideoMAE's PatchEmbed call) with the same weights, with the
+// input normalisation VideoMAE applies first.
+TEST(MaseModules, PatchEmbeddingsAreTheStridedConvolutions) {
+  torch::manual_seed(3);
+  c10::NoGradGuard no_grad;
+  const MaseConfig c = Tiny();
+  const int64_t b = 2;
+  AudioPatchEmbed audio(c);
+  audio->proj->weight.normal_(0, 0.3);
+  audio->proj->bias.normal_(0, 0.3);
+  const at::Tensor mel = at::randn({b, c.MelFrames(), c.audio.mel.n_mels});
+  const at::Tensor want_audio = at::conv2d(mel.unsqueeze(1), audio->proj->weight, audio->proj->bias,
+                                           {c.audio.patch_time, c.audio.patch_freq})
+                                    .flatten(2)
+                                    .transpose(1, 2);
+  EXPECT_ALLCLOSE(audio(mel), want_audio, 1e-5, 1e-5);
+
+  TubeletEmbed visual(c);
+  visual->proj->weight.normal_(0, 0.3);
+  visual->proj->bias.normal_(0, 0.3);
+  const auto& v = c.visual;
+  const at::Tensor frames =
+      at::randint(0, 256, {b, c.window_frames, 3, v.image_size, v.image_size}, at::kByte);
+  const at::Tensor mean = at::tensor({0.485f, 0.456f, 0.406f}).view({1, 3, 1, 1, 1});
+  const at::Tensor sd = at::tensor({0.229f, 0.224f, 0.225f}).view({1, 3, 1, 1, 1});
+  const at::Tensor x = (frames.to(at::kFloat).div(255.0).transpose(1, 2) - mean) / sd;
+  const at::Tensor want_visual = at::conv3d(x, visual->proj->weight, visual->proj->bias,
+                                            {v.tubelet_frames, v.patch_size, v.patch_size})
+                                     .flatten(2)
+                                     .transpose(1, 2);
+  const at::Tensor got = visual(frames);
+  ASSERT_EQ(got.sizes(), want_visual.sizes());
+  EXPECT_EQ(got.size(1), c.VisualTokens());
+  EXPECT_ALLCLOSE(got, want_visual, 1e-4, 1e-5);
 }
 
 TEST(MaseLosses, TeacherTemperatureWarmup) {
