@@ -56,9 +56,13 @@ void EmaUpdate(const std::vector<at::Tensor>& teacher, const std::vector<at::Ten
   ETHEAD_CHECK(teacher.size() == student.size(), "mase EMA: ", teacher.size(),
                " teacher tensors for ", student.size(), " student tensors");
   c10::NoGradGuard no_grad;
-  for (size_t i = 0; i < teacher.size(); ++i) {
-    teacher[i].mul_(momentum).add_(student[i].detach(), 1.0 - momentum);
-  }
+  // Multi-tensor kernels: two launches for all tensors, the arithmetic of
+  // mul_ and add_ per element.
+  std::vector<at::Tensor> s;
+  s.reserve(student.size());
+  for (const auto& t : student) s.push_back(t.detach());
+  at::_foreach_mul_(teacher, momentum);
+  at::_foreach_add_(teacher, s, 1.0 - momentum);
 }
 
 }  // namespace ethead::mase

@@ -2,8 +2,10 @@
 
 #include <ATen/ATen.h>
 #include <c10/core/GradMode.h>
+#include <torch/version.h>
 
 #include <cmath>
+#include <map>
 
 #include "ethead/core/error.h"
 
@@ -42,18 +44,26 @@ AdamW::AdamW(std::vector<std::pair<std::string, at::Tensor>> params, OptimizerCo
   ETHEAD_CHECK(!slots_.empty(), "optimiser: no trainable parameter");
 }
 
+// The updates below go through the multi-tensor (_foreach) kernels: a handful of
+// launches for all parameters instead of several per parameter, which left the GPU
+// waiting on the host (a MASE step launched ~4,000 optimiser kernels; docs/mase-training.md).
+// Their arithmetic per element is that of the single-tensor ops (on the CPU they
+// are a loop over them), so the results do not change.
 at::Tensor AdamW::ClipGradients() {
   at::NoGradGuard no_grad;
-  std::vector<at::Tensor> norms;
+  std::vector<at::Tensor> grads;
   for (auto& s : slots_)
-    if (s.param.grad().defined()) norms.push_back(s.param.grad().detach().norm().to(at::kDouble));
-  if (norms.empty()) return at::zeros({}, slots_.front().param.options().dtype(at::kDouble));
-  at::Tensor total = at::stack(norms).norm();
+    if (s.param.grad().defined()) grads.push_back(s.param.grad());
+  if (grads.empty()) return at::zeros({}, slots_.front().param.options().dtype(at::kDouble));
+  const at::Tensor total = at::stack(at::_foreach_norm(grads)).to(at::kDouble).norm();
   if (config_.grad_clip > 0) {
     // torch.nn.utils.clip_grad_norm_: coef = max_norm / (norm + 1e-6), clamped at 1.
     const at::Tensor coef = (config_.grad_clip / (total + 1e-6)).clamp_max(1.0);
-    for (auto& s : slots_)
-      if (s.param.grad().defined()) s.param.mutable_grad().mul_(coef.to(s.param.scalar_type()));
+#if TORCH_VERSION_MAJOR > 2 || (TORCH_VERSION_MAJOR == 2 && TORCH_VERSION_MINOR >= 1)
+    at::_foreach_mul_(grads, coef.to(grads.front().scalar_type()));
+#else  // no tensor-scalar _foreach_mul_ before 2.1
+    for (auto& g : grads) g.mul_(coef.to(g.scalar_type()));
+#endif
   }
   return total;
 }
@@ -64,15 +74,29 @@ void AdamW::Step(double lr) {
   const double bc1 = 1.0 - std::pow(config_.beta1, static_cast<double>(steps_));
   const double bc2 = 1.0 - std::pow(config_.beta2, static_cast<double>(steps_));
   const double step_size = lr / bc1, bc2_sqrt = std::sqrt(bc2);
+  std::vector<at::Tensor> params, grads, exp_avg, exp_avg_sq;
+  std::map<double, std::vector<at::Tensor>> decayed;  // weight decay -> its parameters
   for (auto& s : slots_) {
-    const at::Tensor& g = s.param.grad();
-    if (!g.defined()) continue;
-    if (s.weight_decay != 0.0) s.param.mul_(1.0 - lr * s.weight_decay);
-    s.exp_avg.lerp_(g, 1.0 - config_.beta1);
-    s.exp_avg_sq.mul_(config_.beta2).addcmul_(g, g, 1.0 - config_.beta2);
-    const at::Tensor denom = (s.exp_avg_sq.sqrt() / bc2_sqrt).add_(config_.eps);
-    s.param.addcdiv_(s.exp_avg, denom, -step_size);
+    if (!s.param.grad().defined()) continue;
+    params.push_back(s.param);
+    grads.push_back(s.param.grad());
+    exp_avg.push_back(s.exp_avg);
+    exp_avg_sq.push_back(s.exp_avg_sq);
+    if (s.weight_decay != 0.0) decayed[s.weight_decay].push_back(s.param);
   }
+  if (params.empty()) return;
+  for (auto& [wd, ps] : decayed) at::_foreach_mul_(ps, 1.0 - lr * wd);
+#if TORCH_VERSION_MAJOR >= 2
+  at::_foreach_lerp_(exp_avg, grads, 1.0 - config_.beta1);
+#else  // no _foreach_lerp_ before 2.0
+  for (size_t i = 0; i < exp_avg.size(); ++i) exp_avg[i].lerp_(grads[i], 1.0 - config_.beta1);
+#endif
+  at::_foreach_mul_(exp_avg_sq, config_.beta2);
+  at::_foreach_addcmul_(exp_avg_sq, grads, grads, 1.0 - config_.beta2);
+  std::vector<at::Tensor> denom = at::_foreach_sqrt(exp_avg_sq);
+  at::_foreach_div_(denom, bc2_sqrt);
+  at::_foreach_add_(denom, config_.eps);
+  at::_foreach_addcdiv_(params, exp_avg, denom, -step_size);
 }
 
 void AdamW::ZeroGrad() {
