@@ -10,6 +10,7 @@
 #include "ethead/audio/features.h"
 #include "ethead/backbones/align.h"
 #include "ethead/backbones/embed.h"
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/latent/latent_space.h"
 #include "ethead/mase/speech_encoder.h"
@@ -229,7 +230,7 @@ SpeechFeaturizer::SpeechFeaturizer(const SpeechFeatureConfig& config, const std:
                  "mase_encoder: '", config.mase_encoder, "/model.safetensors' is ", fp,
                  ", the run was made with the encoder ", config.mase_fingerprint);
     impl_->mase = std::make_shared<const mase::SpeechEncoder>(
-        mase::SpeechEncoder::Load(config.mase_encoder, c10::Device(c10::kCPU)));
+        mase::SpeechEncoder::Load(config.mase_encoder, ParseDevice(device)));
     c.mase_fingerprint = fp;
     c.mase_model = impl_->mase->config();
   } else {

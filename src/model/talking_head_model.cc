@@ -140,7 +140,9 @@ TalkingHeadModel TalkingHeadModel::Load(const std::string& dir, const c10::Devic
                  config.features.mase_encoder,
                  "') but the checkpoint holds no encoder (features.mase_model and the ", prefix,
                  "* tensors of model.safetensors)");
-    auto enc = std::make_shared<mase::SpeechEncoder>(*config.features.mase_model);
+    // On the model's device: a GPU model's MASE features are a GPU encoder's (on the CPU
+    // they took most of a streamed window's time).
+    auto enc = std::make_shared<mase::SpeechEncoder>(*config.features.mase_model, device);
     enc->LoadState(mase_state, dir + "/model.safetensors");
     model.mase_ = std::move(enc);
   }

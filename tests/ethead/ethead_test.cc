@@ -11,6 +11,7 @@
 
 #include "common/test_util.h"
 #include "common/tiny_run_config.h"
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/random.h"
 #include "ethead/data/motion_dataset.h"
@@ -279,6 +280,23 @@ TEST_F(EtheadTest, FullModelCheckpointCarriesItsEncoderAndSamplesAlone) {
   for (size_t i = 0; i < audio.size(); ++i) audio[i] = 0.3f * std::sin(0.05f * i);
   const model::SpeechFeatureFrames fr = feat->Compute(audio.data(), 16000);
   EXPECT_TRUE(at::equal(fr.enhancement, orig.Encode(audio)));
+  EXPECT_EQ(m.mase_encoder()->device(), c10::Device(c10::kCPU));
+  // The encoder runs where the model (or a folder's featurizer) is asked to run:
+  // a GPU model's MASE features are a GPU encoder's, back on the CPU, equal to
+  // the CPU's within float rounding. CUDA builds with a GPU only.
+  model::SpeechFeatureConfig folder = c.model.features;
+  folder.mase_encoder = dir_->Path("mase");
+  EXPECT_EQ(model::SpeechFeaturizer(folder, "cpu").mase_encoder()->device(),
+            c10::Device(c10::kCPU));
+  if (CudaDeviceCount() > 0) {
+    const c10::Device gpu(c10::kCUDA, 0);
+    const model::TalkingHeadModel g = model::TalkingHeadModel::Load(log.back().second, gpu);
+    EXPECT_EQ(g.mase_encoder()->device(), gpu);
+    const model::SpeechFeatureFrames gfr = g.MakeFeaturizer("cuda:0")->Compute(audio.data(), 16000);
+    EXPECT_TRUE(gfr.enhancement.device().is_cpu());
+    EXPECT_ALLCLOSE(gfr.enhancement, fr.enhancement, 1e-4, 1e-4);
+    EXPECT_EQ(model::SpeechFeaturizer(folder, "cuda:0").mase_encoder()->device(), gpu);
+  }
   c10::InferenceMode guard;
   const model::MotionStats st = m.stats();
   model::UtteranceInputs u{st.NormaliseContent(fr.content), st.NormaliseEmotion(fr.emotion),

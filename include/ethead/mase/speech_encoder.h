@@ -43,6 +43,8 @@ class SpeechEncoder {
 
   int64_t dim() const { return config_.width; }
   const MaseConfig& config() const { return config_; }
+  // Where it runs (its parameters and the windows' products); Encode's output is on the CPU.
+  c10::Device device() const { return device_; }
 
   // samples (N,) float at audio.mel.sample_rate (16 kHz) -> per-frame features
   // (round(N / 640), dim) float32 on the CPU, 25 fps. Throws for fewer than

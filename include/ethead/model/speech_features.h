@@ -121,9 +121,10 @@ std::vector<float> LoadUtterance(const std::string& path);
 class SpeechFeaturizer {
  public:
   // Loads the backbones the config names onto `device` ("auto|cpu|cuda[:N]")
-  // and the MASE encoder: `encoder` when given (a checkpoint's), else the
-  // export folder `mase_encoder`. A config that already holds a
-  // `mase_fingerprint` (a resumed run's) must match the folder's.
+  // and the MASE encoder: `encoder` when given (a checkpoint's, where the
+  // model was loaded), else the export folder `mase_encoder`, onto `device`
+  // too. A config that already holds a `mase_fingerprint` (a resumed run's)
+  // must match the folder's. Features come back on the CPU.
   SpeechFeaturizer(const SpeechFeatureConfig& config, const std::string& device = "auto",
                    std::shared_ptr<const mase::SpeechEncoder> encoder = nullptr);
   ~SpeechFeaturizer();
