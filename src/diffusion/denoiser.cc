@@ -101,7 +101,7 @@ DenoiserCondition DenoiserImpl::Condition(const DenoiserInputs& in) {
   DenoiserCondition c;
   // One template vector for every frame, plus a learned position, plus the
   // face motion the head generator follows.
-  c.frame = shape_proj(in.shape).unsqueeze(1) + pos_embed;
+  c.frame = nn::Linear(shape_proj, in.shape).unsqueeze(1) + pos_embed;
   if (config.cond_motion_dim > 0) {
     CheckFrames(in.cond_motion, "cond_motion", b, l, config.cond_motion_dim);
     c.frame = c.frame + nn::Linear(cond_proj, in.cond_motion);

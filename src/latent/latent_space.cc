@@ -64,7 +64,7 @@ at::Tensor MotionEncoderImpl::forward(const at::Tensor& x) {
                config.window);
   at::Tensor h = nn::Linear(in_proj, (x.to(mean.scalar_type()) - mean) / std) + pos.narrow(0, 0, t);
   for (const auto& b : *blocks) h = b->as<nn::VitBlock>()->forward(h);
-  return UnitNorm(out_proj(norm(h).mean(1)));
+  return UnitNorm(nn::Linear(out_proj, norm(h).mean(1)));
 }
 
 at::Tensor PoolSpeech(const at::Tensor& mase_frames) {

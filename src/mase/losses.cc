@@ -57,12 +57,9 @@ void EmaUpdate(const std::vector<at::Tensor>& teacher, const std::vector<at::Ten
                " teacher tensors for ", student.size(), " student tensors");
   c10::NoGradGuard no_grad;
   // Multi-tensor kernels: two launches for all tensors, the arithmetic of
-  // mul_ and add_ per element.
-  std::vector<at::Tensor> s;
-  s.reserve(student.size());
-  for (const auto& t : student) s.push_back(t.detach());
+  // mul_ and add_ per element (no graph is recorded under the guard).
   at::_foreach_mul_(teacher, momentum);
-  at::_foreach_add_(teacher, s, 1.0 - momentum);
+  at::_foreach_add_(teacher, student, 1.0 - momentum);
 }
 
 }  // namespace ethead::mase
