@@ -74,6 +74,8 @@ void Evaluator::Add(const SequenceSample& s) {
       }
       r.d_gt = UpperFaceDynamics(s.gt_vertices, s.templ, regions_.upper, t);
       r.d_pred = UpperFaceDynamics(s.pred_vertices, s.templ, regions_.upper, t);
+      r.face_acc_gt = AccelerationNorms(s.gt_vertices, t);
+      r.face_acc_pred = AccelerationNorms(s.pred_vertices, t);
     }
     if (r.head) {
       ETHEAD_CHECK(s.gt_rotations.defined() && s.pred_rotations.defined() &&
@@ -98,6 +100,8 @@ void Evaluator::Add(const SequenceSample& s) {
       const BeatOptions beat{config_.beat_smoothing_sigma, config_.beat_truncate};
       r.gt_beats = HeadMotionBeats(s.gt_rotations, beat, t);
       r.pred_beats = HeadMotionBeats(s.pred_rotations, beat, t);
+      r.head_acc_gt = RotationAccelerationNorms(s.gt_rotations, t);
+      r.head_acc_pred = RotationAccelerationNorms(s.pred_rotations, t);
       if (t >= kKineticMinFrames) {
         KineticOptions k;
         k.frame_time = config_.kinetic_frame_time;
@@ -113,8 +117,30 @@ void Evaluator::Add(const SequenceSample& s) {
   });
 }
 
+namespace {
+// Pooled means of the acceleration sums and their ratio, into *gt, *pred, *ratio.
+void Smoothness(const AccelerationSum& g, const AccelerationSum& p, const char* what,
+                std::optional<double>* gt, std::optional<double>* pred,
+                std::optional<double>* ratio, std::vector<std::string>* notes) {
+  if (g.terms == 0) return;  // no sequence of >= 3 frames with this data
+  *gt = g.sum / static_cast<double>(g.terms);
+  *pred = p.sum / static_cast<double>(p.terms);
+  if (**gt > 0) {
+    *ratio = **pred / **gt;
+  } else {
+    notes->push_back(
+        StrCat("the ground truth's ", what, " does not move: no ", what, " acceleration ratio"));
+  }
+}
+void AddTo(AccelerationSum* total, const AccelerationSum& a) {
+  total->sum += a.sum;
+  total->terms += a.terms;
+}
+}  // namespace
+
 MetricSet Evaluator::Aggregate(const std::vector<const Record*>& records) const {
   MetricSet m;
+  AccelerationSum face_gt, face_pred, head_gt, head_pred;
   m.sequences = static_cast<int64_t>(records.size());
   double lip = 0.0, upper = 0.0, fdd = 0.0, ba = 0.0;
   int64_t face_frames = 0;
@@ -128,9 +154,13 @@ MetricSet Evaluator::Aggregate(const std::vector<const Record*>& records) const 
       upper += r->upper_sum;
       const double diff = r->d_gt - r->d_pred;
       fdd += config_.fdd_signed ? diff : std::abs(diff);
+      AddTo(&face_gt, r->face_acc_gt);
+      AddTo(&face_pred, r->face_acc_pred);
     }
     if (r->head) {
       ++m.head_sequences;
+      AddTo(&head_gt, r->head_acc_gt);
+      AddTo(&head_pred, r->head_acc_pred);
       const auto score = config_.beat_average_over == "pred"
                              ? BeatAlignScore(r->pred_beats, r->gt_beats, config_.beat_score_sigma)
                              : BeatAlignScore(r->gt_beats, r->pred_beats, config_.beat_score_sigma);
@@ -191,6 +221,10 @@ MetricSet Evaluator::Aggregate(const std::vector<const Record*>& records) const 
     m.notes.push_back(StrCat(m.fid_excluded.size(), " sequence(s) shorter than ", kKineticMinFrames,
                              " frames left out of FID_k"));
   }
+  Smoothness(face_gt, face_pred, "face", &m.face_acc_gt, &m.face_acc_pred, &m.face_acc_ratio,
+             &m.notes);
+  Smoothness(head_gt, head_pred, "head", &m.head_acc_gt, &m.head_acc_pred, &m.head_acc_ratio,
+             &m.notes);
   return m;
 }
 
@@ -232,6 +266,12 @@ Json SetToJson(const MetricSet& m) {
   j["fid_reliable"] = m.fid_reliable;
   j["fid_excluded"] = m.fid_excluded;
   j["fid_eps_retry"] = m.fid_eps_retry;
+  j["face_acc_gt"] = Optional(m.face_acc_gt);
+  j["face_acc_pred"] = Optional(m.face_acc_pred);
+  j["face_acc_ratio"] = Optional(m.face_acc_ratio);
+  j["head_acc_gt"] = Optional(m.head_acc_gt);
+  j["head_acc_pred"] = Optional(m.head_acc_pred);
+  j["head_acc_ratio"] = Optional(m.head_acc_ratio);
   j["notes"] = m.notes;
   return j;
 }
@@ -246,7 +286,8 @@ std::string Cell(const std::optional<double>& v, double unit) {
 std::string Row(const std::string& label, const MetricSet& m) {
   return StrCat("| ", label, " | ", m.sequences, " | ", m.frames, " | ", Cell(m.lve, 1e-5), " | ",
                 Cell(m.eve, 1e-6), " | ", Cell(m.fdd, 1e-7), " | ", Cell(m.ba, 1e-1), " | ",
-                Cell(m.fid_k, 1e-2), m.fid_k && !m.fid_reliable ? " †" : "", " |\n");
+                Cell(m.fid_k, 1e-2), m.fid_k && !m.fid_reliable ? " †" : "", " | ",
+                Cell(m.face_acc_ratio, 1.0), " | ", Cell(m.head_acc_ratio, 1.0), " |\n");
 }
 
 }  // namespace
@@ -265,14 +306,16 @@ Json MetricsReport::ToJson() const {
 std::string MetricsReport::ToMarkdown() const {
   std::string s =
       "| set | sequences | frames | LVE (×1e-5) ↓ | EVE (×1e-6) ↓ | FDD (×1e-7) ↓ | "
-      "BA (×1e-1) ↑ | FID_k (×1e-2) ↓ |\n"
-      "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
+      "BA (×1e-1) ↑ | FID_k (×1e-2) ↓ | face acc. ratio | head acc. ratio |\n"
+      "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
   s += Row("all", all);
   for (const auto& [emotion, m] : per_emotion) s += Row(emotion, m);
   s += "\nLVE, EVE, FDD in squared metres (vertices in metres, zero head pose), divided by the "
        "unit in the header.";
   s += config.fdd_signed ? " FDD: signed mean of D_gt - D_pred (CodeTalker).\n"
-                         : " FDD: mean of |D_gt - D_pred|.\n";
+                         : " FDD: mean of |D_gt - D_pred|.";
+  s += " Acc. ratio: the prediction's mean acceleration (second difference) of the face "
+       "vertices / head rotation matrices over the ground truth's; 1 = as smooth as the data.\n";
   for (const auto& n : all.notes) s += "\n- " + n;
   if (!all.notes.empty()) s += "\n";
   bool flagged = all.fid_k && !all.fid_reliable;

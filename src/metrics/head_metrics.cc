@@ -12,7 +12,10 @@
 
 namespace ethead::metrics {
 
-std::vector<double> GeodesicSpeed(const at::Tensor& rotations, int64_t frames) {
+namespace {
+// Rotations (T, 3) axis-angle or (T, 3, 3) as float64 CPU matrices, the first
+// `frames` frames when frames >= 0.
+at::Tensor RotationMatrices(const at::Tensor& rotations, int64_t frames) {
   ETHEAD_CHECK(rotations.defined(), "rotations: tensor is missing");
   const bool axis_angle = rotations.dim() == 2 && rotations.size(1) == 3;
   const bool matrices = rotations.dim() == 3 && rotations.size(1) == 3 && rotations.size(2) == 3;
@@ -25,13 +28,22 @@ std::vector<double> GeodesicSpeed(const at::Tensor& rotations, int64_t frames) {
                  " available");
     r = r.slice(0, 0, frames);
   }
+  return axis_angle && r.size(0) > 0 ? flame::AxisAngleToMatrix(r) : r;
+}
+}  // namespace
+
+std::vector<double> GeodesicSpeed(const at::Tensor& rotations, int64_t frames) {
+  const at::Tensor r = RotationMatrices(rotations, frames);
   if (r.size(0) < 2) return {};
-  if (axis_angle) r = flame::AxisAngleToMatrix(r);
   const int64_t t = r.size(0);
   const at::Tensor angle =
       flame::GeodesicDistance(r.slice(0, 0, t - 1), r.slice(0, 1, t)).contiguous();
   const double* p = angle.data_ptr<double>();
   return std::vector<double>(p, p + angle.numel());
+}
+
+AccelerationSum RotationAccelerationNorms(const at::Tensor& rotations, int64_t frames) {
+  return AccelerationNorms(RotationMatrices(rotations, frames));
 }
 
 std::vector<double> GaussianFilter1d(const std::vector<double>& x, double sigma, double truncate) {

@@ -126,4 +126,29 @@ double UpperFaceDynamics(const at::Tensor& vertices, const at::Tensor& templ,
   return sum_sigma / static_cast<double>(idx.size());
 }
 
+AccelerationSum AccelerationNorms(const at::Tensor& x, int64_t frames) {
+  ETHEAD_CHECK(x.defined(), "acceleration: tensor is missing");
+  ETHEAD_CHECK(x.dim() >= 2 && x.size(-1) == 3, "acceleration: expected (T, ..., 3), got ",
+               detail::ShapeString(x));
+  const int64_t t = ResolveFrames(frames, x.size(0), "acceleration");
+  if (t < 3) return {};
+  const at::Tensor p = detail::ToCpuDouble(x.narrow(0, 0, t), "acceleration");
+  const int64_t points = p.numel() / (t * 3);
+  const double* xp = p.data_ptr<double>();
+  AccelerationSum out;
+  for (int64_t f = 0; f + 2 < t; ++f) {
+    for (int64_t i = 0; i < points; ++i) {
+      double s = 0.0;
+      for (int k = 0; k < 3; ++k) {
+        const int64_t o = (f * points + i) * 3 + k, frame = points * 3;
+        const double a = xp[o + 2 * frame] - 2.0 * xp[o + frame] + xp[o];
+        s += a * a;
+      }
+      out.sum += std::sqrt(s);
+    }
+  }
+  out.terms = (t - 2) * points;
+  return out;
+}
+
 }  // namespace ethead::metrics

@@ -24,12 +24,10 @@
 #include "ethead/core/progress.h"
 #include "ethead/data/av_cache.h"
 #include "ethead/data/motion_dataset.h"
-#include "ethead/flame/rotations.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"
 #include "ethead/latent/latent_space.h"
-#include "ethead/metrics/flame_skinner.h"
 #include "ethead/train/export_encoder.h"
 #include "ethead/train/latent_train.h"
 #include "ethead/train/pretrain.h"
@@ -54,47 +52,6 @@ void AblationRow::Validate() const {
 void AblationTable::Validate() const {
   ETHEAD_CHECK(!table.empty(), "table: a table needs its name (\"ab1\", \"scaleup\", ...)");
   ETHEAD_CHECK(!rows.empty(), "rows: a table needs rows");
-}
-
-// --- smoothness -------------------------------------------------------------
-
-namespace {
-// Mean over frames (and the leading dims after the frame axis) of the norm of
-// the second difference, summed into *sum with the count in *n.
-void AccumulateAcc(const at::Tensor& x, double* sum, int64_t* n) {
-  if (x.size(0) < 3) return;
-  const at::Tensor a = x.narrow(0, 2, x.size(0) - 2) - 2 * x.narrow(0, 1, x.size(0) - 2) +
-                       x.narrow(0, 0, x.size(0) - 2);
-  const at::Tensor norms = a.reshape({a.size(0), -1, 3}).to(at::kDouble).norm(2, -1);
-  *sum += norms.sum().item<double>();
-  *n += norms.numel();
-}
-}  // namespace
-
-void SmoothnessAccumulator::Add(const at::Tensor& gt_vertices, const at::Tensor& pred_vertices,
-                                const at::Tensor& gt_rotations, const at::Tensor& pred_rotations) {
-  const int64_t t = std::min(gt_vertices.size(0), pred_vertices.size(0));
-  int64_t n_gt = 0, n_pred = 0;
-  AccumulateAcc(gt_vertices.narrow(0, 0, t), &face_gt, &n_gt);
-  AccumulateAcc(pred_vertices.narrow(0, 0, t), &face_pred, &n_pred);
-  face_n += n_gt;
-  const int64_t th = std::min(gt_rotations.size(0), pred_rotations.size(0));
-  const at::Tensor rg = flame::AxisAngleToMatrix(gt_rotations.narrow(0, 0, th).to(at::kDouble));
-  const at::Tensor rp = flame::AxisAngleToMatrix(pred_rotations.narrow(0, 0, th).to(at::kDouble));
-  // Matrices (T, 3, 3) as three 3-vectors a frame: the summed column norms
-  // stand in for the Frobenius norm (both scale the same way with jitter).
-  n_gt = n_pred = 0;
-  AccumulateAcc(rg, &head_gt, &n_gt);
-  AccumulateAcc(rp, &head_pred, &n_pred);
-  head_n += n_gt;
-}
-
-Json SmoothnessAccumulator::ToJson() const {
-  auto mean = [](double s, int64_t n) { return n > 0 ? s / n : 0.0; };
-  const double fp = mean(face_pred, face_n), fg = mean(face_gt, face_n);
-  const double hp = mean(head_pred, head_n), hg = mean(head_gt, head_n);
-  return {{"face_acc_pred", fp}, {"face_acc_gt", fg}, {"face_ratio", fg > 0 ? fp / fg : 0.0},
-          {"head_acc_pred", hp}, {"head_acc_gt", hg}, {"head_ratio", hg > 0 ? hp / hg : 0.0}};
 }
 
 namespace {
@@ -186,10 +143,6 @@ std::string AvSubset(const std::string& av, double fraction, const fs::path& out
   return dir.string();
 }
 
-metrics::Regions MetricRegions(const flame::FlameRegions& r) {
-  return {r.Get("lips"), r.Union({"eye_region", "forehead"})};
-}
-
 // The newest checkpoint of a generator run on every --test clip: the paper's
 // metrics and the smoothness ratios, as test_metrics.json.
 Json EvaluateRun(const fs::path& run, const std::string& test, const std::string& test_cache,
@@ -204,40 +157,19 @@ Json EvaluateRun(const fs::path& run, const std::string& test, const std::string
   data::NormaliseFeatures(model.stats().To(c10::Device(c10::kCPU)), clips);
   const flame::FlameModel flame_model = cfg.model.flame.LoadModel();
   const flame::FlameRegions regions = cfg.model.flame.LoadRegions(flame_model.num_vertices());
-  c10::InferenceMode guard;
-  const metrics::FlameSkinner skin(flame_model);
-  metrics::Evaluator ev(cfg.metrics, MetricRegions(regions));
-  SmoothnessAccumulator smooth;
-  const int64_t batch = cfg.train.val_batch;
-  for (size_t i = 0; i < clips.size(); i += batch) {
-    const size_t j = std::min(clips.size(), i + static_cast<size_t>(batch));
-    std::vector<model::UtteranceInputs> inputs;
-    for (size_t k = i; k < j; ++k)
-      inputs.push_back(
-          {clips[k].content, clips[k].emotion_features, clips[k].shape, clips[k].enhancement});
-    diffusion::SampleOptions so;
-    so.seed = seed * 100003 + i;
-    const auto seqs = model.SampleSequences(inputs, cfg.train.val_sampler, so);
-    for (size_t k = i; k < j; ++k) {
-      const auto& c = clips[k];
-      const auto& s = seqs[k - i];
-      metrics::SequenceSample m;
-      m.name = c.name;
-      m.emotion = c.emotion;
-      m.gt_vertices = skin.FaceVertices(c.exp, c.jaw, c.shape);
-      m.pred_vertices = skin.FaceVertices(s.exp, s.jaw, c.shape);
-      m.templ = skin.Template(c.shape);
-      m.gt_rotations = c.neck;
-      m.pred_rotations = s.neck;
-      m.gt_joints = skin.HeadJoints(c.exp, c.jaw, c.neck, c.shape);
-      m.pred_joints = skin.HeadJoints(s.exp, s.jaw, s.neck, c.shape);
-      smooth.Add(m.gt_vertices, m.pred_vertices, c.neck, s.neck);
-      ev.Add(m);
-    }
-  }
-  const metrics::MetricsReport report = ev.Finish();
+  // EvaluateModel's seeds are seed + first clip of each batch, as before.
+  const metrics::MetricsReport report =
+      EvaluateModel(model, clips, cfg.train.val_sampler, seed * 100003, cfg.train.val_batch,
+                    flame_model, regions, cfg.metrics);
   Json j = report.ToJson();
-  j["smoothness"] = smooth.ToJson();
+  // The smoothness ratios under the names the tables read (metrics::MetricSet owns them).
+  const auto v = [](const std::optional<double>& x) { return x.value_or(0.0); };
+  j["smoothness"] = {{"face_acc_pred", v(report.all.face_acc_pred)},
+                     {"face_acc_gt", v(report.all.face_acc_gt)},
+                     {"face_ratio", v(report.all.face_acc_ratio)},
+                     {"head_acc_pred", v(report.all.head_acc_pred)},
+                     {"head_acc_gt", v(report.all.head_acc_gt)},
+                     {"head_ratio", v(report.all.head_acc_ratio)}};
   j["checkpoint"] = ckpt;
   j["sampler"] = ToJson(cfg.train.val_sampler);
   j["clips"] = clips.size();

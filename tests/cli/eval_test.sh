@@ -46,6 +46,11 @@ assert a["lve"] > 0 and a["eve"] > 0 and a["fid_k"] > 0, a
 assert sorted(r["per_emotion"]) == ["angry", "happy", "sad"], r["per_emotion"].keys()
 md = open(os.path.join(d, "report.md")).read()
 assert "LVE (×1e-5)" in md and "| happy | 2 |" in md, md
+# Smoothness: both sides are drawn by the same rule (same noise), so the ratios are near 1.
+for k in ("face", "head"):
+    assert a[k + "_acc_gt"] > 0 and 0.5 < a[k + "_acc_ratio"] < 2, (k, a)
+    assert abs(a[k + "_acc_ratio"] - a[k + "_acc_pred"] / a[k + "_acc_gt"]) < 1e-12, a
+assert "face acc. ratio" in md, md
 PY
 # A clip without a prediction is an error naming it.
 rm "$dir/pred/03-01-05-01-02-01-24.npz"

@@ -341,5 +341,73 @@ TEST(Fid, EvaluatorFromJointTrajectories) {
   EXPECT_EQ(rep.all.fid_sequences, n);
 }
 
+TEST(Smoothness, EvaluatorRatiosMatchNumpyReference) {
+  // Ground truth: smooth vertex paths and head nods; predictions: the same
+  // plus frame-wise jitter, some longer than the ground truth (cut).
+  io::TensorMap in;
+  Regions r{at::tensor({0}, at::kLong), at::tensor({1}, at::kLong)};
+  Evaluator ev({}, r);
+  const int n = 5;
+  for (int i = 0; i < n; ++i) {
+    const int64_t t = 20 + 7 * i;
+    at::manual_seed(700 + i);
+    const at::Tensor tt = at::arange(t, at::kDouble).reshape({t, 1, 1});
+    const at::Tensor gt_v = 0.01 * at::sin(0.2 * tt + at::rand({1, 6, 3}, at::kDouble) * 6);
+    const at::Tensor pred_v = at::cat(
+        {gt_v + 3e-4 * at::randn({t, 6, 3}, at::kDouble), at::randn({i % 2, 6, 3}, at::kDouble)});
+    const at::Tensor gt_r = HeadRotations(t, 800 + i, true);
+    const at::Tensor pred_r =
+        at::cat({gt_r + 2e-3 * at::randn({t, 3}, at::kDouble), at::zeros({i % 2, 3}, at::kDouble)});
+    const std::string k = std::to_string(i);
+    in["vert_gt" + k] = gt_v;
+    in["vert_pred" + k] = pred_v;
+    in["rot_gt" + k] = gt_r;
+    in["rot_pred" + k] = pred_r;
+    ev.Add({"s" + k, "", gt_v, pred_v, at::zeros({6, 3}, at::kDouble), gt_r, pred_r,
+            Trajectory(t, 900 + i, true), Trajectory(pred_r.size(0), 950 + i, true)});
+  }
+  in["count"] = at::tensor(static_cast<int64_t>(n));
+  const auto ref = testing::RunReference("smoothness", in);
+  const MetricSet m = ev.Finish().all;
+  ASSERT_TRUE(m.face_acc_ratio && m.head_acc_ratio);
+  ExpectRel(*m.face_acc_gt, ref.at("vert_gt").item<double>(), 1e-10);
+  ExpectRel(*m.face_acc_pred, ref.at("vert_pred").item<double>(), 1e-10);
+  ExpectRel(*m.face_acc_ratio, ref.at("vert_ratio").item<double>(), 1e-10);
+  ExpectRel(*m.head_acc_gt, ref.at("rot_gt").item<double>(), 1e-10);
+  ExpectRel(*m.head_acc_ratio, ref.at("rot_ratio").item<double>(), 1e-10);
+  EXPECT_GT(*m.face_acc_ratio, 1.5);  // the jitter is there to be measured
+  const Json j = ev.Finish().ToJson();
+  ExpectRel(j["all"]["head_acc_ratio"].get<double>(), ref.at("rot_ratio").item<double>(), 1e-10);
+  EXPECT_NE(ev.Finish().ToMarkdown().find("face acc. ratio"), std::string::npos);
+}
+
+TEST(Smoothness, StillGroundTruthAndShortSequencesGiveNoRatio) {
+  Regions r{at::tensor({0}, at::kLong), at::tensor({1}, at::kLong)};
+  Evaluator still({}, r);
+  const at::Tensor v = at::zeros({10, 2, 3}, at::kDouble);
+  still.Add({"still",
+             "",
+             v,
+             v + at::randn({10, 2, 3}, at::kDouble),
+             at::zeros({2, 3}, at::kDouble),
+             {},
+             {},
+             {},
+             {}});
+  const MetricSet m = still.Finish().all;
+  EXPECT_EQ(*m.face_acc_gt, 0.0);
+  EXPECT_FALSE(m.face_acc_ratio.has_value());
+  EXPECT_FALSE(m.head_acc_gt.has_value());  // no head data
+  bool noted = false;
+  for (const auto& note : m.notes) noted = noted || note.find("does not move") != std::string::npos;
+  EXPECT_TRUE(noted);
+  Evaluator shorter({}, r);
+  const at::Tensor two = at::randn({2, 2, 3}, at::kDouble);
+  shorter.Add({"two", "", two, two, at::zeros({2, 3}, at::kDouble), {}, {}, {}, {}});
+  EXPECT_FALSE(shorter.Finish().all.face_acc_gt.has_value());
+  EXPECT_EQ(AccelerationNorms(two).terms, 0);
+  EXPECT_THROW(AccelerationNorms(at::zeros({5, 2})), Error);
+}
+
 }  // namespace
 }  // namespace ethead::metrics

@@ -5,6 +5,7 @@ reference code's formulas (numpy + scipy):
   Bailando utils/beat_align_score.py      beats (gaussian filter, argrelextrema), BA
   Bailando utils/metrics_new.py           normalize + calc_fid (scipy.linalg.sqrtm)
   aistplusplus_api features/kinetic.py    kinetic features (with the precedence quirk)
+  (smoothness, not in any anchor: ethead's definition, docs/metrics.md)
 
 Usage: reference.py <mode> <in.npz> <out.npz>
 """
@@ -185,9 +186,32 @@ def mode_sqrtm(z):
     return {"root": np.real(s), "trace": np.array(np.trace(np.real(s)))}
 
 
+def mode_smoothness(z):
+    # Mean over frame triples and points of |x[t+2] - 2 x[t+1] + x[t]|, pooled
+    # over the sequences (predictions cut to the GT length), prediction over
+    # ground truth; rotations as scipy matrices whose rows are the points.
+    def acc(x):
+        a = x[2:] - 2 * x[1:-1] + x[:-2]
+        n = np.linalg.norm(a.reshape(a.shape[0], -1, 3), axis=-1)
+        return n.sum(), n.size
+
+    out = {}
+    for key, conv in (("vert", lambda x: x),
+                      ("rot", lambda r: Rotation.from_rotvec(r).as_matrix())):
+        sums = {"gt": [0.0, 0], "pred": [0.0, 0]}
+        for g, p in zip(sequences(z, key + "_gt"), sequences(z, key + "_pred")):
+            for side, x in (("gt", g), ("pred", p[: g.shape[0]])):
+                s, n = acc(conv(x))
+                sums[side][0] += s
+                sums[side][1] += n
+        gt, pred = sums["gt"][0] / sums["gt"][1], sums["pred"][0] / sums["pred"][1]
+        out[key + "_gt"], out[key + "_pred"], out[key + "_ratio"] = gt, pred, pred / gt
+    return out
+
+
 MODES = {"vertex": mode_vertex, "ba": mode_ba, "gaussian": mode_gaussian,
          "kinetic": mode_kinetic, "fid": mode_fid, "fid_pipeline": mode_fid_pipeline,
-         "sqrtm": mode_sqrtm}
+         "sqrtm": mode_sqrtm, "smoothness": mode_smoothness}
 
 if __name__ == "__main__":
     mode, src, dst = sys.argv[1:4]

@@ -10,6 +10,10 @@
 //   FDD  = mean_seq |D_gt - D_pred| (signed mean of D_gt - D_pred as an option)
 //   BA   = mean over sequences with beats on both sides of BeatAlignScore
 //   FID_k = FidK over the sequences' kinetic features (T >= 3)
+//   face / head acc. ratio = the prediction's mean acceleration norm over the
+//           ground truth's (AccelerationNorms of the face vertices and
+//           RotationAccelerationNorms of the head, pooled over the set's frames):
+//           1 = as smooth as the data. Not one of the paper's metrics.
 // Predictions are cut to the ground-truth length (LengthPolicy).
 #ifndef ETHEAD_METRICS_EVALUATOR_H_
 #define ETHEAD_METRICS_EVALUATOR_H_
@@ -24,6 +28,7 @@
 
 #include "ethead/core/config.h"
 #include "ethead/io/npy.h"
+#include "ethead/metrics/vertex_metrics.h"
 
 namespace ethead::metrics {
 
@@ -114,6 +119,11 @@ struct MetricSet {
   bool fid_reliable = true;               // fid_sequences >= MetricsConfig::fid_min_sequences
   std::vector<std::string> fid_excluded;  // shorter than kKineticMinFrames
   bool fid_eps_retry = false;
+  // Smoothness: mean acceleration norms (metres / frame² for the vertices,
+  // 1 / frame² for the rotation matrices' rows) and their ratio pred / gt,
+  // unset without face / head data or when the ground truth does not move.
+  std::optional<double> face_acc_gt, face_acc_pred, face_acc_ratio;
+  std::optional<double> head_acc_gt, head_acc_pred, head_acc_ratio;
   std::vector<std::string> notes;
 };
 
@@ -124,8 +134,8 @@ struct MetricsReport {
 
   // Raw values in SI units (squared metres for LVE/EVE/FDD).
   Json ToJson() const;
-  // The paper's table: LVE ×1e-5, EVE ×1e-6, FDD ×1e-7, BA ×1e-1, FID ×1e-2;
-  // one row for the whole set and one per emotion.
+  // The paper's table: LVE ×1e-5, EVE ×1e-6, FDD ×1e-7, BA ×1e-1, FID ×1e-2,
+  // then the two smoothness ratios; one row for the whole set and one per emotion.
   std::string ToMarkdown() const;
 };
 
@@ -148,6 +158,7 @@ class Evaluator {
     double d_gt = 0.0, d_pred = 0.0;
     std::vector<int64_t> gt_beats, pred_beats;
     std::vector<double> gt_features, pred_features;  // empty when too short
+    AccelerationSum face_acc_gt, face_acc_pred, head_acc_gt, head_acc_pred;
   };
   MetricSet Aggregate(const std::vector<const Record*>& records) const;
 

@@ -26,12 +26,19 @@
 #include <optional>
 #include <vector>
 
+#include "ethead/metrics/vertex_metrics.h"
+
 namespace ethead::metrics {
 
 // Rotation angle (radians, in [0, π]) between frame t and t+1 for t < T-1.
 // rotations (T, 3) axis-angle or (T, 3, 3); returns T-1 values (none for T=1).
 // When `frames` >= 0 only the first `frames` frames are used.
 std::vector<double> GeodesicSpeed(const at::Tensor& rotations, int64_t frames = -1);
+
+// The head's smoothness: AccelerationNorms of the rotation matrices, each
+// matrix's three rows taken as three points (their norms' sum scales with
+// jitter like the Frobenius norm). rotations (T, 3) axis-angle or (T, 3, 3).
+AccelerationSum RotationAccelerationNorms(const at::Tensor& rotations, int64_t frames = -1);
 
 // scipy.ndimage.gaussian_filter1d(x, sigma, mode='reflect', truncate=truncate)
 // for order 0: kernel radius int(truncate·sigma + 0.5), weights

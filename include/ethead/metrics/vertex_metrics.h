@@ -52,6 +52,18 @@ std::vector<double> MaxSquaredErrorPerFrame(const at::Tensor& gt, const at::Tens
 double UpperFaceDynamics(const at::Tensor& vertices, const at::Tensor& templ,
                          const at::Tensor& region, int64_t frames = -1);
 
+// Smoothness: Σ over frame triples t < T − 2 and points p of the Euclidean norm
+// ||x[t+2,p] − 2·x[t+1,p] + x[t,p]|| (the acceleration per frame², in the
+// points' unit), with the number of terms. x (T, ..., 3): any number of points
+// a frame, the last dimension their coordinates; the first `frames` frames when
+// frames >= 0. Fewer than 3 frames give {0, 0}. The evaluator pools these sums
+// over a set and divides the prediction's mean by the ground truth's.
+struct AccelerationSum {
+  double sum = 0.0;
+  int64_t terms = 0;
+};
+AccelerationSum AccelerationNorms(const at::Tensor& x, int64_t frames = -1);
+
 }  // namespace ethead::metrics
 
 #endif  // ETHEAD_METRICS_VERTEX_METRICS_H_

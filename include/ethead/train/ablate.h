@@ -119,19 +119,6 @@ struct AblateOptions {
 // returns table.json's content. Every argument is checked before any work.
 Json RunAblation(const AblateOptions& options);
 
-// The mean acceleration magnitude of predicted motion against the ground
-// truth's over a set of sequences: face vertices (metres/frame², at zero
-// head pose, mean over vertices and frames) and head rotation (the rotation
-// matrices' second difference, Frobenius norm). Ratios 1 = as smooth as the data.
-struct SmoothnessAccumulator {
-  double face_pred = 0, face_gt = 0, head_pred = 0, head_gt = 0;
-  int64_t face_n = 0, head_n = 0;
-  // vertices (T, V, 3), rotations (T, 3) axis-angle; T >= 3.
-  void Add(const at::Tensor& gt_vertices, const at::Tensor& pred_vertices,
-           const at::Tensor& gt_rotations, const at::Tensor& pred_rotations);
-  Json ToJson() const;  // {"face_acc_pred", "face_acc_gt", "face_ratio", "head_..."}
-};
-
 }  // namespace ethead::train
 
 #endif  // ETHEAD_TRAIN_ABLATE_H_
