@@ -10,6 +10,15 @@ coefficient) is split into jumps into a window's first frame (t = 32, 64, ...)
 and all other jumps. Prints the ratio of their means for the prediction and
 for the ground truth at the same frames: a model that stitches its windows
 well has a ratio near the data's own.
+
+It also splits the acceleration (second difference, centred on frame t) of
+the face parameters and of the head rotation matrices (`neck`, axis-angle,
+turned into matrices by Rodrigues' formula) by window position t mod 32,
+prediction over ground truth: the positions 31 and 0 are the accelerations
+whose three frames straddle a border. `*_acc_border` is their mean over the
+mean at the other positions (1 = the border adds no jitter), `*_acc_ratio`
+the prediction's mean over the ground truth's at every position (the
+evaluator's face / head acceleration ratios, on parameters here).
 """
 import argparse
 import glob
@@ -29,6 +38,45 @@ def jumps(files, window):
         for t in range(1, len(p)):
             by_pos[t % window].append(jump[t - 1])
     return by_pos
+
+
+def rotation_matrices(aa):
+    """Rodrigues: axis-angle (T, 3) -> rotation matrices (T, 3, 3)."""
+    angle = np.linalg.norm(aa, axis=1)[:, None, None]
+    axis = aa / np.maximum(angle[:, :, 0], 1e-12)
+    k = np.zeros((len(aa), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    k = k - k.transpose(0, 2, 1)
+    return np.eye(3)[None] + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
+
+
+def accelerations(files, window, head):
+    """Acceleration magnitudes grouped by the window position of their centre frame."""
+    by_pos = [[] for _ in range(window)]
+    for f in files:
+        d = np.load(f)
+        if head:
+            x = rotation_matrices(d["neck"].astype(np.float64)).reshape(len(d["neck"]), 3, 3)
+            acc = np.linalg.norm(x[2:] - 2 * x[1:-1] + x[:-2], axis=2).sum(1)
+        else:
+            x = np.concatenate([d["exp"], 10.0 * d["jaw"][:, :1]], 1).astype(np.float64)
+            acc = np.linalg.norm(x[2:] - 2 * x[1:-1] + x[:-2], axis=1)
+        for t in range(1, len(x) - 1):
+            by_pos[t % window].append(acc[t - 1])
+    return by_pos
+
+
+def acc_summary(pred, gt, window, head):
+    p, g = accelerations(pred, window, head), accelerations(gt, window, head)
+    by_position = [float(np.mean(a) / np.mean(b)) for a, b in zip(p, g)]
+    border = [0, window - 1]
+    inner = [i for i in range(window) if i not in border]
+    return {
+        "acc_ratio": float(np.mean(np.concatenate(p)) / np.mean(np.concatenate(g))),
+        "acc_border": float(np.mean([by_position[i] for i in border])
+                            / np.mean([by_position[i] for i in inner])),
+        "acc_by_position": [round(r, 3) for r in by_position],
+    }
 
 
 def ratio(by_pos):
@@ -51,8 +99,12 @@ def main():
     r_gt, _ = ratio(j_gt)
     # Mean jump into each window position, prediction over ground truth (position 0: the border).
     per_position = [round(float(np.mean(p) / np.mean(g)), 3) for p, g in zip(j_pred, j_gt)]
-    print(json.dumps({"borders": n, "pred_border_to_inner_jump": r_pred,
-                      "gt_border_to_inner_jump": r_gt, "pred_to_gt_jump_by_position": per_position}))
+    out = {"borders": n, "pred_border_to_inner_jump": r_pred,
+           "gt_border_to_inner_jump": r_gt, "pred_to_gt_jump_by_position": per_position}
+    for part, head in (("face", False), ("head", True)):
+        for k, v in acc_summary(pred, gt, a.window, head).items():
+            out[f"{part}_{k}"] = v
+    print(json.dumps(out))
 
 
 if __name__ == "__main__":

@@ -20,6 +20,12 @@ add_test(NAME pipeline.window_stitching
 # COST: started first, alongside the others, not alone at the end of a fresh run.
 set_tests_properties(pipeline.window_stitching PROPERTIES COST 1000
                      PASS_REGULAR_EXPRESSION "stitching_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+# tools/window_borders.py on sequences with known border steps.
+add_test(NAME pipeline.window_borders_tool
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/window_borders_test.py
+                 ${PROJECT_SOURCE_DIR}/tools/window_borders.py)
+set_tests_properties(pipeline.window_borders_tool PROPERTIES PASS_REGULAR_EXPRESSION
+                     "window_borders_test: ok")
 # ethead stream on standard input and output: formats, chunk sizes, equality with infer, bad input.
 add_test(NAME pipeline.stream_cli
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/stream_cli_test.sh $<TARGET_FILE:ethead>
