@@ -42,7 +42,9 @@ int EvalMain(int argc, char** argv) {
   ConfigArgs<metrics::MetricsConfig> cfg(args, "metrics config JSON (see MetricsConfig)");
   cfg.Flag("per-emotion", "per_emotion", true, "add one row per emotion (RAVDESS / MEAD names)");
   cfg.Flag("signed-fdd", "fdd_signed", true, "CodeTalker's signed FDD instead of |D_gt - D_pred|");
-  args.AddString("device", &device, "auto, cpu or cuda[:N] for the skinning (default cpu)");
+  args.AddString("device", &device,
+                 "auto, cpu or cuda[:N] for the skinning and, with --latent, the speech encoder "
+                 "(default cpu)");
   args.AddString("latent", &latent_run,
                  "train-latent run or checkpoint: adds the speech-motion consistency, the mean "
                  "cos(E_sp, E_fm) and cos(E_sp, E_hm) of the predicted and ground-truth motion "
@@ -83,7 +85,8 @@ int EvalMain(int argc, char** argv) {
                    "/config.json' names no encoder.dir: pass --encoder");
     }
     space->RequireEncoder(encoder_dir);
-    encoder = std::make_unique<mase::SpeechEncoder>(mase::SpeechEncoder::Load(encoder_dir));
+    encoder = std::make_unique<mase::SpeechEncoder>(
+        mase::SpeechEncoder::Load(encoder_dir, ParseDevice(device)));
     for (const metrics::SequencePair& p : metrics::MatchSequenceFolders(gt, pred)) {
       const std::string a = latent::FindClipAudio(p.gt_path, p.name, audio_dir);
       ETHEAD_CHECK(!a.empty(), "--latent: no audio for clip '", p.name, "' (",

@@ -187,7 +187,9 @@ void LatentRun::Prepare() {
   cfg_.model.Validate();
   cfg_.train.Validate();
   // The encoder and the data are checked before the run folder is touched.
-  encoder_ = std::make_unique<mase::SpeechEncoder>(mase::SpeechEncoder::Load(opt_.encoder));
+  // E_sp embeds every clip once, on the training device (its output comes back to the CPU).
+  encoder_ =
+      std::make_unique<mase::SpeechEncoder>(mase::SpeechEncoder::Load(opt_.encoder, device_));
   fingerprint_ = latent::EncoderFingerprint(opt_.encoder);
   const std::string enc_config = (fs::path(opt_.encoder) / "config.json").string();
   if (cfg_.model.speech_dim)
