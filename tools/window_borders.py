@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """How smoothly generated FLAME sequences cross the sliding-window borders.
 
-  window_borders.py <pred folder> <ground-truth folder> [--window 32]
+  window_borders.py <pred folder> <ground-truth folder> [--window 32] [--onset]
 
 For every predicted .npz (and the ground truth of the same relative path) the
 per-frame jump |p_t - p_{t-1}| of the face parameters (50 expression
@@ -66,6 +66,47 @@ def accelerations(files, window, head):
     return by_pos
 
 
+def speech_onset(wav_path):
+    """The first 25 fps frame whose RMS reaches a tenth of the clip's loudest frame."""
+    import wave
+    with wave.open(wav_path) as w:
+        if w.getsampwidth() != 2 or w.getnchannels() != 1:
+            raise SystemExit(f"window_borders: {wav_path}: expected 16-bit mono PCM")
+        hop = w.getframerate() // 25
+        a = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
+    n = len(a) // hop
+    if n == 0:
+        raise SystemExit(f"window_borders: {wav_path}: shorter than a frame")
+    rms = np.sqrt((a[: n * hop].reshape(n, hop) ** 2).mean(1))
+    return int(np.argmax(rms >= 0.1 * rms.max()))
+
+
+def onset_summary(pred, gt, window, head, lo=-4, hi=12):
+    """Acceleration ratios by offset of the centre frame from the speech onset."""
+    sums = {}
+    away = [0.0, 0.0]
+    for p, g in zip(pred, gt):
+        wav = g[: -len(".npz")] + ".wav"
+        if not os.path.exists(wav):
+            raise SystemExit(f"window_borders: --onset needs {wav}")
+        onset = speech_onset(wav)
+        a_p, a_g = (accelerations([f], 1, head)[0] for f in (p, g))
+        for i in range(min(len(a_p), len(a_g))):
+            c = i + 1  # the centre frame
+            k = c - onset
+            s = sums.setdefault(k, [0.0, 0.0])
+            s[0] += a_p[i]
+            s[1] += a_g[i]
+            if not (-2 <= k <= 6) and c % window not in (0, window - 1):
+                away[0] += a_p[i]
+                away[1] += a_g[i]
+    return {
+        "acc_by_onset_offset": {k: round(sums[k][0] / sums[k][1], 3)
+                                for k in range(lo, hi + 1) if k in sums and sums[k][1] > 0},
+        "acc_away_from_onset": away[0] / away[1] if away[1] > 0 else None,
+    }
+
+
 def acc_summary(pred, gt, window, head):
     p, g = accelerations(pred, window, head), accelerations(gt, window, head)
     by_position = [float(np.mean(a) / np.mean(b)) for a, b in zip(p, g)]
@@ -89,6 +130,8 @@ def main():
     ap.add_argument("pred")
     ap.add_argument("gt")
     ap.add_argument("--window", type=int, default=32)
+    ap.add_argument("--onset", action="store_true",
+                    help="also split the accelerations by the offset from the speech onset")
     a = ap.parse_args()
     pred = sorted(glob.glob(os.path.join(a.pred, "**", "*.npz"), recursive=True))
     if not pred:
@@ -104,6 +147,9 @@ def main():
     for part, head in (("face", False), ("head", True)):
         for k, v in acc_summary(pred, gt, a.window, head).items():
             out[f"{part}_{k}"] = v
+        if a.onset:
+            for k, v in onset_summary(pred, gt, a.window, head).items():
+                out[f"{part}_{k}"] = v
     print(json.dumps(out))
 
 
