@@ -11,7 +11,7 @@
 #           actors 1-7 of an `ethead synth` corpus, validated on actor 8
 #   bench   `ethead bench` (CUDA graphs, bf16, eager) and bench/eager_reference.py
 #   eval    the trained model on actor 8: DDPM 500 steps against DDIM 50 (fp32 and bf16),
-#           and both with the border blend of 4 frames
+#           and both with the border blend of 4 frames; window_borders.py --onset on each
 #   mase    bench/mase_bench on configs/mase.json (the paper's MASE) at batch 64, bf16 and
 #           fp32: clips/s, peak memory, MFU (docs/mase-training.md); a profile of two bf16
 #           steps, summarised by bench/trace_summary.py into mase_profile.md
@@ -133,7 +133,7 @@ if has eval; then
         --output "$OUTD/metrics_$name.json" --markdown "$OUTD/metrics_$name.md" > /dev/null
     echo "$name: $(cat "$OUTD/infer_$name.ms") ms"
     cat "$OUTD/metrics_$name.md"
-    "$PY" tools/window_borders.py "$WORK/pred_$name" "$SPLIT/test" | tee "$OUTD/borders_$name.json"
+    "$PY" tools/window_borders.py "$WORK/pred_$name" "$SPLIT/test" --onset | tee "$OUTD/borders_$name.json"
   done
 fi
 
