@@ -7,6 +7,7 @@
 #include "ethead/metrics/head_metrics.h"
 #include "ethead/metrics/kinetic.h"
 #include "ethead/metrics/vertex_metrics.h"
+#include "tensor_util.h"
 
 namespace ethead::metrics {
 
@@ -66,16 +67,15 @@ void Evaluator::Add(const SequenceSample& s) {
       const int64_t t =
           EvaluatedLength(s.gt_vertices.size(0), s.pred_vertices.size(0), policy, "vertices");
       r.frames = t;
-      for (double v : MaxSquaredErrorPerFrame(s.gt_vertices, s.pred_vertices, regions_.lips, t)) {
-        r.lip_sum += v;
-      }
-      for (double v : MaxSquaredErrorPerFrame(s.gt_vertices, s.pred_vertices, regions_.upper, t)) {
-        r.upper_sum += v;
-      }
-      r.d_gt = UpperFaceDynamics(s.gt_vertices, s.templ, regions_.upper, t);
-      r.d_pred = UpperFaceDynamics(s.pred_vertices, s.templ, regions_.upper, t);
-      r.face_acc_gt = AccelerationNorms(s.gt_vertices, t);
-      r.face_acc_pred = AccelerationNorms(s.pred_vertices, t);
+      // float64 on the CPU once; the per-metric functions then use these as they are.
+      const at::Tensor gt = detail::ToCpuDouble(s.gt_vertices, "ground-truth vertices");
+      const at::Tensor pred = detail::ToCpuDouble(s.pred_vertices, "predicted vertices");
+      for (double v : MaxSquaredErrorPerFrame(gt, pred, regions_.lips, t)) r.lip_sum += v;
+      for (double v : MaxSquaredErrorPerFrame(gt, pred, regions_.upper, t)) r.upper_sum += v;
+      r.d_gt = UpperFaceDynamics(gt, s.templ, regions_.upper, t);
+      r.d_pred = UpperFaceDynamics(pred, s.templ, regions_.upper, t);
+      r.face_acc_gt = AccelerationNorms(gt, t);
+      r.face_acc_pred = AccelerationNorms(pred, t);
     }
     if (r.head) {
       ETHEAD_CHECK(s.gt_rotations.defined() && s.pred_rotations.defined() &&

@@ -134,13 +134,14 @@ AccelerationSum AccelerationNorms(const at::Tensor& x, int64_t frames) {
   if (t < 3) return {};
   const at::Tensor p = detail::ToCpuDouble(x.narrow(0, 0, t), "acceleration");
   const int64_t points = p.numel() / (t * 3);
+  const int64_t frame = points * 3;  // doubles a frame
   const double* xp = p.data_ptr<double>();
   AccelerationSum out;
   for (int64_t f = 0; f + 2 < t; ++f) {
     for (int64_t i = 0; i < points; ++i) {
       double s = 0.0;
       for (int k = 0; k < 3; ++k) {
-        const int64_t o = (f * points + i) * 3 + k, frame = points * 3;
+        const int64_t o = f * frame + i * 3 + k;
         const double a = xp[o + 2 * frame] - 2.0 * xp[o + frame] + xp[o];
         s += a * a;
       }
