@@ -28,18 +28,6 @@ import os
 import numpy as np
 
 
-def jumps(files, window):
-    """Per-frame jumps grouped by the position (t mod window) of the frame jumped into."""
-    by_pos = [[] for _ in range(window)]
-    for f in files:
-        d = np.load(f)
-        p = np.concatenate([d["exp"], 10.0 * d["jaw"][:, :1]], 1)
-        jump = np.linalg.norm(np.diff(p, axis=0), axis=1)  # jump[t - 1]: into frame t
-        for t in range(1, len(p)):
-            by_pos[t % window].append(jump[t - 1])
-    return by_pos
-
-
 def rotation_matrices(aa):
     """Rodrigues: axis-angle (T, 3) -> rotation matrices (T, 3, 3)."""
     angle = np.linalg.norm(aa, axis=1)[:, None, None]
@@ -50,20 +38,29 @@ def rotation_matrices(aa):
     return np.eye(3)[None] + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
 
 
-def accelerations(files, window, head):
-    """Acceleration magnitudes grouped by the window position of their centre frame."""
-    by_pos = [[] for _ in range(window)]
-    for f in files:
-        d = np.load(f)
-        if head:
-            x = rotation_matrices(d["neck"].astype(np.float64)).reshape(len(d["neck"]), 3, 3)
-            acc = np.linalg.norm(x[2:] - 2 * x[1:-1] + x[:-2], axis=2).sum(1)
-        else:
-            x = np.concatenate([d["exp"], 10.0 * d["jaw"][:, :1]], 1).astype(np.float64)
-            acc = np.linalg.norm(x[2:] - 2 * x[1:-1] + x[:-2], axis=1)
-        for t in range(1, len(x) - 1):
-            by_pos[t % window].append(acc[t - 1])
-    return by_pos
+def load(path):
+    """The face parameters (50 expression coefficients and the jaw pitch x 10) and the head
+    rotation matrices of one sequence file, float64."""
+    d = np.load(path)
+    face = np.concatenate([d["exp"], 10.0 * d["jaw"][:, :1]], 1).astype(np.float64)
+    return {"face": face, "head": rotation_matrices(d["neck"].astype(np.float64))}
+
+
+def acceleration(x):
+    """|x[t+1] - 2 x[t] + x[t-1]| for the centre frames t = 1 .. T-2: x (T, D), or rotation
+    matrices (T, 3, 3) whose three rows' norms are summed."""
+    a = x[2:] - 2 * x[1:-1] + x[:-2]
+    return np.linalg.norm(a, axis=1) if a.ndim == 2 else np.linalg.norm(a, axis=2).sum(1)
+
+
+def by_position(series, window):
+    """Values s[t - 1] of each series grouped by the window position t mod window: a jump into
+    frame t, or an acceleration centred on frame t."""
+    groups = [[] for _ in range(window)]
+    for s in series:
+        for t in range(1, len(s) + 1):
+            groups[t % window].append(s[t - 1])
+    return groups
 
 
 def speech_onset(wav_path):
@@ -81,16 +78,11 @@ def speech_onset(wav_path):
     return int(np.argmax(rms >= 0.1 * rms.max()))
 
 
-def onset_summary(pred, gt, window, head, lo=-4, hi=12):
+def onset_summary(acc_pred, acc_gt, onsets, window, lo=-4, hi=12):
     """Acceleration ratios by offset of the centre frame from the speech onset."""
     sums = {}
     away = [0.0, 0.0]
-    for p, g in zip(pred, gt):
-        wav = g[: -len(".npz")] + ".wav"
-        if not os.path.exists(wav):
-            raise SystemExit(f"window_borders: --onset needs {wav}")
-        onset = speech_onset(wav)
-        a_p, a_g = (accelerations([f], 1, head)[0] for f in (p, g))
+    for a_p, a_g, onset in zip(acc_pred, acc_gt, onsets):
         for i in range(min(len(a_p), len(a_g))):
             c = i + 1  # the centre frame
             k = c - onset
@@ -107,16 +99,16 @@ def onset_summary(pred, gt, window, head, lo=-4, hi=12):
     }
 
 
-def acc_summary(pred, gt, window, head):
-    p, g = accelerations(pred, window, head), accelerations(gt, window, head)
-    by_position = [float(np.mean(a) / np.mean(b)) for a, b in zip(p, g)]
+def acc_summary(acc_pred, acc_gt, window):
+    p, g = by_position(acc_pred, window), by_position(acc_gt, window)
+    ratios = [float(np.mean(a) / np.mean(b)) for a, b in zip(p, g)]
     border = [0, window - 1]
     inner = [i for i in range(window) if i not in border]
     return {
         "acc_ratio": float(np.mean(np.concatenate(p)) / np.mean(np.concatenate(g))),
-        "acc_border": float(np.mean([by_position[i] for i in border])
-                            / np.mean([by_position[i] for i in inner])),
-        "acc_by_position": [round(r, 3) for r in by_position],
+        "acc_border": float(np.mean([ratios[i] for i in border])
+                            / np.mean([ratios[i] for i in inner])),
+        "acc_by_position": [round(r, 3) for r in ratios],
     }
 
 
@@ -137,18 +129,29 @@ def main():
     if not pred:
         raise SystemExit(f"window_borders: no .npz under {a.pred}")
     gt = [os.path.join(a.gt, os.path.relpath(p, a.pred)) for p in pred]
-    j_pred, j_gt = jumps(pred, a.window), jumps(gt, a.window)
+    onsets = []
+    if a.onset:
+        for g in gt:
+            wav = g[: -len(".npz")] + ".wav"
+            if not os.path.exists(wav):
+                raise SystemExit(f"window_borders: --onset needs {wav}")
+            onsets.append(speech_onset(wav))
+    d_pred, d_gt = [load(f) for f in pred], [load(f) for f in gt]
+    j_pred, j_gt = (by_position([np.linalg.norm(np.diff(d["face"], axis=0), axis=1) for d in ds],
+                                a.window) for ds in (d_pred, d_gt))
     r_pred, n = ratio(j_pred)
     r_gt, _ = ratio(j_gt)
     # Mean jump into each window position, prediction over ground truth (position 0: the border).
     per_position = [round(float(np.mean(p) / np.mean(g)), 3) for p, g in zip(j_pred, j_gt)]
     out = {"borders": n, "pred_border_to_inner_jump": r_pred,
            "gt_border_to_inner_jump": r_gt, "pred_to_gt_jump_by_position": per_position}
-    for part, head in (("face", False), ("head", True)):
-        for k, v in acc_summary(pred, gt, a.window, head).items():
+    for part in ("face", "head"):
+        acc_pred = [acceleration(d[part]) for d in d_pred]
+        acc_gt = [acceleration(d[part]) for d in d_gt]
+        for k, v in acc_summary(acc_pred, acc_gt, a.window).items():
             out[f"{part}_{k}"] = v
         if a.onset:
-            for k, v in onset_summary(pred, gt, a.window, head).items():
+            for k, v in onset_summary(acc_pred, acc_gt, onsets, a.window).items():
                 out[f"{part}_{k}"] = v
     print(json.dumps(out))
 
