@@ -20,12 +20,10 @@
 // busy time, time per phase and the kernels that take it.
 #include <ATen/ATen.h>
 #include <ATen/record_function.h>
-#include <torch/csrc/autograd/profiler_kineto.h>
 #include <torch/types.h>
 
 #include <cstdio>
 #include <functional>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -37,6 +35,7 @@
 #include "ethead/mase/self_distillation.h"
 #include "ethead/train/autocast.h"
 #include "ethead/train/optimizer.h"
+#include "kineto_profile.h"
 
 using namespace ethead;
 
@@ -67,24 +66,6 @@ double ForwardFlops(const mase::MaseConfig& c, int64_t visual_tokens) {
   f += 2.0 * (d * h.hidden_dim + (h.layers - 2) * double(h.hidden_dim) * h.hidden_dim +
               double(h.hidden_dim) * h.bottleneck_dim + double(h.bottleneck_dim) * h.out_dim);
   return f;
-}
-
-// Runs `fn` under the Kineto profiler and saves the Chrome trace to `path`.
-void Profile(const c10::Device& dev, const std::function<void()>& fn, const std::string& path) {
-  namespace prof = torch::profiler::impl;
-  const prof::ProfilerConfig config(prof::ProfilerState::KINETO);
-  std::set<prof::ActivityType> activities{prof::ActivityType::CPU};
-  if (dev.is_cuda()) activities.insert(prof::ActivityType::CUDA);
-  try {
-    torch::autograd::profiler::prepareProfiler(config, activities);
-    torch::autograd::profiler::enableProfiler(config, activities);
-    fn();
-    Synchronize(dev);
-    torch::autograd::profiler::disableProfiler()->save(path);
-  } catch (const c10::Error& e) {  // e.g. a LibTorch built without Kineto (Debian's)
-    throw Error(std::string("--profile ") + path + ": " + e.what_without_backtrace());
-  }
-  std::fprintf(stderr, "mase_bench: profile of two steps written to %s\n", path.c_str());
 }
 
 }  // namespace
@@ -178,8 +159,8 @@ int main(int argc, char** argv) {
           flops / 1e12, tflops, tflops / peak_tflops);
       std::fflush(stdout);
       if (!profile.empty() && at_step == 0)
-        Profile(
-            dev, [&] { step(), step(); }, profile);
+        bench::Profile(
+            dev, [&] { step(), step(); }, profile, "two steps");
     }
     return 0;
   } catch (const std::exception& e) {

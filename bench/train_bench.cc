@@ -5,6 +5,7 @@
 //
 //   train_bench --config configs/ethead.json [--set key=value ...] [--device cuda]
 //               [--steps 20] [--clips 64] [--seconds 4] [--work DIR]
+//               [--profile trace.json]
 //
 // The data are random (speed does not depend on it): --clips clips of
 // --seconds s (a voiced tone with moving pitch and loudness, random FLAME
@@ -20,6 +21,11 @@
 // WavLM base-plus / emotion2vec base weights (the published architectures) are
 // written into the work folder instead: speed does not depend on the weights,
 // and the published ones are not on every machine. Prints JSON.
+//
+// --profile resumes the finished run for two more steps under PyTorch's
+// Kineto profiler and writes their Chrome trace (bench/trace_summary.py
+// summarises it); the trace also holds the resume's loading and the final
+// checkpoint, on the CPU.
 #include <ATen/ATen.h>
 
 #include <chrono>
@@ -44,6 +50,7 @@
 #include "ethead/latent/latent_space.h"
 #include "ethead/mase/speech_encoder.h"
 #include "ethead/train/trainer.h"
+#include "kineto_profile.h"
 
 using namespace ethead;
 namespace fs = std::filesystem;
@@ -93,14 +100,14 @@ void SaveRandomBackbone(torch::nn::Module& m, const std::string& path, const Jso
 
 int main(int argc, char** argv) {
   try {
-    std::string file, device, work, mase_config = "configs/mase.json",
-                                    latent_config = "configs/latent.json";
+    std::string file, device, work, profile, mase_config = "configs/mase.json",
+                                             latent_config = "configs/latent.json";
     std::vector<std::string> sets;
     int64_t steps = 20, clips = 64;
     double seconds = 4.0;
     ArgParser args("train_bench",
                    "--config <run config> [--set k=v ...] [--device cuda] [--steps 20] "
-                   "[--clips 64] [--seconds 4] [--work DIR]",
+                   "[--clips 64] [--seconds 4] [--work DIR] [--profile trace.json]",
                    "Training steps per second of the generators for a run config (JSON).");
     args.AddString("config", &file, "run configuration (configs/ethead.json)", /*required=*/true);
     args.AddCallback("set", "KEY=VALUE", "override one config key (repeatable)",
@@ -114,6 +121,8 @@ int main(int argc, char** argv) {
                    "a random MASE encoder's config (configs/mase.json)");
     args.AddString("latent-config", &latent_config,
                    "a random latent space's config (configs/latent.json)");
+    args.AddString("profile", &profile,
+                   "after the timed run, write a Chrome trace of two more steps to this file");
     if (!args.Parse(argc - 1, argv + 1)) return 0;
     ETHEAD_CHECK(steps >= 1 && clips >= 1 && seconds >= 2.0,
                  "--steps and --clips >= 1, --seconds >= 2");
@@ -215,6 +224,23 @@ int main(int argc, char** argv) {
                 {"work", work},
                 {"made", made}};
     if (r.last_train.contains("peak_gpu_mib")) out["peak_gpu_mib"] = r.last_train["peak_gpu_mib"];
+    if (!profile.empty()) {
+      // Two more steps of the same run, resumed from its checkpoint.
+      train::RunConfig more = cfg;
+      more.train.steps = warmup + steps + 2;
+      more.train.checkpoint_every = more.train.steps;
+      more.train.validate_every = more.train.steps + 1;
+      o.resume = true;
+      bench::Profile(
+          ParseDevice(cfg.train.device),
+          [&] {
+            const train::TrainResult p = train::Train(more, o);
+            ETHEAD_CHECK(p.final_step == more.train.steps,
+                         "train_bench --profile: the run stopped at step ", p.final_step);
+          },
+          profile, "two training steps");
+      out["profile"] = profile;
+    }
     std::printf("%s\n", out.dump(2).c_str());
     return 0;
   } catch (const std::exception& e) {
