@@ -210,6 +210,37 @@ TEST(Align, LinearAlignCornersInterpolation) {
     EXPECT_EQ(f.size(1), std::max<int64_t>(1, MotionFrames(s))) << s;
   }
   EXPECT_EQ(ResampleFrames(at::ones({1, 1, 4}), 6).size(1), 6);
+  // One output frame: the first input frame (align_corners' scale is 0).
+  EXPECT_TRUE(at::equal(ResampleFrames(x, 1), x.narrow(1, 0, 1)));
+}
+
+// The backward of the resampling (fine-tuned backbones train through it):
+// input frame i receives (1 - w_j) g_j from every output frame j with lo_j = i
+// and w_j g_j from every one with lo_j + 1 = i, written from the formula.
+TEST(Align, ResamplingGradientAndHalfPrecision) {
+  const int64_t t = 72, n = 36, c = 3;
+  at::Tensor x = at::randn({2, t, c}, at::kDouble).requires_grad_(true);
+  at::Tensor g = at::randn({2, n, c}, at::kDouble);
+  (ResampleFrames(x, n) * g).sum().backward();
+  at::Tensor expected = at::zeros({2, t, c}, at::kDouble);
+  auto ea = expected.accessor<double, 3>();
+  auto ga = g.accessor<double, 3>();
+  for (int64_t j = 0; j < n; ++j) {
+    const double pos = j * (t - 1.0) / (n - 1);
+    const int64_t lo = static_cast<int64_t>(std::floor(pos)), hi = std::min<int64_t>(lo + 1, t - 1);
+    const double w = pos - lo;
+    for (int64_t b = 0; b < 2; ++b)
+      for (int64_t k = 0; k < c; ++k) {
+        ea[b][lo][k] += (1 - w) * ga[b][j][k];
+        ea[b][hi][k] += w * ga[b][j][k];
+      }
+  }
+  EXPECT_TRUE(at::allclose(x.grad(), expected, 1e-12, 1e-12));
+  // bfloat16 in, bfloat16 out, computed in float: within bfloat16's rounding.
+  at::Tensor xb = at::randn({1, t, c}).to(at::kBFloat16);
+  at::Tensor yb = ResampleFrames(xb, n);
+  EXPECT_EQ(yb.scalar_type(), at::kBFloat16);
+  EXPECT_TRUE(at::allclose(yb.to(at::kFloat), ResampleFrames(xb.to(at::kFloat), n), 0, 1e-2));
 }
 
 TEST(FineTune, FreezeWavLMFeatureExtractor) {
