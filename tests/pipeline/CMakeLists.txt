@@ -32,3 +32,8 @@ add_test(NAME pipeline.stream_cli
                  ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
 set_tests_properties(pipeline.stream_cli PROPERTIES
                      PASS_REGULAR_EXPRESSION "stream_cli_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
+# tools/lead_in.py: silence before the clips, and off the generated sequences again.
+add_test(NAME pipeline.lead_in_tool
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/lead_in_test.py
+                 ${PROJECT_SOURCE_DIR}/tools/lead_in.py)
+set_tests_properties(pipeline.lead_in_tool PROPERTIES PASS_REGULAR_EXPRESSION "lead_in_test: ok")
