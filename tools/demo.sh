@@ -5,9 +5,23 @@
 # clips (and any WAV files named on the command line), scores them with the
 # paper's metrics, renders a preview video and draws two plots.
 #   tools/demo.sh [my_speech.wav ...]        outputs under demo/ (DEMO_DIR)
+# DEMO_STEPS sets the training steps (default: the tiny configuration's 600);
+# DEMO_SAMPLER is ddim (25 steps, the default) or ddpm (all 500 steps, the
+# paper's sampler). DEMO_STEPS=3600 DEMO_SAMPLER=ddpm moves the face and the
+# head about as smoothly as the data (docs/ethead.md, "Smoothness").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${DEMO_DIR:-demo}
+case "${DEMO_SAMPLER:-ddim}" in
+  ddim) SAMPLER=(--sampler ddim --steps 25) ;;
+  ddpm) SAMPLER=(--sampler ddpm --steps 0) ;;
+  *) echo "demo.sh: DEMO_SAMPLER must be ddim or ddpm, got '$DEMO_SAMPLER'" >&2; exit 2 ;;
+esac
+TRAIN_SET=()
+if [ -n "${DEMO_STEPS:-}" ]; then
+  [[ "$DEMO_STEPS" =~ ^[1-9][0-9]*$ ]] || { echo "demo.sh: DEMO_STEPS must be a positive integer, got '$DEMO_STEPS'" >&2; exit 2; }
+  TRAIN_SET=(--set train.steps="$DEMO_STEPS")
+fi
 WAVS=()
 for w in "$@"; do WAVS+=("$(realpath "$w")"); done
 
@@ -28,17 +42,17 @@ ln -s "$(realpath "$OUT/corpus/Actor_08")" "$OUT/split/test/Actor_08"  # held-ou
 echo "== 2/6 training (configs/talking_head_tiny.json, CPU)"
 rm -rf "$OUT/run"
 "$E" train --config configs/talking_head_tiny.json --data "$OUT/split/train" \
-    --val "$OUT/split/test" --output "$OUT/run"
+    --val "$OUT/split/test" --output "$OUT/run" "${TRAIN_SET[@]}"
 
 echo "== 3/6 inference on the held-out speaker"
 rm -rf "$OUT/pred"
 "$E" infer --checkpoint "$OUT/run" --input "$OUT/split/test" --output "$OUT/pred" \
-    --sampler ddim --steps 25 --device cpu
+    "${SAMPLER[@]}" --device cpu
 if [ ${#WAVS[@]} -gt 0 ]; then
   mkdir -p "$OUT/yours"
   for w in "${WAVS[@]}"; do
-    "$E" infer --checkpoint "$OUT/run" --input "$w" --output "$OUT/yours" --sampler ddim \
-        --steps 25 --device cpu --render
+    "$E" infer --checkpoint "$OUT/run" --input "$w" --output "$OUT/yours" "${SAMPLER[@]}" \
+        --device cpu --render
   done
 fi
 
