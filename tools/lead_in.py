@@ -21,6 +21,7 @@ import os
 import shutil
 import sys
 import wave
+import zipfile
 
 import numpy as np
 
@@ -38,23 +39,42 @@ def fresh_folder(path):
     os.makedirs(path)
 
 
-def pad(src, dst, frames):
-    wavs = sorted(glob.glob(os.path.join(src, "**", "*.wav"), recursive=True))
-    if not wavs:
-        fail(f"{src}: no .wav files")
-    clips = []  # every input read and checked before the output folder is made
-    for path in wavs:
+def files_under(src, ext):
+    """The files of that extension below `src`, sorted; none is an error."""
+    files = sorted(glob.glob(os.path.join(src, "**", "*" + ext), recursive=True))
+    if not files:
+        fail(f"{src}: no {ext} files")
+    return files
+
+
+def mirrored(path, src, dst):
+    """Where `path` (below `src`) goes below `dst`, its folder made."""
+    out = os.path.join(dst, os.path.relpath(path, src))
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    return out
+
+
+def read_wav(path):
+    """(rate, 16-bit mono PCM bytes) of one WAV file, checked."""
+    try:
         with wave.open(path) as w:
             if w.getsampwidth() != 2 or w.getnchannels() != 1:
                 fail(f"{path}: expected 16-bit mono PCM")
             rate = w.getframerate()
-            if rate % FPS:
-                fail(f"{path}: {rate} Hz is not a whole number of samples per frame at {FPS} fps")
-            clips.append((path, rate, w.readframes(w.getnframes())))
+            audio = w.readframes(w.getnframes())
+    except (wave.Error, EOFError, OSError) as e:
+        fail(f"{path}: not a readable WAV file ({e})")
+    if rate % FPS:
+        fail(f"{path}: {rate} Hz is not a whole number of samples per frame at {FPS} fps")
+    return rate, audio
+
+
+def pad(src, dst, frames):
+    wavs = files_under(src, ".wav")
+    clips = [(path, *read_wav(path)) for path in wavs]  # all checked before anything is written
     fresh_folder(dst)
     for path, rate, audio in clips:
-        out = os.path.join(dst, os.path.relpath(path, src))
-        os.makedirs(os.path.dirname(out), exist_ok=True)
+        out = mirrored(path, src, dst)
         with wave.open(out, "wb") as w:
             w.setnchannels(1)
             w.setsampwidth(2)
@@ -66,25 +86,31 @@ def pad(src, dst, frames):
     print(f"lead_in pad: {len(wavs)} clip(s) behind {frames} frames of silence -> {dst}")
 
 
+def read_trimmed(path, frames):
+    """The arrays of one sequence file without the first `frames` frames of its sequences."""
+    try:
+        z = np.load(path)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            fail(f"{path}: not a readable .npz file (a single array, not an archive)")
+        with z:
+            d = dict(z)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        fail(f"{path}: not a readable .npz file ({e})")
+    for key in SEQUENCE_KEYS:
+        if key not in d:
+            continue
+        if len(d[key]) <= frames:
+            fail(f"{path}: '{key}' has {len(d[key])} frames, not more than --frames {frames}")
+        d[key] = d[key][frames:]
+    return d
+
+
 def trim(src, dst, frames):
-    files = sorted(glob.glob(os.path.join(src, "**", "*.npz"), recursive=True))
-    if not files:
-        fail(f"{src}: no .npz files")
-    sequences = []  # every input read and checked before the output folder is made
-    for path in files:
-        d = dict(np.load(path))
-        for key in SEQUENCE_KEYS:
-            if key not in d:
-                continue
-            if len(d[key]) <= frames:
-                fail(f"{path}: '{key}' has {len(d[key])} frames, not more than --frames {frames}")
-            d[key] = d[key][frames:]
-        sequences.append((path, d))
+    files = files_under(src, ".npz")
+    sequences = [(path, read_trimmed(path, frames)) for path in files]  # all checked first
     fresh_folder(dst)
     for path, d in sequences:
-        out = os.path.join(dst, os.path.relpath(path, src))
-        os.makedirs(os.path.dirname(out), exist_ok=True)
-        np.savez(out, **d)
+        np.savez(mirrored(path, src, dst), **d)
     print(f"lead_in trim: {len(files)} sequence(s) without their first {frames} frames -> {dst}")
 
 

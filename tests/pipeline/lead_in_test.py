@@ -58,10 +58,22 @@ with tempfile.TemporaryDirectory() as d:
 
     # Refusals: an existing output folder, no clips, a lead-in longer than the sequence.
     assert "already exists" in run("pad", os.path.join(d, "clips"), out, "--frames", "3", ok=False)
-    assert "no .wav" in run("pad", back, os.path.join(d, "x"), "--frames", "3", ok=False)
+    assert "no .wav files" in run("pad", back, os.path.join(d, "x"), "--frames", "3", ok=False)
     assert "not more than" in run("trim", os.path.join(d, "gen"), os.path.join(d, "y"),
                                   "--frames", "40", ok=False)
     assert not os.path.exists(os.path.join(d, "y"))  # checked before anything is written
     assert "at least 1" in run("trim", os.path.join(d, "gen"), os.path.join(d, "z"),
                                "--frames", "0", ok=False)
+    # Unreadable inputs are named, and nothing is written.
+    bad = os.path.join(d, "bad")
+    os.makedirs(bad)
+    with open(os.path.join(bad, "b.wav"), "wb") as f:
+        f.write(b"RIFF\x00\x00not a wave file")
+    with open(os.path.join(bad, "b.npz"), "wb") as f:
+        f.write(b"PK\x03\x04 not a zip archive")
+    msg = run("pad", bad, os.path.join(d, "p"), "--frames", "3", ok=False)
+    assert "b.wav" in msg and "not a readable WAV" in msg, msg
+    msg = run("trim", bad, os.path.join(d, "t"), "--frames", "3", ok=False)
+    assert "b.npz" in msg and "not a readable .npz" in msg, msg
+    assert not os.path.exists(os.path.join(d, "p")) and not os.path.exists(os.path.join(d, "t"))
 print("lead_in_test: ok")
