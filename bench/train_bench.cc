@@ -174,7 +174,7 @@ int main(int argc, char** argv) {
       const std::string enc = f["mase_encoder"].get<std::string>();
       lc.speech_dim = mase::LoadMaseModelConfig(enc + "/config.json").width;
       SeedEverything(2);
-      latent::LatentSpace space(lc, latent::EncoderFingerprint(enc));
+      latent::LatentSpace space(lc, mase::EncoderFingerprint(enc));
       io::Checkpoint ck;
       ck.model = space.State();
       ck.config = {{"model", ToJson(space.config())},
@@ -197,7 +197,7 @@ int main(int argc, char** argv) {
     o.data = work + "/data";
     o.output = work + "/run";
     const auto t0 = std::chrono::steady_clock::now();
-    const train::TrainResult r = train::Train(cfg, o);
+    const train::RunResult r = train::Train(cfg, o);
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ETHEAD_CHECK(r.final_step == warmup + steps, "train_bench: the run stopped at step ",
@@ -234,7 +234,7 @@ int main(int argc, char** argv) {
       bench::Profile(
           ParseDevice(cfg.train.device),
           [&] {
-            const train::TrainResult p = train::Train(more, o);
+            const train::RunResult p = train::Train(more, o);
             ETHEAD_CHECK(p.final_step == more.train.steps,
                          "train_bench --profile: the run stopped at step ", p.final_step);
           },

@@ -14,6 +14,7 @@
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
+#include "ethead/core/rates.h"
 #include "ethead/core/system_info.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/model/speech_features.h"
@@ -75,7 +76,7 @@ int BenchMain(int argc, char** argv) {
   {
     const model::SpeechFeaturizer feat(cfg.features, device);
     if (!model) cfg.SetFeatureDims(feat.content_dim(), feat.emotion_dim(), feat.enhancement_dim());
-    std::vector<float> audio(static_cast<size_t>(seconds * 16000));
+    std::vector<float> audio(static_cast<size_t>(seconds * kSpeechRate));
     auto gen = at::detail::createCPUGenerator(1);
     at::Tensor a = at::randn({static_cast<int64_t>(audio.size())}, gen) * 0.1;
     std::copy(a.data_ptr<float>(), a.data_ptr<float>() + a.numel(), audio.begin());

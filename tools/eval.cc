@@ -96,7 +96,7 @@ int EvalMain(int argc, char** argv) {
   }
   const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
   const flame::FlameRegions regions = flame::FlameRegions::Load(regions_path, model.num_vertices());
-  const metrics::Regions r{regions.Get("lips"), regions.Union({"eye_region", "forehead"})};
+  const metrics::Regions r = metrics::Regions::FromFlame(regions);
   metrics::FolderEvalOptions options;
   options.emotion_of = data::EmotionOfClip;
   const metrics::MetricsReport report =

@@ -25,6 +25,7 @@
 #include "ethead/core/config_args.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
+#include "ethead/core/rates.h"
 #include "ethead/core/system_info.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/npy.h"
@@ -334,8 +335,8 @@ int StreamMain(int argc, char** argv) {
       const int64_t needed = std::min(head.SamplesNeeded(w), head.samples());
       const Clock::time_point ready =
           head.samples() >= head.SamplesNeeded(w) ? arrived_at(head.SamplesNeeded(w)) : end_time;
-      const Clock::time_point first_audio =
-          arrived_at(std::min(head.samples(), f.first * 16000 / static_cast<int64_t>(fps) + 1));
+      const Clock::time_point first_audio = arrived_at(
+          std::min(head.samples(), f.first * kSpeechRate / static_cast<int64_t>(fps) + 1));
       const double latency = Ms(now - ready), delay = Ms(now - first_audio);
       latencies.push_back(latency);
       delays.push_back(delay);

@@ -1,19 +1,16 @@
 // ethead train: the two cascaded diffusion generators on a folder of 3D clips.
-#include <cstdio>
 #include <string>
-#include <vector>
 
 #include "commands.h"
 #include "ethead/core/config_args.h"
 #include "ethead/core/logging.h"
-#include "ethead/train/distributed.h"
 #include "ethead/train/trainer.h"
+#include "run_command.h"
 
 namespace ethead::tools {
 
 int TrainMain(int argc, char** argv) {
   train::TrainOptions o;
-  bool distributed = false;
   ArgParser args(
       "ethead train",
       "train --config configs/talking_head.json --data <folder> [--val <folder>] "
@@ -29,11 +26,9 @@ int TrainMain(int argc, char** argv) {
   ConfigArgs<train::RunConfig> cfg(args, "run configuration (configs/talking_head.json)");
   args.AddString("data", &o.data, "training clips folder", /*required=*/true);
   args.AddString("val", &o.val, "validation clips folder (metrics every train.validate_every)");
-  args.AddString("output", &o.output, "run folder", /*required=*/true);
   args.AddString("cache", &o.cache, "speech features of --data from `ethead prep 3d`");
   args.AddString("val-cache", &o.val_cache, "speech features of --val from `ethead prep 3d`");
-  args.AddFlag("resume", &o.resume, "continue the run in --output from its newest checkpoint");
-  args.AddFlag("distributed", &distributed, "data parallel over processes (docs/distributed.md)");
+  AddRunOptions(args, &o);
   args.SetEpilog(
       "examples:\n"
       "  ethead train --config configs/talking_head_tiny.json --data corpus/train \\\n"
@@ -44,21 +39,7 @@ int TrainMain(int argc, char** argv) {
   if (!args.Parse(argc, argv)) return 0;
   // A resumed run without --config continues with the run's own config.
   if (o.resume) cfg.SetDefaultFile(o.output + "/config.json");
-  const auto config = cfg.Resolve();
-  if (distributed) {
-    const auto env = train::DistributedEnv::FromEnvironment();
-    o.rank = env.rank;
-    o.world = env.world;
-    o.distributed = true;
-  }
-  const train::TrainResult r = train::Train(config, o);
-  if (o.rank == 0) {
-    std::printf("steps %lld -> %lld, checkpoint %s\n", static_cast<long long>(r.start_step),
-                static_cast<long long>(r.final_step), r.checkpoint.c_str());
-    if (!r.last_train.empty()) std::printf("last train record: %s\n", r.last_train.dump().c_str());
-    if (!r.last_val.empty()) std::printf("last validation: %s\n", r.last_val.dump().c_str());
-  }
-  return 0;
+  return ReportRun(train::Train(cfg.Resolve(), o));
 }
 
 }  // namespace ethead::tools

@@ -9,6 +9,7 @@
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/rates.h"
+#include "ethead/io/state_dict.h"
 
 namespace ethead::backbones {
 
@@ -119,26 +120,15 @@ std::vector<std::pair<std::string, at::Tensor>> Embedder::TrainableParameters(
 }
 
 io::TensorMap Embedder::State(const std::string& prefix) const {
-  io::TensorMap m;
-  for (const auto& p : impl_->module().named_parameters())
-    m[prefix + p.key()] = p.value().detach().cpu();
-  for (const auto& b : impl_->module().named_buffers())
-    m[prefix + b.key()] = b.value().detach().cpu();
-  return m;
+  return io::StateOf(io::ModuleTensors(impl_->module(), prefix), /*cpu=*/true);
 }
 
 void Embedder::LoadState(const io::TensorMap& tensors, const std::string& prefix,
                          const std::string& origin) {
-  at::NoGradGuard no_grad;
-  auto copy = [&](const std::string& name, at::Tensor& dst) {
-    auto it = tensors.find(prefix + name);
-    ETHEAD_CHECK(it != tensors.end(), origin, ": no tensor '", prefix + name, "'");
-    ETHEAD_CHECK(it->second.sizes() == dst.sizes(), origin, ": '", prefix + name, "' has shape ",
-                 it->second.sizes(), ", the backbone expects ", dst.sizes());
-    dst.copy_(it->second);
-  };
-  for (auto& p : impl_->module().named_parameters()) copy(p.key(), p.value());
-  for (auto& b : impl_->module().named_buffers()) copy(b.key(), b.value());
+  io::StateLoad how;
+  how.prefix = prefix;
+  how.strict = false;  // a checkpoint holds the generators and the other backbone too
+  io::LoadState(io::ModuleTensors(impl_->module()), tensors, origin, how);
 }
 
 }  // namespace ethead::backbones

@@ -12,6 +12,7 @@
 
 #include "ethead/core/error.h"
 #include "ethead/io/safetensors.h"
+#include "ethead/io/state_dict.h"
 #include "ethead/nn/linear.h"
 #include "weights_util.h"
 
@@ -571,8 +572,10 @@ Emotion2vec LoadEmotion2vec(const std::string& weights, const std::string& confi
     Emotion2vecConfig config =
         Emotion2vecConfig::FromModelConf(detail::LoadConfigFile(cfg), "'" + cfg + "'");
     Emotion2vec model(config);
-    detail::LoadInto(*model, t, "'" + weights + "' with config '" + cfg + "'", {"alibi_slopes"},
-                     E2vIgnorable);
+    io::StateLoad how;
+    how.ignorable = E2vIgnorable;
+    io::LoadState(io::ModuleTensors(*model, "", {"alibi_slopes"}), t,
+                  "'" + weights + "' with config '" + cfg + "'", how);
     model->eval();
     return model;
   });

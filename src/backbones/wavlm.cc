@@ -12,6 +12,7 @@
 
 #include "ethead/core/error.h"
 #include "ethead/io/safetensors.h"
+#include "ethead/io/state_dict.h"
 #include "ethead/nn/linear.h"
 #include "weights_util.h"
 
@@ -458,7 +459,9 @@ WavLM LoadWavLM(const std::string& weights, const std::string& config_path) {
     }
     WavLMConfig config = WavLMConfig::FromHfJson(detail::LoadConfigFile(cfg), "'" + cfg + "'");
     WavLM model(config);
-    detail::LoadInto(*model, t, "'" + weights + "' with config '" + cfg + "'", {}, WavLMIgnorable);
+    io::StateLoad how;
+    how.ignorable = WavLMIgnorable;
+    io::LoadState(io::ModuleTensors(*model), t, "'" + weights + "' with config '" + cfg + "'", how);
     model->eval();
     return model;
   });

@@ -1,8 +1,5 @@
 #include "weights_util.h"
 
-#include <torch/nn/module.h>
-#include <torch/types.h>
-
 #include <cctype>
 #include <filesystem>
 #include <fstream>
@@ -17,14 +14,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string ShapeStr(at::IntArrayRef s) {
-  std::ostringstream os;
-  os << "(";
-  for (size_t i = 0; i < s.size(); ++i) os << (i ? ", " : "") << s[i];
-  os << ")";
-  return os.str();
-}
-
 std::string JoinList(const std::vector<std::string>& v, size_t max_items = 40) {
   std::string out;
   for (size_t i = 0; i < v.size() && i < max_items; ++i) out += (i ? ", " : "") + v[i];
@@ -33,50 +22,6 @@ std::string JoinList(const std::vector<std::string>& v, size_t max_items = 40) {
 }
 
 }  // namespace
-
-void LoadInto(torch::nn::Module& module, const io::TensorMap& tensors, const std::string& origin,
-              const std::set<std::string>& skip,
-              const std::function<bool(const std::string&)>& ignorable) {
-  std::vector<std::pair<std::string, at::Tensor>> targets;
-  for (auto& p : module.named_parameters(/*recurse=*/true))
-    targets.emplace_back(p.key(), p.value());
-  for (auto& b : module.named_buffers(/*recurse=*/true)) {
-    if (!skip.count(b.key())) targets.emplace_back(b.key(), b.value());
-  }
-  std::vector<std::string> missing, mismatched, unexpected;
-  std::set<std::string> used;
-  for (auto& [name, target] : targets) {
-    auto it = tensors.find(name);
-    if (it == tensors.end()) {
-      missing.push_back(name);
-      continue;
-    }
-    used.insert(name);
-    if (it->second.sizes() != target.sizes()) {
-      mismatched.push_back(StrCat(name, ": file ", ShapeStr(it->second.sizes()), ", model ",
-                                  ShapeStr(target.sizes())));
-    }
-  }
-  for (auto& [name, t] : tensors) {
-    if (!used.count(name) && !ignorable(name)) unexpected.push_back(name);
-  }
-  if (!missing.empty() || !mismatched.empty() || !unexpected.empty()) {
-    std::string msg = StrCat(origin, ": the weights do not match the architecture of the config");
-    if (!missing.empty()) msg += StrCat("\n  ", missing.size(), " missing: ", JoinList(missing));
-    if (!unexpected.empty())
-      msg += StrCat("\n  ", unexpected.size(), " unexpected: ", JoinList(unexpected));
-    if (!mismatched.empty())
-      msg += StrCat("\n  ", mismatched.size(), " shape mismatches: ", JoinList(mismatched));
-    ETHEAD_FAIL(msg);
-  }
-  torch::NoGradGuard no_grad;
-  for (auto& [name, target] : targets) {
-    const at::Tensor& src = tensors.at(name);
-    ETHEAD_CHECK(src.is_floating_point() || !target.is_floating_point(), origin, ": tensor '", name,
-                 "' is not floating point");
-    target.copy_(src.to(target.scalar_type()));
-  }
-}
 
 std::string FindConfig(const std::string& weights, const std::vector<std::string>& names) {
   std::vector<std::string> tried;

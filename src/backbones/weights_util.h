@@ -1,14 +1,9 @@
-// Shared by the backbone loaders: copying a checkpoint into a module under the
-// reference key names with a complete report of what does not fit, finding
-// the configuration file that comes with a checkpoint, and the small YAML
-// subset of the official emotion2vec config.yaml.
+// Shared by the backbone loaders: finding the configuration file that comes
+// with a checkpoint, and the small YAML subset of the official emotion2vec
+// config.yaml (the weights go in through io/state_dict.h).
 #ifndef ETHEAD_SRC_BACKBONES_WEIGHTS_UTIL_H_
 #define ETHEAD_SRC_BACKBONES_WEIGHTS_UTIL_H_
 
-#include <torch/nn/module.h>
-
-#include <functional>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -16,15 +11,6 @@
 #include "ethead/io/npy.h"
 
 namespace ethead::backbones::detail {
-
-// Copies `tensors` into the parameters and buffers of `module` (names as
-// named_parameters() gives them; `skip` names buffers that are not stored in
-// checkpoints). Keys for which `ignorable` is true may be left over. Throws
-// one ethead::Error listing every missing key, unexpected key and shape
-// mismatch, naming `origin`.
-void LoadInto(torch::nn::Module& module, const io::TensorMap& tensors, const std::string& origin,
-              const std::set<std::string>& skip,
-              const std::function<bool(const std::string&)>& ignorable);
 
 // The first existing file of `candidates`; throws naming them all when none.
 std::string FindConfig(const std::string& weights, const std::vector<std::string>& names);

@@ -15,6 +15,7 @@
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/random.h"
+#include "ethead/core/rates.h"
 #include "ethead/flame/mesh_export.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/npz_reader.h"
@@ -86,9 +87,10 @@ AvCache AvCache::Open(const std::string& dir) {
                "\")");
   ETHEAD_CHECK(IntKey(j, "version", w) == kAvCacheVersion, w, ": version ", j["version"].dump(),
                ", this build reads version ", kAvCacheVersion);
-  ETHEAD_CHECK(NumKey(j, "fps", w) == 25.0, w, ": fps must be 25, got ", j["fps"].dump());
-  ETHEAD_CHECK(IntKey(j, "sample_rate", w) == 16000, w, ": sample_rate must be 16000, got ",
-               j["sample_rate"].dump());
+  ETHEAD_CHECK(NumKey(j, "fps", w) == kMotionFps, w, ": fps must be ", kMotionFps, ", got ",
+               j["fps"].dump());
+  ETHEAD_CHECK(IntKey(j, "sample_rate", w) == kSpeechRate, w, ": sample_rate must be ", kSpeechRate,
+               ", got ", j["sample_rate"].dump());
   impl->face_size = IntKey(j, "face_size", w);
   ETHEAD_CHECK(impl->face_size > 0, w, ": face_size must be positive");
   impl->mel_mean = NumKey(j, "mel_mean", w);

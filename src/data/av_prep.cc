@@ -15,11 +15,13 @@
 #include <optional>
 #include <thread>
 
+#include "ethead/audio/mel.h"
 #include "ethead/audio/saliency.h"
 #include "ethead/backbones/align.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
+#include "ethead/core/rates.h"
 #include "ethead/data/av_cache.h"
 #include "ethead/data/protocols.h"
 #include "ethead/io/file_util.h"
@@ -237,9 +239,11 @@ Json StatsJson(const audio::LogF0Stats& s) {
 
 void AvPrepConfig::Validate() const {
   video.Validate();
-  ETHEAD_CHECK(video.fps == 25.0, "video.fps: the cache is at 25 fps, got ", video.fps);
+  ETHEAD_CHECK(video.fps == kMotionFps, "video.fps: the cache is at ", kMotionFps, " fps, got ",
+               video.fps);
   front_end.Validate();
-  ETHEAD_CHECK(front_end.mel.sample_rate == 16000 && front_end.mel.hop_length == 160,
+  ETHEAD_CHECK(front_end.mel.sample_rate == kSpeechRate &&
+                   front_end.mel.hop_length == audio::kDefaultHopLength,
                "front_end.mel: the cache needs 16 kHz and hop 160 (100 frames/s = 4 per video "
                "frame), got ",
                front_end.mel.sample_rate, " Hz, hop ", front_end.mel.hop_length);

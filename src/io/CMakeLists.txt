@@ -1,4 +1,4 @@
 ethead_add_component(io
-  SOURCES checkpoint.cc file_util.cc npy.cc safetensors.cc tensor_checks.cc
+  SOURCES checkpoint.cc file_util.cc npy.cc safetensors.cc state_dict.cc tensor_checks.cc
   PUBLIC_DEPS ethead::core
   PRIVATE_DEPS ethead::zip)

@@ -112,6 +112,18 @@ SafeTensorsFile::SafeTensorsFile(const std::string& path) : path_(path) {
                      "' is not a string");
         metadata_[m.key()] = m->get<std::string>();
       }
+      if (auto f = metadata_.find(kFormatVersionKey); f != metadata_.end()) {
+        int version = 0;
+        try {
+          version = std::stoi(f->second);
+        } catch (const std::exception&) {
+          ETHEAD_FAIL(where, ": __metadata__ '", kFormatVersionKey, "' is not a number: '",
+                      f->second, "'");
+        }
+        ETHEAD_CHECK(version <= kFormatVersion, where, ": written by a newer ethead (file format ",
+                     version, "; this build reads formats up to ", kFormatVersion,
+                     "): read it with that version of ethead or a later one");
+      }
       continue;
     }
     const std::string tw = where + " tensor '" + name + "'";
@@ -218,7 +230,9 @@ TensorMap LoadSafeTensors(const std::string& path) { return SafeTensorsFile(path
 void SaveSafeTensors(const std::string& path, const TensorMap& tensors,
                      const std::map<std::string, std::string>& metadata) {
   Json header = Json::object();
-  if (!metadata.empty()) header["__metadata__"] = metadata;
+  std::map<std::string, std::string> meta = metadata;
+  meta[kFormatVersionKey] = std::to_string(kFormatVersion);
+  header["__metadata__"] = meta;
   std::vector<at::Tensor> data;
   uint64_t offset = 0;
   for (const auto& [name, t] : tensors) {

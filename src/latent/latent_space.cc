@@ -9,7 +9,9 @@
 #include "ethead/core/error.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/safetensors.h"
+#include "ethead/io/state_dict.h"
 #include "ethead/mase/config.h"
+#include "ethead/mase/speech_encoder.h"
 #include "ethead/nn/linear.h"
 #include "ethead/nn/vit.h"
 
@@ -91,15 +93,6 @@ at::Tensor RetrievalTopK(const at::Tensor& query, const at::Tensor& keys, int64_
   return rank.le(k).to(at::kFloat).mean();
 }
 
-std::string EncoderFingerprint(const std::string& mase_dir) {
-  const std::string weights = (fs::path(mase_dir) / "model.safetensors").string();
-  const std::string config = (fs::path(mase_dir) / "config.json").string();
-  ETHEAD_CHECK(fs::is_regular_file(weights), "speech encoder '", mase_dir, "': no file '", weights,
-               "' (an `ethead export-encoder` folder)");
-  const mase::MaseConfig c = mase::LoadMaseModelConfig(config);
-  return "sha256:" + Sha256File(weights) + ";width:" + std::to_string(c.width);
-}
-
 LatentSpace::LatentSpace(const LatentConfig& config, std::string encoder_fingerprint,
                          c10::Device device)
     : config_(config), fingerprint_(std::move(encoder_fingerprint)), device_(device) {
@@ -178,7 +171,7 @@ at::Tensor LatentSpace::EmoLoss(const at::Tensor& mase_frames, const at::Tensor&
 }
 
 void LatentSpace::RequireEncoder(const std::string& mase_dir) const {
-  const std::string fp = EncoderFingerprint(mase_dir);
+  const std::string fp = mase::EncoderFingerprint(mase_dir);
   const std::string own =
       source_.empty() ? std::string("this latent space")
                       : "latent space '" + (fs::path(source_) / "config.json").string() + "'";
@@ -189,31 +182,15 @@ void LatentSpace::RequireEncoder(const std::string& mase_dir) const {
 }
 
 io::TensorMap LatentSpace::State() const {
-  io::TensorMap m;
-  for (const auto& [prefix, mod] :
-       {std::pair<std::string, const torch::nn::Module*>{"face.", face_.get()},
-        std::pair<std::string, const torch::nn::Module*>{"head.", head_.get()}}) {
-    for (const auto& p : mod->named_parameters()) m[prefix + p.key()] = p.value().detach();
-    for (const auto& b : mod->named_buffers()) m[prefix + b.key()] = b.value().detach();
-  }
-  m["speech.mean"] = speech_mean_;
-  m["speech.std"] = speech_std_;
-  return m;
+  io::NamedTensors t = io::ModuleTensors(*face_, "face.");
+  for (auto& p : io::ModuleTensors(*head_, "head.")) t.push_back(std::move(p));
+  t.emplace_back("speech.mean", speech_mean_);
+  t.emplace_back("speech.std", speech_std_);
+  return io::StateOf(t);
 }
 
 void LatentSpace::LoadState(const io::TensorMap& state, const std::string& source) {
-  c10::NoGradGuard no_grad;
-  io::TensorMap own = State();
-  for (const auto& [name, t] : state)
-    ETHEAD_CHECK(own.count(name), source, ": unexpected tensor '", name,
-                 "' (a latent space holds face.*, head.* and speech.*)");
-  for (auto& [name, t] : own) {
-    auto it = state.find(name);
-    ETHEAD_CHECK(it != state.end(), source, ": missing tensor '", name, "'");
-    ETHEAD_CHECK(it->second.sizes() == t.sizes(), source, ": tensor '", name, "' has shape ",
-                 it->second.sizes(), ", the config needs ", t.sizes());
-    t.copy_(it->second);
-  }
+  io::LoadState(io::Targets(State()), state, source);
 }
 
 }  // namespace ethead::latent

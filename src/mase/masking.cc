@@ -27,12 +27,22 @@ at::Tensor AudioMaskProbabilities(const at::Tensor& patch_saliency, int64_t freq
   return (1.0 - uniform_weight) * soft + uniform_weight / double(soft.size(1));
 }
 
-at::Tensor SampleWithoutReplacement(const at::Tensor& probabilities, int64_t k) {
+at::Tensor BatchShard::Rand(at::IntArrayRef local_shape, const at::TensorOptions& options) const {
+  if (world == 1) return at::rand(local_shape, options);
+  // Global row g = local row i * world + rank: a (rows, world, ...) view of
+  // the global draw, column `rank`.
+  std::vector<int64_t> global(local_shape.begin(), local_shape.end());
+  global.insert(global.begin() + 1, world);
+  return at::rand(global, options).select(1, rank).contiguous();
+}
+
+at::Tensor SampleWithoutReplacement(const at::Tensor& probabilities, int64_t k,
+                                    const BatchShard& shard) {
   const int64_t n = probabilities.size(1);
   ETHEAD_CHECK(k >= 0 && k <= n, "mase masking: cannot draw ", k, " of ", n, " positions");
   // Gumbel-max over successive draws = top-k of the perturbed log-probabilities
   // (Kool et al. 2019): a draw without replacement in one pass.
-  at::Tensor u = at::rand(probabilities.sizes(), probabilities.options().dtype(at::kFloat));
+  at::Tensor u = shard.Rand(probabilities.sizes(), probabilities.options().dtype(at::kFloat));
   at::Tensor gumbel = -at::log(-at::log(u.clamp(1e-20, 1.0 - 1e-7)));
   at::Tensor keys = at::log(probabilities.to(at::kFloat).clamp_min(1e-30)) + gumbel;
   at::Tensor idx = std::get<1>(at::topk(keys, k, 1, /*largest=*/true, /*sorted=*/false));
@@ -40,13 +50,14 @@ at::Tensor SampleWithoutReplacement(const at::Tensor& probabilities, int64_t k) 
       .scatter_(1, idx, true);
 }
 
-at::Tensor AudioMask(const MaseConfig& config, const at::Tensor& saliency) {
+at::Tensor AudioMask(const MaseConfig& config, const at::Tensor& saliency,
+                     const BatchShard& shard) {
   const auto& m = config.masking;
   at::Tensor ps = TimePatchSaliency(saliency, config.audio.patch_time);
   const bool uniform = m.audio_masking == "uniform";
   at::Tensor p = AudioMaskProbabilities(ps, config.FreqPatches(), m.saliency_temperature,
                                         uniform ? 1.0 : m.uniform_weight);
-  return SampleWithoutReplacement(p, config.AudioMasked());
+  return SampleWithoutReplacement(p, config.AudioMasked(), shard);
 }
 
 double VisualRatio(const MaseMaskingConfig& m, int64_t step, int64_t total_steps) {
@@ -107,18 +118,20 @@ at::Tensor ProsodyScores(const at::Tensor& visual, const at::Tensor& prosody) {
   return at::cosine_similarity(v, p.expand_as(v), -1, 1e-8).reshape({b, n});
 }
 
-at::Tensor RankedMask(const at::Tensor& scores, int64_t k, double candidate_factor) {
+at::Tensor RankedMask(const at::Tensor& scores, int64_t k, double candidate_factor,
+                      const BatchShard& shard) {
   const int64_t b = scores.size(0), n = scores.size(1);
   const int64_t c = std::clamp<int64_t>(std::llround(double(k) * candidate_factor), k, n);
   at::Tensor cand = std::get<1>(at::topk(scores, c, 1, true, true));  // (B, c)
   at::Tensor pick =
-      std::get<1>(at::topk(at::rand({b, c}, scores.options().dtype(at::kFloat)), k, 1));
+      std::get<1>(at::topk(shard.Rand({b, c}, scores.options().dtype(at::kFloat)), k, 1));
   at::Tensor idx = at::gather(cand, 1, pick);
   return at::zeros({b, n}, scores.options().dtype(at::kBool)).scatter_(1, idx, true);
 }
 
-at::Tensor RandomMask(int64_t batch, int64_t n, int64_t k, const at::TensorOptions& options) {
-  at::Tensor idx = std::get<1>(at::topk(at::rand({batch, n}, options.dtype(at::kFloat)), k, 1));
+at::Tensor RandomMask(int64_t batch, int64_t n, int64_t k, const at::TensorOptions& options,
+                      const BatchShard& shard) {
+  at::Tensor idx = std::get<1>(at::topk(shard.Rand({batch, n}, options.dtype(at::kFloat)), k, 1));
   return at::zeros({batch, n}, options.dtype(at::kBool)).scatter_(1, idx, true);
 }
 

@@ -5,6 +5,7 @@
 #include <c10/core/GradMode.h>
 
 #include "ethead/core/error.h"
+#include "ethead/io/state_dict.h"
 #include "ethead/mase/losses.h"
 
 namespace ethead::mase {
@@ -24,10 +25,11 @@ void SelfDistillationImpl::reset() {
   for (auto& p : teacher->parameters()) p.set_requires_grad(false);
 }
 
-at::Tensor SelfDistillationImpl::DrawDropout(int64_t batch, const at::TensorOptions& o) const {
+at::Tensor SelfDistillationImpl::DrawDropout(int64_t batch, const at::TensorOptions& o,
+                                             const BatchShard& shard) const {
   const double beta = config_.distillation.modality_dropout;
   if (beta <= 0 || !config_.visual_branch) return {};
-  return at::rand({batch}, o.dtype(at::kFloat)) < beta;
+  return shard.Rand({batch}, o.dtype(at::kFloat)) < beta;
 }
 
 MaseStepOutput SelfDistillationImpl::Forward(const MaseBatch& batch, int64_t step,
@@ -49,7 +51,8 @@ MaseStepOutput SelfDistillationImpl::Forward(const MaseBatch& batch, int64_t ste
   {
     RECORD_USER_SCOPE("mase.teacher");
     c10::NoGradGuard no_grad;
-    t = teacher->forward(batch.mel, batch.frames, at::Tensor(), at::Tensor(), DrawDropout(b, opts));
+    t = teacher->forward(batch.mel, batch.frames, at::Tensor(), at::Tensor(),
+                         DrawDropout(b, opts, batch.shard));
   }
 
   MaseStepOutput out;
@@ -58,7 +61,7 @@ MaseStepOutput SelfDistillationImpl::Forward(const MaseBatch& batch, int64_t ste
   out.visual_ratio = at::zeros({}, opts.dtype(at::kFloat));
   {
     RECORD_USER_SCOPE("mase.masking");
-    audio_mask = AudioMask(c, batch.saliency);  // (B, N_a)
+    audio_mask = AudioMask(c, batch.saliency, batch.shard);  // (B, N_a)
     if (c.visual_branch) {
       const int64_t nv = c.VisualTokens(), k = VisualMaskCount(c, step, total_steps);
       at::Tensor visual_mask;
@@ -66,16 +69,16 @@ MaseStepOutput SelfDistillationImpl::Forward(const MaseBatch& batch, int64_t ste
         at::Tensor prosody = prosody_encoder(batch.saliency);  // (B, T_v, D)
         at::Tensor target = t.visual.detach();
         out.prosody = ProsodyInfoNce(prosody, target, c.masking.prosody_temperature);
-        visual_mask =
-            RankedMask(ProsodyScores(target, prosody.detach()), k, c.masking.candidate_factor);
+        visual_mask = RankedMask(ProsodyScores(target, prosody.detach()), k,
+                                 c.masking.candidate_factor, batch.shard);
       } else {
-        visual_mask = RandomMask(b, nv, k, opts);
+        visual_mask = RandomMask(b, nv, k, opts, batch.shard);
       }
       keep = VisibleIndices(visual_mask, k);
       out.visual_ratio = at::scalar_tensor(double(k) / double(nv), opts.dtype(at::kFloat));
     }
   }
-  at::Tensor dropped = DrawDropout(b, opts);
+  at::Tensor dropped = DrawDropout(b, opts, batch.shard);
   MaseNetworkOutput s;
   {
     RECORD_USER_SCOPE("mase.student");
@@ -127,26 +130,10 @@ std::vector<at::Tensor> SelfDistillationImpl::StudentParameters() {
   return out;
 }
 
-io::TensorMap SelfDistillationImpl::State() const {
-  io::TensorMap m;
-  for (const auto& p : named_parameters()) m[p.key()] = p.value().detach();
-  for (const auto& p : named_buffers()) m[p.key()] = p.value().detach();
-  return m;
-}
+io::TensorMap SelfDistillationImpl::State() const { return io::StateOf(io::ModuleTensors(*this)); }
 
 void SelfDistillationImpl::LoadState(const io::TensorMap& state, const std::string& source) {
-  c10::NoGradGuard no_grad;
-  io::TensorMap own = State();
-  for (const auto& [name, t] : state)
-    ETHEAD_CHECK(own.count(name), source, ": unexpected tensor '", name,
-                 "' (not part of this MASE configuration)");
-  for (auto& [name, t] : own) {
-    auto it = state.find(name);
-    ETHEAD_CHECK(it != state.end(), source, ": missing tensor '", name, "'");
-    ETHEAD_CHECK(it->second.sizes() == t.sizes(), source, ": tensor '", name, "' has shape ",
-                 it->second.sizes(), ", this configuration needs ", t.sizes());
-    t.copy_(it->second);
-  }
+  io::LoadState(io::ModuleTensors(*this), state, source);
 }
 
 }  // namespace ethead::mase

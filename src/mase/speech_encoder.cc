@@ -6,14 +6,18 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 #include "ethead/core/error.h"
 #include "ethead/core/rates.h"
+#include "ethead/core/sha256.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/safetensors.h"
+#include "ethead/io/state_dict.h"
 #include "ethead/mase/self_distillation.h"
 
 namespace ethead::mase {
+namespace fs = std::filesystem;
 namespace {
 constexpr int64_t kWindowsPerCall = 16;
 }  // namespace
@@ -31,29 +35,22 @@ SpeechEncoder::SpeechEncoder(const MaseConfig& config, c10::Device device)
 }
 
 io::TensorMap SpeechEncoder::State() const {
-  io::TensorMap m;
-  for (const auto& [prefix, mod] :
-       {std::pair<std::string, const torch::nn::Module*>{"audio.", audio_.get()},
-        std::pair<std::string, const torch::nn::Module*>{"fusion.", fusion_.get()}}) {
-    for (const auto& p : mod->named_parameters()) m[prefix + p.key()] = p.value().detach();
-    for (const auto& b : mod->named_buffers()) m[prefix + b.key()] = b.value().detach();
-  }
-  return m;
+  io::NamedTensors t = io::ModuleTensors(*audio_, "audio.");
+  for (auto& p : io::ModuleTensors(*fusion_, "fusion.")) t.push_back(std::move(p));
+  return io::StateOf(t);
 }
 
 void SpeechEncoder::LoadState(const io::TensorMap& state, const std::string& source) {
-  c10::NoGradGuard no_grad;
-  io::TensorMap own = State();
-  for (const auto& [name, t] : state)
-    ETHEAD_CHECK(own.count(name), source, ": unexpected tensor '", name,
-                 "' (a speech encoder holds audio.* and fusion.*)");
-  for (auto& [name, t] : own) {
-    auto it = state.find(name);
-    ETHEAD_CHECK(it != state.end(), source, ": missing tensor '", name, "'");
-    ETHEAD_CHECK(it->second.sizes() == t.sizes(), source, ": tensor '", name, "' has shape ",
-                 it->second.sizes(), ", the config needs ", t.sizes());
-    t.copy_(it->second);
-  }
+  io::LoadState(io::Targets(State()), state, source);
+}
+
+std::string EncoderFingerprint(const std::string& dir) {
+  const std::string weights = (fs::path(dir) / "model.safetensors").string();
+  const std::string config = (fs::path(dir) / "config.json").string();
+  ETHEAD_CHECK(fs::is_regular_file(weights), "speech encoder '", dir, "': no file '", weights,
+               "' (an `ethead export-encoder` folder)");
+  const MaseConfig c = LoadMaseModelConfig(config);
+  return "sha256:" + Sha256File(weights) + ";width:" + std::to_string(c.width);
 }
 
 SpeechEncoder SpeechEncoder::Load(const std::string& dir, c10::Device device) {

@@ -29,6 +29,22 @@ void MetricsConfig::Validate() const {
   ETHEAD_CHECK(fid_min_sequences >= 2, "fid_min_sequences must be >= 2, got ", fid_min_sequences);
 }
 
+const std::vector<std::pair<std::string, double>>& DisplayUnits() {
+  static const std::vector<std::pair<std::string, double>> u = {
+      {"lve", 1e-5}, {"eve", 1e-6}, {"fdd", 1e-7}, {"ba", 1e-1}, {"fid_k", 1e-2}};
+  return u;
+}
+
+double DisplayUnit(const std::string& metric) {
+  for (const auto& [name, unit] : DisplayUnits())
+    if (name == metric) return unit;
+  ETHEAD_FAIL("no display unit for metric '", metric, "'");
+}
+
+Regions Regions::FromFlame(const flame::FlameRegions& r) {
+  return {r.Get("lips"), r.Union({"eye_region", "forehead"})};
+}
+
 Regions Regions::FromNpz(const io::TensorMap& arrays, const std::string& path) {
   Regions r;
   r.lips = io::NpzGet(arrays, "lips", path, 1);
@@ -284,9 +300,10 @@ std::string Cell(const std::optional<double>& v, double unit) {
 }
 
 std::string Row(const std::string& label, const MetricSet& m) {
-  return StrCat("| ", label, " | ", m.sequences, " | ", m.frames, " | ", Cell(m.lve, 1e-5), " | ",
-                Cell(m.eve, 1e-6), " | ", Cell(m.fdd, 1e-7), " | ", Cell(m.ba, 1e-1), " | ",
-                Cell(m.fid_k, 1e-2), m.fid_k && !m.fid_reliable ? " †" : "", " | ",
+  return StrCat("| ", label, " | ", m.sequences, " | ", m.frames, " | ",
+                Cell(m.lve, DisplayUnit("lve")), " | ", Cell(m.eve, DisplayUnit("eve")), " | ",
+                Cell(m.fdd, DisplayUnit("fdd")), " | ", Cell(m.ba, DisplayUnit("ba")), " | ",
+                Cell(m.fid_k, DisplayUnit("fid_k")), m.fid_k && !m.fid_reliable ? " †" : "", " | ",
                 Cell(m.face_acc_ratio, 1.0), " | ", Cell(m.head_acc_ratio, 1.0), " |\n");
 }
 
@@ -303,11 +320,23 @@ Json MetricsReport::ToJson() const {
   return j;
 }
 
+Json MetricsReport::SmoothnessJson() const {
+  const auto v = [](const std::optional<double>& x) { return x.value_or(0.0); };
+  return {{"face_acc_pred", v(all.face_acc_pred)}, {"face_acc_gt", v(all.face_acc_gt)},
+          {"face_ratio", v(all.face_acc_ratio)},   {"head_acc_pred", v(all.head_acc_pred)},
+          {"head_acc_gt", v(all.head_acc_gt)},     {"head_ratio", v(all.head_acc_ratio)}};
+}
+
 std::string MetricsReport::ToMarkdown() const {
-  std::string s =
-      "| set | sequences | frames | LVE (×1e-5) ↓ | EVE (×1e-6) ↓ | FDD (×1e-7) ↓ | "
-      "BA (×1e-1) ↑ | FID_k (×1e-2) ↓ | face acc. ratio | head acc. ratio |\n"
-      "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
+  // "LVE (×1e-5) ↓": each metric's name, DisplayUnit and better direction.
+  std::string s = "| set | sequences | frames |";
+  const std::map<std::string, std::string> label = {
+      {"lve", "LVE"}, {"eve", "EVE"}, {"fdd", "FDD"}, {"ba", "BA"}, {"fid_k", "FID_k"}};
+  for (const auto& [name, unit] : DisplayUnits())
+    s += StrCat(" ", label.at(name), " (×1e", std::lround(std::log10(unit)), ") ",
+                name == "ba" ? "↑" : "↓", " |");
+  s += " face acc. ratio | head acc. ratio |\n"
+       "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n";
   s += Row("all", all);
   for (const auto& [emotion, m] : per_emotion) s += Row(emotion, m);
   s += "\nLVE, EVE, FDD in squared metres (vertices in metres, zero head pose), divided by the "

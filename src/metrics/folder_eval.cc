@@ -71,6 +71,26 @@ std::vector<SequencePair> MatchSequenceFolders(const std::string& gt_dir,
   return pairs;
 }
 
+SequenceSample MakeSample(const SequenceSkinner& skinner, const std::string& name,
+                          const std::string& emotion, const Motion& gt, const Motion& pred,
+                          const at::Tensor& shape, bool face, bool head) {
+  SequenceSample s;
+  s.name = name;
+  s.emotion = emotion;
+  if (face) {
+    s.gt_vertices = skinner.FaceVertices(gt.exp, gt.jaw, shape);
+    s.pred_vertices = skinner.FaceVertices(pred.exp, pred.jaw, shape);
+    s.templ = skinner.Template(shape);
+  }
+  if (head) {
+    s.gt_rotations = gt.neck;
+    s.pred_rotations = pred.neck;
+    s.gt_joints = skinner.HeadJoints(gt.exp, gt.jaw, gt.neck, shape);
+    s.pred_joints = skinner.HeadJoints(pred.exp, pred.jaw, pred.neck, shape);
+  }
+  return s;
+}
+
 MetricsReport EvaluateFolders(const std::string& gt_dir, const std::string& pred_dir,
                               const SequenceSkinner& skinner, const Regions& regions,
                               const MetricsConfig& config, const FolderEvalOptions& options) {
@@ -96,21 +116,9 @@ MetricsReport EvaluateFolders(const std::string& gt_dir, const std::string& pred
               p.name);
         }
       }
-      SequenceSample s;
-      s.name = p.name;
-      if (options.emotion_of) s.emotion = options.emotion_of(p.name);
-      if (options.face) {
-        s.gt_vertices = skinner.FaceVertices(gt.exp, gt.jaw, gt.shape);
-        s.pred_vertices = skinner.FaceVertices(pred.exp, pred.jaw, gt.shape);
-        s.templ = skinner.Template(gt.shape);
-      }
-      if (options.head) {
-        s.gt_rotations = gt.neck;
-        s.pred_rotations = pred.neck;
-        s.gt_joints = skinner.HeadJoints(gt.exp, gt.jaw, gt.neck, gt.shape);
-        s.pred_joints = skinner.HeadJoints(pred.exp, pred.jaw, pred.neck, gt.shape);
-      }
-      ev.Add(s);
+      ev.Add(MakeSample(skinner, p.name, options.emotion_of ? options.emotion_of(p.name) : "",
+                        {gt.exp, gt.jaw, gt.neck}, {pred.exp, pred.jaw, pred.neck}, gt.shape,
+                        options.face, options.head));
     });
     progress.Advance();
   }

@@ -12,7 +12,6 @@
 #include "ethead/backbones/embed.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
-#include "ethead/latent/latent_space.h"
 #include "ethead/mase/speech_encoder.h"
 
 namespace ethead::model {
@@ -225,7 +224,7 @@ SpeechFeaturizer::SpeechFeaturizer(const SpeechFeatureConfig& config, const std:
     impl_->mase = std::move(encoder);
     c.mase_model = impl_->mase->config();
   } else if (!config.mase_encoder.empty()) {
-    const std::string fp = latent::EncoderFingerprint(config.mase_encoder);
+    const std::string fp = mase::EncoderFingerprint(config.mase_encoder);
     ETHEAD_CHECK(config.mase_fingerprint.empty() || config.mase_fingerprint == fp,
                  "mase_encoder: '", config.mase_encoder, "/model.safetensors' is ", fp,
                  ", the run was made with the encoder ", config.mase_fingerprint);

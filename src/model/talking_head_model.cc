@@ -8,6 +8,7 @@
 #include "ethead/flame/rotations.h"
 #include "ethead/flame/synthetic.h"
 #include "ethead/io/checkpoint.h"
+#include "ethead/io/state_dict.h"
 #include "ethead/mase/speech_encoder.h"
 
 namespace ethead::model {
@@ -86,9 +87,7 @@ TalkingHeadModel::TalkingHeadModel(TalkingHeadConfig config, MotionStats stats)
 }
 
 io::TensorMap TalkingHeadModel::Tensors() const {
-  io::TensorMap m;
-  for (const auto& p : generator_->named_parameters()) m[p.key()] = p.value().detach().cpu();
-  for (const auto& b : generator_->named_buffers()) m[b.key()] = b.value().detach().cpu();
+  io::TensorMap m = io::StateOf(io::ModuleTensors(*generator_), /*cpu=*/true);
   stats_.Save(m);
   if (mase_)
     for (const auto& [name, t] : mase_->State()) m[kMaseEncoderPrefix + name] = t.detach().cpu();
@@ -96,18 +95,11 @@ io::TensorMap TalkingHeadModel::Tensors() const {
 }
 
 void TalkingHeadModel::LoadTensors(const io::TensorMap& tensors, const std::string& origin) {
-  at::NoGradGuard no_grad;
-  auto copy = [&](const std::string& name, at::Tensor& dst) {
-    auto it = tensors.find(name);
-    ETHEAD_CHECK(it != tensors.end(), origin, ": no tensor '", name,
-                 "' (a checkpoint of another model?)");
-    ETHEAD_CHECK(it->second.sizes() == dst.sizes(), origin, ": '", name, "' has shape ",
-                 it->second.sizes(), ", the model built from its config.json expects ",
-                 dst.sizes());
-    dst.copy_(it->second);
-  };
-  for (auto& p : generator_->named_parameters()) copy(p.key(), p.value());
-  for (auto& b : generator_->named_buffers()) copy(b.key(), b.value());
+  // The checkpoint also holds the statistics, the MASE encoder and the
+  // fine-tuned backbones: not strict.
+  io::StateLoad how;
+  how.strict = false;
+  io::LoadState(io::ModuleTensors(*generator_), tensors, origin, how);
   const c10::Device device = stats_.face_mean.device();
   stats_ = MotionStats::Load(tensors, origin).To(device);
   ETHEAD_CHECK(stats_.face_mean.numel() == config_.face_dim(), origin,

@@ -1,5 +1,6 @@
 ethead_add_component(train
-  SOURCES ablate.cc autocast.cc distributed.cc export_encoder.cc optimizer.cc pretrain.cc run_folder.cc
+  SOURCES ablate.cc autocast.cc distributed.cc export_encoder.cc loop.cc optimizer.cc pretrain.cc
+          run_folder.cc
           trainer.cc latent_train.cc
   PUBLIC_DEPS ethead::model ethead::data ethead::diffusion ethead::metrics ethead::flame
               ethead::mase ethead::latent)

@@ -22,12 +22,14 @@
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
+#include "ethead/core/sha256.h"
 #include "ethead/data/av_cache.h"
 #include "ethead/data/motion_dataset.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"
 #include "ethead/latent/latent_space.h"
+#include "ethead/mase/speech_encoder.h"
 #include "ethead/train/export_encoder.h"
 #include "ethead/train/latent_train.h"
 #include "ethead/train/pretrain.h"
@@ -56,7 +58,7 @@ void AblationTable::Validate() const {
 
 namespace {
 
-std::string Hash(const std::string& s) { return latent::Sha256(s).substr(0, 16); }
+std::string Hash(const std::string& s) { return Sha256(s).substr(0, 16); }
 
 bool Done(const fs::path& run) { return fs::exists(run / "done.json"); }
 
@@ -162,24 +164,16 @@ Json EvaluateRun(const fs::path& run, const std::string& test, const std::string
       EvaluateModel(model, clips, cfg.train.val_sampler, seed * 100003, cfg.train.val_batch,
                     flame_model, regions, cfg.metrics);
   Json j = report.ToJson();
-  // The smoothness ratios under the names the tables read (metrics::MetricSet owns them).
-  const auto v = [](const std::optional<double>& x) { return x.value_or(0.0); };
-  j["smoothness"] = {{"face_acc_pred", v(report.all.face_acc_pred)},
-                     {"face_acc_gt", v(report.all.face_acc_gt)},
-                     {"face_ratio", v(report.all.face_acc_ratio)},
-                     {"head_acc_pred", v(report.all.head_acc_pred)},
-                     {"head_acc_gt", v(report.all.head_acc_gt)},
-                     {"head_ratio", v(report.all.head_acc_ratio)}};
+  j["smoothness"] = report.SmoothnessJson();
   j["checkpoint"] = ckpt;
   j["sampler"] = ToJson(cfg.train.val_sampler);
   j["clips"] = clips.size();
   return j;
 }
 
-// The paper's display units of the five metrics.
-const std::vector<std::pair<std::string, double>>& MetricUnits() {
-  static const std::vector<std::pair<std::string, double>> u = {
-      {"lve", 1e-5}, {"eve", 1e-6}, {"fdd", 1e-7}, {"ba", 1e-1}, {"fid_k", 1e-2}};
+Json UnitsJson() {
+  Json u = Json::object();
+  for (const auto& [k, unit] : metrics::DisplayUnits()) u[k] = unit;
   return u;
 }
 
@@ -315,7 +309,7 @@ std::string Ablation::Mase(const AblationRow& row, const fs::path& rf) {
   po.output = run.string();
   po.resume = HasCheckpoint(run);
   if (o_.before_stage) o_.before_stage("mase");
-  const PretrainResult r = Pretrain(cfg, po);
+  const RunResult r = Pretrain(cfg, po);
   ETHEAD_CHECK(r.final_step == cfg.train.steps && !r.checkpoint.empty(), "ablate: MASE run '",
                run.string(), "' stopped at step ", r.final_step, " of ", cfg.train.steps);
   const ExportedEncoder e = ExportSpeechEncoder(run.string(), "", exp.string());
@@ -326,7 +320,7 @@ std::string Ablation::Mase(const AblationRow& row, const fs::path& rf) {
                  {"steps", r.final_step},
                  {"export", exp.string()},
                  {"dim", e.dim},
-                 {"fingerprint", latent::EncoderFingerprint(exp.string())}});
+                 {"fingerprint", mase::EncoderFingerprint(exp.string())}});
   return exp.string();
 }
 
@@ -334,7 +328,7 @@ std::string Ablation::Latent(const AblationRow& row, const fs::path& rf, const s
   LatentTrainConfig cfg = Resolve<LatentTrainConfig>(StageFile(*row.latent, rf, o_.tiny, "latent"),
                                                      Concat(row.latent->set, sets_["latent"]));
   if (!o_.device.empty()) cfg.train.device = o_.device;
-  const std::string fp = latent::EncoderFingerprint(enc);
+  const std::string fp = mase::EncoderFingerprint(enc);
   const fs::path run =
       runs_ / ("latent-" + Hash(ToJson(cfg).dump() + fp + fs::absolute(o_.data).string()));
   if (Done(run)) return run.string();
@@ -347,7 +341,7 @@ std::string Ablation::Latent(const AblationRow& row, const fs::path& rf, const s
   lo.output = run.string();
   lo.resume = HasCheckpoint(run);
   if (o_.before_stage) o_.before_stage("latent");
-  const LatentTrainResult r = TrainLatent(cfg, lo);
+  const RunResult r = TrainLatent(cfg, lo);
   ETHEAD_CHECK(r.final_step == cfg.train.steps && !r.checkpoint.empty(), "ablate: latent run '",
                run.string(), "' stopped at step ", r.final_step, " of ", cfg.train.steps);
   MarkDone(run, {{"stage", "latent"},
@@ -408,7 +402,7 @@ Json Ablation::Generator(const AblationRow& row, const fs::path& rf, const std::
     to.output = run.string();
     to.resume = HasCheckpoint(run);
     if (o_.before_stage) o_.before_stage("generator");
-    const TrainResult r = Train(cfg, to);
+    const RunResult r = Train(cfg, to);
     ETHEAD_CHECK(r.final_step == cfg.train.steps && !r.checkpoint.empty(), "ablate: run '",
                  run.string(), "' stopped at step ", r.final_step, " of ", cfg.train.steps);
     const Json m = EvaluateRun(run, o_.test, test_cache, cfg, static_cast<uint64_t>(seed));
@@ -422,16 +416,11 @@ Json Ablation::Generator(const AblationRow& row, const fs::path& rf, const std::
 }
 
 Json Ablation::Summarise(const std::vector<Json>& rows) {
-  Json t = {{"table", table_.table},
-            {"caption", table_.caption},
-            {"seeds", o_.seeds},
-            {"tiny", o_.tiny},
-            {"data", o_.data},
-            {"val", o_.val},
-            {"test", o_.test},
-            {"av", o_.av},
-            {"units", {{"lve", 1e-5}, {"eve", 1e-6}, {"fdd", 1e-7}, {"ba", 1e-1}, {"fid_k", 1e-2}}},
-            {"paper_source", paper_.value("source", "")},
+  Json t = {{"table", table_.table}, {"caption", table_.caption},
+            {"seeds", o_.seeds},     {"tiny", o_.tiny},
+            {"data", o_.data},       {"val", o_.val},
+            {"test", o_.test},       {"av", o_.av},
+            {"units", UnitsJson()},  {"paper_source", paper_.value("source", "")},
             {"rows", rows}};
   return t;
 }
@@ -488,7 +477,7 @@ Json Ablation::Go() {
                   {"std", xs.size() > 1 ? std::sqrt(ss / (xs.size() - 1)) : 0.0},
                   {"values", xs}};
     };
-    for (const auto& [k, unit] : MetricUnits()) {
+    for (const auto& [k, unit] : metrics::DisplayUnits()) {
       std::vector<double> xs;
       for (const auto& m : per_seed)
         if (m["all"].contains(k) && m["all"][k].is_number())
@@ -543,7 +532,7 @@ Json Ablation::Go() {
       if (!section.empty()) md += "| *" + section + "* | | | | | | | |\n";
     }
     md += "| " + r["label"].get<std::string>();
-    for (const auto& [k, unit] : MetricUnits()) {
+    for (const auto& [k, unit] : metrics::DisplayUnits()) {
       md += " | ";
       if (r["metrics"].contains(k))
         md += Fixed(r["metrics"][k]["mean"].get<double>()) + " ± " +

@@ -22,7 +22,7 @@
 #include "ethead/flame/sequence.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/model/speech_features.h"
-#include "ethead/train/run_folder.h"
+#include "ethead/train/loop.h"
 
 namespace ethead::train {
 namespace fs = std::filesystem;
@@ -38,16 +38,10 @@ OptimizerConfig LatentLoopConfig::DefaultOptimizer() {
 }
 
 void LatentLoopConfig::Validate() const {
-  ETHEAD_CHECK(steps >= 1, "steps: must be >= 1, got ", steps);
-  ETHEAD_CHECK(batch >= 2 && batch <= kMaxBatch, "batch: must be in [2, ", kMaxBatch,
-               "] (the other windows are the negatives), got ", batch);
-  ETHEAD_CHECK(log_every >= 1, "log_every: must be >= 1, got ", log_every);
-  ETHEAD_CHECK(checkpoint_every >= 1, "checkpoint_every: must be >= 1, got ", checkpoint_every);
-  ETHEAD_CHECK(keep_checkpoints >= 1, "keep_checkpoints: must be >= 1, got ", keep_checkpoints);
+  LoopConfig::Validate(2, " (the other windows are the negatives)");
   ETHEAD_CHECK(val_every >= 1, "val_every: must be >= 1, got ", val_every);
   ETHEAD_CHECK(val_candidates >= 2 && val_candidates <= kMaxBatch,
                "val_candidates: must be in [2, ", kMaxBatch, "], got ", val_candidates);
-  ParseDevice(device);
 }
 
 namespace {
@@ -153,44 +147,59 @@ Json EvaluateRetrieval(const latent::LatentSpace& space, const std::vector<Laten
 
 namespace {
 
-class LatentRun {
+class LatentTask : public TrainingTask {
  public:
-  LatentRun(LatentTrainConfig config, LatentTrainOptions options)
+  LatentTask(LatentTrainConfig config, LatentTrainOptions options)
       : cfg_(std::move(config)), opt_(std::move(options)) {}
-  LatentTrainResult Go();
+
+  const char* name() const override { return "train-latent"; }
+  const LoopConfig& loop() const override { return cfg_.train; }
+  std::string InputsDescription() const override { return "data '" + opt_.data + "'"; }
+  // The encoder and the data are checked before the run folder is touched.
+  void LoadInputs(const Process& process) override;
+  void Build(const Process& process, const std::string& resume_from, const Json& saved) override;
+  std::vector<std::pair<std::string, at::Tensor>> Parameters() override { return params_; }
+  Json RunConfigJson() const override { return ToJson(cfg_); }
+  Json CheckpointConfigJson() const override;
+  StepResult Step(int64_t step) override;
+  io::TensorMap State() const override { return space_->State(); }
+  void LoadState(const io::TensorMap& state, const std::string& source) override {
+    space_->LoadState(state, source);
+  }
+  Json LogFields(const Means& m, double steps_per_s) const override;
+  std::string Status(const Means& m, double lr) const override;
+  int64_t validate_every() const override { return val_.empty() ? 0 : cfg_.train.val_every; }
+  Json Validate(int64_t step) override;
 
  private:
-  void Prepare();
-  void SaveCheckpoint();
-  void Restore(const std::string& dir);
-  Json Validate();
   // The batch of step `step`: (B, W) global frame indices into the stacked clips.
   at::Tensor Draw(int64_t step) const;
+  // This process's rows (B / world, D) of a batch embedding, among the other
+  // processes' rows (B, D): the gradient flows through this process's own.
+  at::Tensor WholeBatch(const at::Tensor& local) const;
 
   LatentTrainConfig cfg_;
   LatentTrainOptions opt_;
+  const Process* process_ = nullptr;
   c10::Device device_{c10::kCPU};
   std::unique_ptr<mase::SpeechEncoder> encoder_;
   std::string fingerprint_;
   std::vector<LatentClip> clips_, val_;
+  at::Tensor face_cpu_, head_cpu_;
   at::Tensor face_all_, head_all_, speech_all_;  // every clip's frames stacked, on the device
   std::vector<int64_t> starts_;                  // the first frame of each window position
-  std::unique_ptr<RunFolder> folder_;
   std::unique_ptr<latent::LatentSpace> space_;
-  std::unique_ptr<AdamW> optim_;
-  int64_t step_ = 0;
-  std::string last_checkpoint_;
+  std::vector<std::pair<std::string, at::Tensor>> params_;
 };
 
-void LatentRun::Prepare() {
-  device_ = ParseDevice(cfg_.train.device);
+void LatentTask::LoadInputs(const Process& process) {
+  device_ = process.device;
   cfg_.model.Validate();
   cfg_.train.Validate();
-  // The encoder and the data are checked before the run folder is touched.
   // E_sp embeds every clip once, on the training device (its output comes back to the CPU).
   encoder_ =
       std::make_unique<mase::SpeechEncoder>(mase::SpeechEncoder::Load(opt_.encoder, device_));
-  fingerprint_ = latent::EncoderFingerprint(opt_.encoder);
+  fingerprint_ = mase::EncoderFingerprint(opt_.encoder);
   const std::string enc_config = (fs::path(opt_.encoder) / "config.json").string();
   if (cfg_.model.speech_dim)
     ETHEAD_CHECK(*cfg_.model.speech_dim == encoder_->dim(), "model.speech_dim is ",
@@ -198,12 +207,11 @@ void LatentRun::Prepare() {
                  encoder_->dim(),
                  ": the latent space lives in the encoder's space (set model.speech_dim=null)");
   cfg_.model.speech_dim = encoder_->dim();
-  const std::string run_config = (fs::path(opt_.output) / "config.json").string();
   if (opt_.resume) {
-    // The model is the run's; the loop settings may change (e.g. more steps).
-    const std::string dir = io::ResolveCheckpoint(opt_.output);
-    const std::string file = (fs::path(dir) / "config.json").string();
-    Json j = LoadJsonFile(file);
+    // The encoder must be the run's: checked before the clips are embedded.
+    const std::string file =
+        (fs::path(io::ResolveCheckpoint(opt_.output)) / "config.json").string();
+    const Json j = LoadJsonFile(file);
     ETHEAD_CHECK(j.contains("encoder") && j["encoder"].contains("fingerprint"), "'", file,
                  "': no encoder.fingerprint");
     const std::string fp = j["encoder"]["fingerprint"].get<std::string>();
@@ -212,13 +220,6 @@ void LatentRun::Prepare() {
                  (fs::path(opt_.encoder) / "model.safetensors").string(), "' is ", fingerprint_,
                  ": resume with the run's encoder (", j["encoder"].value("dir", std::string("?")),
                  ")");
-    j.erase("encoder");
-    const LatentTrainConfig old = WithContext("checkpoint '" + dir + "' config.json",
-                                              [&] { return FromJson<LatentTrainConfig>(j); });
-    ETHEAD_CHECK(ToJson(cfg_.model) == ToJson(old.model),
-                 "--resume: the config's model differs from the run's (", file,
-                 "); resume with the run's own config: ethead train-latent --resume --config ",
-                 run_config);
   }
   clips_ = LoadLatentClips(opt_.data, *encoder_, cfg_.model.jaw_dims);
   const int64_t w = cfg_.model.window;
@@ -248,12 +249,27 @@ void LatentRun::Prepare() {
                " frames (model.window)");
   if (skipped > 0)
     spdlog::warn("{} clips of '{}' are shorter than a window of {} frames", skipped, opt_.data, w);
-  const at::Tensor face_cpu = at::cat(f, 0), head_cpu = at::cat(h, 0);
-  face_all_ = face_cpu.to(device_);
-  head_all_ = head_cpu.to(device_);
+  face_cpu_ = at::cat(f, 0);
+  head_cpu_ = at::cat(h, 0);
+  face_all_ = face_cpu_.to(device_);
+  head_all_ = head_cpu_.to(device_);
   speech_all_ = at::cat(s, 0).to(device_);
+}
 
-  folder_ = std::make_unique<RunFolder>(opt_.output, opt_.resume, /*writer=*/true);
+void LatentTask::Build(const Process& process, const std::string& resume_from, const Json& saved) {
+  process_ = &process;
+  if (!resume_from.empty()) {
+    // The model is the run's; the loop settings may change (e.g. more steps).
+    const std::string file = (fs::path(resume_from) / "config.json").string();
+    Json j = saved;
+    j.erase("encoder");
+    const LatentTrainConfig old = WithContext("checkpoint '" + resume_from + "' config.json",
+                                              [&] { return FromJson<LatentTrainConfig>(j); });
+    ETHEAD_CHECK(ToJson(cfg_.model) == ToJson(old.model),
+                 "--resume: the config's model differs from the run's (", file,
+                 "); resume with the run's own config: ethead train-latent --resume --config ",
+                 (fs::path(opt_.output) / "config.json").string());
+  }
   SeedEverything(static_cast<uint64_t>(cfg_.train.seed));  // initial weights from the run's seed
   space_ = std::make_unique<latent::LatentSpace>(cfg_.model, fingerprint_, device_);
   // The input statistics of the training frames (a fresh run; a resumed one loads them).
@@ -263,34 +279,35 @@ void LatentRun::Prepare() {
     const double floor = std::max(sd.max().item<double>() * cfg_.model.std_floor, 1e-8);
     e->SetStats(xd.mean(0).to(at::kFloat), sd.clamp_min(floor).to(at::kFloat));
   };
-  stats(face_cpu, space_->face_encoder());
-  stats(head_cpu, space_->head_encoder());
+  stats(face_cpu_, space_->face_encoder());
+  stats(head_cpu_, space_->head_encoder());
   {
     const at::Tensor xd = speech_all_.cpu().to(at::kDouble);
     const at::Tensor sd = xd.std(0, /*unbiased=*/false);
     const double floor = std::max(sd.max().item<double>() * cfg_.model.std_floor, 1e-8);
     space_->SetSpeechStats(xd.mean(0).to(at::kFloat), sd.clamp_min(floor).to(at::kFloat));
   }
-  std::vector<std::pair<std::string, at::Tensor>> params;
   for (auto [prefix, e] :
        {std::pair<std::string, latent::MotionEncoder*>{"face.", &space_->face_encoder()},
         std::pair<std::string, latent::MotionEncoder*>{"head.", &space_->head_encoder()}}) {
     (*e)->train();
     for (auto& p : (*e)->named_parameters()) {
       p.value().set_requires_grad(true);
-      params.emplace_back(prefix + p.key(), p.value());
+      params_.emplace_back(prefix + p.key(), p.value());
     }
   }
-  optim_ = std::make_unique<AdamW>(params, cfg_.train.optimizer);
-  if (!folder_->resume_from().empty())
-    Restore(folder_->resume_from());
-  else
-    folder_->Start(ToJson(cfg_));
   spdlog::info("train-latent on {} clips of '{}' ({} windows; {} steps of {}, {})", clips_.size(),
                opt_.data, starts_.size(), cfg_.train.steps, cfg_.train.batch, device_.str());
 }
 
-at::Tensor LatentRun::Draw(int64_t step) const {
+Json LatentTask::CheckpointConfigJson() const {
+  Json j = ToJson(cfg_);
+  j["encoder"] = {{"fingerprint", fingerprint_},
+                  {"dir", fs::absolute(opt_.encoder).lexically_normal().string()}};
+  return j;
+}
+
+at::Tensor LatentTask::Draw(int64_t step) const {
   std::mt19937_64 rng(static_cast<uint64_t>(cfg_.train.seed) * 0x9E3779B97F4A7C15ull +
                       static_cast<uint64_t>(step));
   std::uniform_int_distribution<size_t> pick(0, starts_.size() - 1);
@@ -301,131 +318,76 @@ at::Tensor LatentRun::Draw(int64_t step) const {
   return (f + at::arange(w, at::kLong).unsqueeze(0)).to(device_);
 }
 
-void LatentRun::SaveCheckpoint() {
-  io::Checkpoint ck;
-  ck.model = space_->State();
-  ck.optimizer = optim_->StateTensors();
-  ck.config = ToJson(cfg_);
-  ck.config["encoder"] = {{"fingerprint", fingerprint_},
-                          {"dir", fs::absolute(opt_.encoder).lexically_normal().string()}};
-  ck.state = {{"step", step_}, {"optimizer_steps", optim_->steps()}};
-  last_checkpoint_ =
-      folder_->SaveCheckpoint(step_, std::move(ck), device_, cfg_.train.keep_checkpoints);
+at::Tensor LatentTask::WholeBatch(const at::Tensor& local) const {
+  if (process_->world == 1) return local;
+  const int64_t n = local.size(0), r = process_->rank;
+  const at::Tensor all = process_->Gather(local);
+  return at::cat(
+      {all.narrow(0, 0, r * n), local, all.narrow(0, (r + 1) * n, all.size(0) - (r + 1) * n)});
 }
 
-void LatentRun::Restore(const std::string& dir) {
-  const io::Checkpoint ck = io::LoadCheckpoint(dir, /*with_optimizer=*/true);
-  space_->LoadState(ck.model, dir + "/model.safetensors");
-  ETHEAD_CHECK(ck.state.contains("step") && ck.state.contains("optimizer_steps"), "checkpoint '",
-               dir, "': state.json lacks step or optimizer_steps");
-  step_ = ck.state["step"].get<int64_t>();
-  optim_->LoadState(ck.optimizer, ck.state["optimizer_steps"].get<int64_t>(),
-                    dir + "/optimizer.safetensors");
-  RunFolder::RestoreRng(ck.state, device_, dir + "/state.json");
-  last_checkpoint_ = dir;
-  folder_->TruncateLog(step_);
-  spdlog::info("resumed '{}' at step {}", dir, step_);
+// InfoNCE's negatives are the whole global batch: each process encodes its
+// contiguous rows, the embeddings are gathered, and every process computes
+// the same loss. Its gradient reaches only the process's own rows, so the
+// backward runs on world x the loss: the all-reduced mean of the processes'
+// gradients is then the gradient of the loss of one process on the whole batch.
+StepResult LatentTask::Step(int64_t step) {
+  const double tau = cfg_.model.temperature;
+  const int64_t world = process_->world;
+  at::Tensor idx = Draw(step);  // (B, W), the global batch
+  const int64_t local = idx.size(0) / world;
+  idx = idx.narrow(0, process_->rank * local, local);
+  const at::Tensor flat = idx.reshape({-1});
+  const int64_t b = idx.size(0), w = idx.size(1);
+  const at::Tensor face = face_all_.index_select(0, flat).view({b, w, -1});
+  const at::Tensor head = head_all_.index_select(0, flat).view({b, w, -1});
+  const at::Tensor sp =
+      WholeBatch(space_->Speech(speech_all_.index_select(0, flat).view({b, w, -1})));
+  const at::Tensor fm = WholeBatch(space_->face_encoder()->forward(face));
+  const at::Tensor hm = WholeBatch(space_->head_encoder()->forward(head));
+  const at::Tensor l_face = latent::InfoNce(sp, fm, tau);
+  const at::Tensor l_head = latent::InfoNce(sp, hm, tau);
+  const at::Tensor loss = l_face + l_head;
+  StepResult r;
+  r.loss = world == 1 ? loss : loss * double(world);
+  at::NoGradGuard no_grad;
+  r.terms = {{"total", loss.detach()},
+             {"face", l_face.detach()},
+             {"head", l_head.detach()},
+             {"top1_face", latent::RetrievalTopK(sp.detach(), fm.detach(), 1)},
+             {"top1_head", latent::RetrievalTopK(sp.detach(), hm.detach(), 1)}};
+  return r;
 }
 
-Json LatentRun::Validate() {
+Json LatentTask::LogFields(const Means& m, double steps_per_s) const {
+  const int64_t batch = cfg_.train.batch;
+  return {{"loss", {{"total", m[0].second}, {"face", m[1].second}, {"head", m[2].second}}},
+          {"top1", {{"face", m[3].second}, {"head", m[4].second}, {"chance", 1.0 / double(batch)}}},
+          {"windows_per_s", steps_per_s * batch}};
+}
+
+std::string LatentTask::Status(const Means& m, double) const {
+  char status[128];
+  std::snprintf(status, sizeof status, "loss %.4g top1 face %.2f head %.2f", m[0].second,
+                m[3].second, m[4].second);
+  return status;
+}
+
+Json LatentTask::Validate(int64_t step) {
   space_->face_encoder()->eval();
   space_->head_encoder()->eval();
   Json r = EvaluateRetrieval(*space_, val_, cfg_.train.val_candidates);
   space_->face_encoder()->train();
   space_->head_encoder()->train();
   r["type"] = "val";
-  r["step"] = step_;
-  folder_->Log(r);
+  r["step"] = step;
+  Log(r);
   return r;
-}
-
-LatentTrainResult LatentRun::Go() {
-  Prepare();
-  LatentTrainResult result;
-  result.start_step = step_;
-  const auto& tc = cfg_.train;
-  const double tau = cfg_.model.temperature;
-  Progress progress("train-latent", tc.steps - step_, "steps");
-  StepWindow window;
-  Json last = Json::object(), last_val = Json::object();
-  auto& fe = space_->face_encoder();
-  auto& he = space_->head_encoder();
-  struct StepOut {
-    at::Tensor loss, l_face, l_head, sp, fm, hm, grad_norm;
-  };
-  while (step_ < tc.steps) {
-    const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
-    const StepOut so = GuardMemory(
-        [&] {
-          const at::Tensor idx = Draw(step_);  // (B, W)
-          const at::Tensor flat = idx.reshape({-1});
-          const int64_t b = idx.size(0), w = idx.size(1);
-          const at::Tensor face = face_all_.index_select(0, flat).view({b, w, -1});
-          const at::Tensor head = head_all_.index_select(0, flat).view({b, w, -1});
-          StepOut o;
-          o.sp = space_->Speech(speech_all_.index_select(0, flat).view({b, w, -1}));
-          o.fm = fe->forward(face);
-          o.hm = he->forward(head);
-          o.l_face = latent::InfoNce(o.sp, o.fm, tau);
-          o.l_head = latent::InfoNce(o.sp, o.hm, tau);
-          o.loss = o.l_face + o.l_head;
-          o.loss.backward();
-          o.grad_norm = optim_->ClipGradients();
-          optim_->Step(lr);
-          optim_->ZeroGrad();
-          return o;
-        },
-        [&] {
-          return "train-latent step " + std::to_string(step_ + 1) + " of run '" + opt_.output +
-                 "' (train.batch = " + std::to_string(tc.batch) + ", data '" + opt_.data + "')";
-        });
-    ++step_;
-    {
-      at::NoGradGuard no_grad;
-      window.Add({{"total", so.loss},
-                  {"face", so.l_face},
-                  {"head", so.l_head},
-                  {"top1_face", latent::RetrievalTopK(so.sp, so.fm.detach(), 1)},
-                  {"top1_head", latent::RetrievalTopK(so.sp, so.hm.detach(), 1)},
-                  {"grad_norm", so.grad_norm}});
-    }
-    progress.Advance();
-    if (Due(step_, tc.log_every, tc.steps)) {
-      const double rate = window.StepsPerSecond();
-      const auto m = window.Means();
-      last = {{"type", "train"},
-              {"step", step_},
-              {"lr", lr},
-              {"loss", {{"total", m[0].second}, {"face", m[1].second}, {"head", m[2].second}}},
-              {"top1",
-               {{"face", m[3].second}, {"head", m[4].second}, {"chance", 1.0 / double(tc.batch)}}},
-              {"grad_norm", m[5].second},
-              {"steps_per_s", rate},
-              {"windows_per_s", rate * tc.batch}};
-      folder_->Log(last);
-      char status[128];
-      std::snprintf(status, sizeof status, "loss %.4g top1 face %.2f head %.2f", m[0].second,
-                    m[3].second, m[4].second);
-      progress.SetStatus(status);
-      window.Reset();
-    }
-    if (!val_.empty() && Due(step_, tc.val_every, tc.steps))
-      window.Exclude([&] { last_val = Validate(); });
-    if (Due(step_, tc.checkpoint_every, tc.steps)) window.Exclude([&] { SaveCheckpoint(); });
-  }
-  progress.Finish();
-  if (last_checkpoint_.empty()) SaveCheckpoint();
-  if (!val_.empty() && last_val.empty()) last_val = Validate();
-  result.final_step = step_;
-  result.last_train = last;
-  result.last_val = last_val;
-  result.checkpoint = last_checkpoint_;
-  return result;
 }
 
 }  // namespace
 
-LatentTrainResult TrainLatent(const LatentTrainConfig& config, const LatentTrainOptions& options) {
+RunResult TrainLatent(const LatentTrainConfig& config, const LatentTrainOptions& options) {
   ETHEAD_CHECK(!options.encoder.empty(), "train-latent: no --encoder (an export-encoder folder)");
   ETHEAD_CHECK(!options.data.empty(), "train-latent: no --data clip folder");
   ETHEAD_CHECK(!options.output.empty(), "train-latent: no --output run folder");
@@ -434,8 +396,8 @@ LatentTrainResult TrainLatent(const LatentTrainConfig& config, const LatentTrain
   ETHEAD_CHECK(fs::is_directory(options.data), "data folder '", options.data, "' does not exist");
   if (!options.val.empty())
     ETHEAD_CHECK(fs::is_directory(options.val), "--val folder '", options.val, "' does not exist");
-  LatentRun run(config, options);
-  return run.Go();
+  LatentTask task(config, options);
+  return RunTraining(task, options);
 }
 
 }  // namespace ethead::train

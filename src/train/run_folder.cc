@@ -41,10 +41,13 @@ void StepWindow::Add(const Terms& terms) {
   ++steps_;
 }
 
-std::vector<std::pair<std::string, double>> StepWindow::Means() const {
+std::vector<std::pair<std::string, double>> StepWindow::Means(
+    const std::function<at::Tensor(const at::Tensor&)>& reduce) const {
   std::vector<std::pair<std::string, double>> out;
   if (steps_ == 0) return out;
-  const at::Tensor m = at::stack(sums_).cpu().div(static_cast<double>(steps_));
+  at::Tensor sums = at::stack(sums_);
+  if (reduce) sums = reduce(sums);
+  const at::Tensor m = sums.cpu().div(static_cast<double>(steps_));
   const double* p = m.data_ptr<double>();
   for (size_t i = 0; i < names_.size(); ++i) out.emplace_back(names_[i], p[i]);
   return out;

@@ -25,30 +25,24 @@
 #include "ethead/mase/speech_encoder.h"
 #include "ethead/metrics/flame_skinner.h"
 #include "ethead/train/autocast.h"
-#include "ethead/train/distributed.h"
+#include "ethead/train/loop.h"
 #include "ethead/train/run_folder.h"
 
 namespace ethead::train {
 namespace fs = std::filesystem;
 
 void TrainLoopConfig::Validate() const {
-  ETHEAD_CHECK(steps >= 1, "steps: must be >= 1, got ", steps);
-  ETHEAD_CHECK(batch >= 1 && batch <= kMaxBatch, "batch: must be in [1, ", kMaxBatch, "], got ",
-               batch);
+  LoopConfig::Validate();
   ETHEAD_CHECK(head_condition == "gt" || head_condition == "pred",
                "head_condition: \"gt\" or \"pred\", got \"", head_condition, "\"");
   ETHEAD_CHECK(backbones == "frozen" || backbones == "finetune",
                "backbones: \"frozen\" or \"finetune\", got \"", backbones, "\"");
   ETHEAD_CHECK(emotion2vec_blocks >= 0, "emotion2vec_blocks: must be >= 0, got ",
                emotion2vec_blocks);
-  ETHEAD_CHECK(log_every >= 1, "log_every: must be >= 1, got ", log_every);
-  ETHEAD_CHECK(checkpoint_every >= 1, "checkpoint_every: must be >= 1, got ", checkpoint_every);
-  ETHEAD_CHECK(keep_checkpoints >= 1, "keep_checkpoints: must be >= 1, got ", keep_checkpoints);
   ETHEAD_CHECK(validate_every >= 1, "validate_every: must be >= 1, got ", validate_every);
   ETHEAD_CHECK(val_clips >= 0, "val_clips: must be >= 0, got ", val_clips);
   ETHEAD_CHECK(val_batch >= 1 && val_batch <= kMaxBatch, "val_batch: must be in [1, ", kMaxBatch,
                "], got ", val_batch);
-  ParseDevice(device);
 }
 
 void OutputSupervisionConfig::Validate() const {
@@ -88,24 +82,11 @@ diffusion::SamplerConfig TrainLoopConfig::DefaultValSampler() {
 
 namespace {
 
-metrics::Regions MetricRegions(const flame::FlameRegions& r) {
-  return {r.Get("lips"), r.Union({"eye_region", "forehead"})};
-}
-
 metrics::SequenceSample Sample(const metrics::FlameSkinner& skin, const data::MotionClip& c,
                                const at::Tensor& exp, const at::Tensor& jaw,
                                const at::Tensor& neck) {
-  metrics::SequenceSample s;
-  s.name = c.name;
-  s.emotion = c.emotion;
-  s.gt_vertices = skin.FaceVertices(c.exp, c.jaw, c.shape);
-  s.pred_vertices = skin.FaceVertices(exp, jaw, c.shape);
-  s.templ = skin.Template(c.shape);
-  s.gt_rotations = c.neck;
-  s.pred_rotations = neck;
-  s.gt_joints = skin.HeadJoints(c.exp, c.jaw, c.neck, c.shape);
-  s.pred_joints = skin.HeadJoints(exp, jaw, neck, c.shape);
-  return s;
+  return metrics::MakeSample(skin, c.name, c.emotion, {c.exp, c.jaw, c.neck}, {exp, jaw, neck},
+                             c.shape);
 }
 
 Json MetricsRecord(const metrics::MetricsReport& r) {
@@ -126,7 +107,7 @@ metrics::MetricsReport EvaluateModel(model::TalkingHeadModel& model,
   const bool was_training = gen->is_training();
   gen->eval();
   const metrics::FlameSkinner skin(flame_model);
-  metrics::Evaluator ev(config, MetricRegions(regions));
+  metrics::Evaluator ev(config, metrics::Regions::FromFlame(regions));
   for (size_t i = 0; i < clips.size(); i += batch) {
     const size_t j = std::min(clips.size(), i + static_cast<size_t>(batch));
     std::vector<model::UtteranceInputs> inputs;
@@ -164,7 +145,7 @@ metrics::MetricsReport EvaluateBaseline(const std::string& kind,
     neck = at::cat(nk).mean(0);
   }
   const metrics::FlameSkinner skin(flame_model);
-  metrics::Evaluator ev(config, MetricRegions(regions));
+  metrics::Evaluator ev(config, metrics::Regions::FromFlame(regions));
   for (const auto& c : clips) {
     const int64_t t = c.frames();
     ev.Add(Sample(skin, c, exp.expand({t, -1}).contiguous(), jaw.expand({t, -1}).contiguous(),
@@ -175,21 +156,31 @@ metrics::MetricsReport EvaluateBaseline(const std::string& kind,
 
 namespace {
 
-class Run {
+class GeneratorTask : public TrainingTask {
  public:
-  Run(RunConfig config, TrainOptions options) : cfg_(std::move(config)), opt_(std::move(options)) {}
+  GeneratorTask(RunConfig config, TrainOptions options)
+      : cfg_(std::move(config)), opt_(std::move(options)) {}
 
-  TrainResult Go();
+  const char* name() const override { return "train"; }
+  const LoopConfig& loop() const override { return cfg_.train; }
+  std::string InputsDescription() const override { return "data '" + opt_.data + "'"; }
+  // Checks a resumed run's config against the checkpoint's, loads the clips
+  // and their features, then builds the model and the window sampler.
+  void Build(const Process& process, const std::string& resume_from, const Json& saved) override;
+  std::vector<std::pair<std::string, at::Tensor>> Parameters() override { return params_; }
+  Json RunConfigJson() const override { return ToJson(cfg_); }
+  StepResult Step(int64_t step) override;
+  io::TensorMap State() const override;
+  void LoadState(const io::TensorMap& state, const std::string& source) override;
+  Json ExtraState() const override { return {{"sampler", sampler_->State()}}; }
+  void SetExtraState(const Json& state, const std::string& origin) override;
+  Json LogFields(const Means& means, double steps_per_s) const override;
+  std::string Status(const Means& means, double lr) const override;
+  int64_t validate_every() const override { return cfg_.train.validate_every; }
+  Json Validate(int64_t step) override;
 
  private:
-  // Prepare: the process and its device, the run folder (returns the
-  // checkpoint to resume from, or ""), the clips and their features, then
-  // the model, optimiser and window sampler.
-  void Prepare();
-  void SetUpProcess();
-  // Opens the run folder (its lock, the checkpoint to resume from) and
-  // checks a resumed run's config against the checkpoint's.
-  std::string CheckRunFolder();
+  void CheckResume(const std::string& resume_from, const Json& saved);
   void LoadData();
   void BuildModel();
   // One training step's losses: the window's speech features, the two
@@ -208,17 +199,12 @@ class Run {
                               const at::Tensor& head_pred, const at::Tensor& shape,
                               const at::Tensor& padding, const at::Tensor& first);
   at::Tensor Dev(const at::Tensor& t) const { return t.to(device_, /*non_blocking=*/true); }
-  void SaveCheckpoint(int64_t step);
-  void Restore(const std::string& dir);
-  void Validate(int64_t step);
-  void Log(Json record);
 
   RunConfig cfg_;
   TrainOptions opt_;
-  bool lead_ = true;  // rank 0: logs and checkpoints
+  const Process* process_ = nullptr;
   c10::Device device_{c10::kCPU};
   fs::path run_;
-  std::unique_ptr<RunFolder> folder_;
   std::unique_ptr<model::SpeechFeaturizer> featurizer_;
   // Fine-tuning: the featurizer's backbones with their checkpoint prefixes.
   std::vector<std::pair<backbones::Embedder*, std::string>> tuned_;
@@ -226,75 +212,45 @@ class Run {
   std::unique_ptr<model::TalkingHeadModel> model_;
   flame::FlameModel flame_cpu_, flame_dev_;
   flame::FlameRegions regions_;
-  std::unique_ptr<AdamW> optim_;
   std::unique_ptr<data::WindowSampler> sampler_;
-  std::unique_ptr<Distributed> dist_;
   std::unique_ptr<latent::LatentSpace> latent_;  // L_emo's, or null
   std::vector<std::pair<std::string, at::Tensor>> params_;
-  int64_t step_ = 0;
   bool baselines_logged_ = false;
-  Json last_train_ = Json::object(), last_val_ = Json::object();
-  std::string last_checkpoint_;
 };
 
-void Run::Log(Json record) { folder_->Log(record); }
-
-void Run::Prepare() {
-  SetUpProcess();
-  const std::string resume_from = CheckRunFolder();
+void GeneratorTask::Build(const Process& process, const std::string& resume_from,
+                          const Json& saved) {
+  process_ = &process;
+  device_ = process.device;
+  run_ = opt_.output;
+  if (!resume_from.empty()) CheckResume(resume_from, saved);
   LoadData();
   BuildModel();
-  if (!resume_from.empty()) {
-    Restore(resume_from);
-  } else {
-    folder_->Start(ToJson(cfg_));
-  }
-  if (dist_) dist_->Broadcast(params_);  // every rank starts from rank 0's weights
 }
 
-void Run::SetUpProcess() {
-  device_ = ParseDevice(cfg_.train.device);
-  run_ = opt_.output;
-  lead_ = opt_.rank == 0;
-  if (opt_.distributed || opt_.world > 1) {
-    DistributedEnv env = DistributedEnv::FromEnvironment();
-    ETHEAD_CHECK(env.world == opt_.world && env.rank == opt_.rank, "distributed: options say rank ",
-                 opt_.rank, " of ", opt_.world, ", the environment rank ", env.rank, " of ",
-                 env.world);
-    device_ = Distributed::ProcessDevice(cfg_.train.device, env);
-    dist_ = std::make_unique<Distributed>(env, device_);
-  }
+void GeneratorTask::CheckResume(const std::string& resume_from, const Json& saved) {
+  // The model and its losses are the run's; the loop settings (steps,
+  // cadences) may change, e.g. to extend a finished run.
+  const RunConfig old = WithContext("checkpoint '" + resume_from + "' config.json",
+                                    [&] { return FromJson<RunConfig>(saved); });
+  RunConfig mine = cfg_;
+  mine.model.SetFeatureDims(old.model.face.content_dim, old.model.face.emotion_dim,
+                            old.model.face.enhancement_dim);
+  // The encoder's identity is filled in by the featurizer; the featurizer
+  // checks the folder against the run's fingerprint (LoadData).
+  mine.model.features.mase_fingerprint = old.model.features.mase_fingerprint;
+  mine.model.features.mase_model = old.model.features.mase_model;
+  ETHEAD_CHECK(ToJson(mine.model) == ToJson(old.model) &&
+                   ToJson(mine.losses) == ToJson(old.losses) &&
+                   ToJson(mine.output_supervision) == ToJson(old.output_supervision),
+               "--resume: the config's model or losses differ from the run's (",
+               (fs::path(resume_from) / "config.json").string(),
+               "); resume with the run's own config: ethead train --resume --config ",
+               (run_ / "config.json").string());
+  cfg_.model = old.model;
 }
 
-std::string Run::CheckRunFolder() {
-  folder_ = std::make_unique<RunFolder>(run_.string(), opt_.resume, lead_);
-  const std::string resume_from = folder_->resume_from();
-  if (opt_.resume) {
-    // The model and its losses are the run's; the loop settings (steps,
-    // cadences) may change, e.g. to extend a finished run.
-    const Json saved = LoadJsonFile((fs::path(resume_from) / "config.json").string());
-    const RunConfig old = WithContext("checkpoint '" + resume_from + "' config.json",
-                                      [&] { return FromJson<RunConfig>(saved); });
-    RunConfig mine = cfg_;
-    mine.model.SetFeatureDims(old.model.face.content_dim, old.model.face.emotion_dim,
-                              old.model.face.enhancement_dim);
-    // The encoder's identity is filled in by the featurizer; the featurizer
-    // checks the folder against the run's fingerprint (LoadData).
-    mine.model.features.mase_fingerprint = old.model.features.mase_fingerprint;
-    mine.model.features.mase_model = old.model.features.mase_model;
-    ETHEAD_CHECK(ToJson(mine.model) == ToJson(old.model) &&
-                     ToJson(mine.losses) == ToJson(old.losses) &&
-                     ToJson(mine.output_supervision) == ToJson(old.output_supervision),
-                 "--resume: the config's model or losses differ from the run's (",
-                 (fs::path(resume_from) / "config.json").string(),
-                 "); resume with the run's own config: ethead train --resume --config ",
-                 (run_ / "config.json").string());
-    cfg_.model = old.model;
-  }
-  return resume_from;
-}
-
-void Run::LoadData() {
+void GeneratorTask::LoadData() {
   const int64_t resumed_enhancement = cfg_.model.face.enhancement_dim;
   featurizer_ = std::make_unique<model::SpeechFeaturizer>(cfg_.model.features, cfg_.train.device);
   cfg_.model.features = featurizer_->config();  // with the MASE encoder's identity
@@ -344,7 +300,7 @@ void Run::LoadData() {
   regions_ = cfg_.model.flame.LoadRegions(flame_cpu_.num_vertices());
 }
 
-void Run::LoadLatent() {
+void GeneratorTask::LoadLatent() {
   const OutputSupervisionConfig& os = cfg_.output_supervision;
   if (!os.enabled()) return;
   const std::string& enc = cfg_.model.features.mase_encoder;
@@ -366,7 +322,7 @@ void Run::LoadLatent() {
   spdlog::info("L_emo: latent space '{}', lambda_emo {}", latent_->source(), os.lambda_emo);
 }
 
-void Run::BuildModel() {
+void GeneratorTask::BuildModel() {
   model::MotionStats stats = data::ComputeMotionStats(train_, cfg_.model.jaw_dims);
   data::NormaliseFeatures(stats, train_);
   data::NormaliseFeatures(stats, val_);
@@ -379,16 +335,13 @@ void Run::BuildModel() {
     params_.emplace_back(p.key(), p.value());
   for (const auto& [e, prefix] : tuned_)
     for (auto& p : e->TrainableParameters(prefix)) params_.push_back(std::move(p));
-  optim_ = std::make_unique<AdamW>(params_, cfg_.train.optimizer);
-  ETHEAD_CHECK(cfg_.train.batch % opt_.world == 0, "train.batch ", cfg_.train.batch,
-               " does not split over ", opt_.world, " processes");
   sampler_ = std::make_unique<data::WindowSampler>(
       train_, stats, cfg_.model.jaw_dims, cfg_.model.window, cfg_.model.prefix,
-      cfg_.model.schedule.num_timesteps, static_cast<uint64_t>(cfg_.train.seed), opt_.rank,
-      opt_.world);
+      cfg_.model.schedule.num_timesteps, static_cast<uint64_t>(cfg_.train.seed), process_->rank,
+      process_->world);
 }
 
-diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
+diffusion::LossTerms GeneratorTask::Forward(const data::WindowBatch& cpu) {
   const at::Tensor face = Dev(cpu.face), head = Dev(cpu.head);
   const at::Tensor first = Dev(cpu.first).view({-1, 1, 1});
   const at::Tensor shape = Dev(cpu.shape), padding = Dev(cpu.padding);
@@ -399,8 +352,8 @@ diffusion::LossTerms Run::Forward(const data::WindowBatch& cpu) {
   return Losses(cpu, face, head, face_pred, head_pred, shape, padding, first);
 }
 
-std::pair<at::Tensor, at::Tensor> Run::WindowSpeech(const data::WindowBatch& cpu,
-                                                    const at::Tensor& first) {
+std::pair<at::Tensor, at::Tensor> GeneratorTask::WindowSpeech(const data::WindowBatch& cpu,
+                                                              const at::Tensor& first) {
   const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
   at::Tensor content = Dev(cpu.content), emotion = Dev(cpu.emotion);
   if (tuned_.empty()) return {content, emotion};
@@ -427,10 +380,10 @@ std::pair<at::Tensor, at::Tensor> Run::WindowSpeech(const data::WindowBatch& cpu
 // frames -T_p .. T_w - 1, so velocity and acceleration also tie the first
 // predicted frames to the prefix they continue (the window borders at
 // inference). Returns the face and head predictions (B, L, D), float32.
-std::pair<at::Tensor, at::Tensor> Run::Predict(const data::WindowBatch& cpu, const at::Tensor& face,
-                                               const at::Tensor& head, const at::Tensor& content,
-                                               const at::Tensor& emotion, const at::Tensor& shape,
-                                               const at::Tensor& padding, const at::Tensor& first) {
+std::pair<at::Tensor, at::Tensor> GeneratorTask::Predict(
+    const data::WindowBatch& cpu, const at::Tensor& face, const at::Tensor& head,
+    const at::Tensor& content, const at::Tensor& emotion, const at::Tensor& shape,
+    const at::Tensor& padding, const at::Tensor& first) {
   const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
   const at::Tensor timesteps = Dev(cpu.timesteps);
   const int64_t b = face.size(0);
@@ -469,10 +422,10 @@ std::pair<at::Tensor, at::Tensor> Run::Predict(const data::WindowBatch& cpu, con
 
 // L_base, L_FM and L_HM of the predictions. A first window's prefix (the
 // learned start) has no ground truth and is masked out, as are padded frames.
-diffusion::LossTerms Run::Losses(const data::WindowBatch& cpu, const at::Tensor& face,
-                                 const at::Tensor& head, const at::Tensor& face_pred,
-                                 const at::Tensor& head_pred, const at::Tensor& shape,
-                                 const at::Tensor& padding, const at::Tensor& first) {
+diffusion::LossTerms GeneratorTask::Losses(const data::WindowBatch& cpu, const at::Tensor& face,
+                                           const at::Tensor& head, const at::Tensor& face_pred,
+                                           const at::Tensor& head_pred, const at::Tensor& shape,
+                                           const at::Tensor& padding, const at::Tensor& first) {
   const int64_t tp = cfg_.model.prefix, tw = cfg_.model.window;
   // Vertices at zero head pose, metres, through the differentiable LBS.
   const model::FlameMotion pm = model_->ToFlame(face_pred, head_pred);
@@ -501,9 +454,9 @@ diffusion::LossTerms Run::Losses(const data::WindowBatch& cpu, const at::Tensor&
         EmoSupervisionLoss(*latent_, model_->stats(), face_pred, head_pred, Dev(cpu.mase), tw)};
   }
   diffusion::CountReducer reduce;
-  if (dist_) {
-    const double world = static_cast<double>(opt_.world);
-    reduce = [this, world](const at::Tensor& c) { return dist_->AllReduceSum(c) / world; };
+  if (process_->world > 1) {
+    const double world = static_cast<double>(process_->world);
+    reduce = [this, world](const at::Tensor& c) { return process_->Sum(c) / world; };
   }
   diffusion::LossTerms terms = diffusion::TalkingHeadLosses(
       at::cat({face, head}, -1), at::cat({face_pred, head_pred}, -1), gt_vertices, pred_vertices, r,
@@ -521,37 +474,48 @@ diffusion::LossTerms Run::Losses(const data::WindowBatch& cpu, const at::Tensor&
   return terms;
 }
 
-void Run::SaveCheckpoint(int64_t step) {
-  if (!lead_) return;
-  io::Checkpoint ck;
-  ck.model = model_->Tensors();
-  for (const auto& [e, prefix] : tuned_) ck.model.merge(e->State(prefix));
-  ck.optimizer = optim_->StateTensors();
-  ck.config = ToJson(cfg_);
-  ck.state = {{"step", step}, {"optimizer_steps", optim_->steps()}, {"sampler", sampler_->State()}};
-  last_checkpoint_ =
-      folder_->SaveCheckpoint(step, std::move(ck), device_, cfg_.train.keep_checkpoints);
+io::TensorMap GeneratorTask::State() const {
+  io::TensorMap m = model_->Tensors();
+  for (const auto& [e, prefix] : tuned_) m.merge(e->State(prefix));
+  return m;
 }
 
-void Run::Restore(const std::string& dir) {
-  const io::Checkpoint ck = io::LoadCheckpoint(dir, /*with_optimizer=*/true);
-  model_->LoadTensors(ck.model, dir + "/model.safetensors");
-  for (auto& [e, prefix] : tuned_) e->LoadState(ck.model, prefix, dir + "/model.safetensors");
-  ETHEAD_CHECK(ck.state.contains("step") && ck.state.contains("sampler"), "checkpoint '", dir,
-               "': state.json lacks step or sampler");
-  step_ = ck.state["step"].get<int64_t>();
-  optim_->LoadState(ck.optimizer, ck.state["optimizer_steps"].get<int64_t>(),
-                    dir + "/optimizer.safetensors");
-  sampler_->SetState(ck.state["sampler"]);
-  RunFolder::RestoreRng(ck.state, device_, dir + "/state.json");
-  last_checkpoint_ = dir;
-  // The log continues where the checkpoint was taken: later records go.
-  folder_->TruncateLog(step_);
-  spdlog::info("resumed '{}' at step {}", dir, step_);
+void GeneratorTask::LoadState(const io::TensorMap& state, const std::string& source) {
+  model_->LoadTensors(state, source);
+  for (auto& [e, prefix] : tuned_) e->LoadState(state, prefix, source);
 }
 
-void Run::Validate(int64_t step) {
-  if (val_.empty() || !lead_) return;
+void GeneratorTask::SetExtraState(const Json& state, const std::string& origin) {
+  ETHEAD_CHECK(state.contains("sampler"), "'", origin, "' lacks sampler");
+  sampler_->SetState(state["sampler"]);
+}
+
+StepResult GeneratorTask::Step(int64_t) {
+  const data::WindowBatch batch = sampler_->Next(cfg_.train.batch / process_->world);
+  diffusion::LossTerms t = Forward(batch);
+  StepResult r;
+  r.loss = t.at("total");
+  r.terms.assign(t.begin(), t.end());
+  return r;
+}
+
+Json GeneratorTask::LogFields(const Means& means, double) const {
+  Json losses = Json::object();
+  for (const auto& [k, mean] : means) losses[k] = mean;
+  return {{"epoch", sampler_->epoch()}, {"loss", losses}};
+}
+
+std::string GeneratorTask::Status(const Means& means, double lr) const {
+  double total = 0.0;
+  for (const auto& [k, mean] : means)
+    if (k == "total") total = mean;
+  char status[96];
+  std::snprintf(status, sizeof status, "loss %.4g lr %.2g", total, lr);
+  return status;
+}
+
+Json GeneratorTask::Validate(int64_t step) {
+  if (val_.empty()) return Json::object();
   const auto t0 = std::chrono::steady_clock::now();
   if (!baselines_logged_) {
     for (const char* kind : {"mean", "zero"}) {
@@ -578,93 +542,25 @@ void Run::Validate(int64_t step) {
       EvaluateModel(*model_, val_, cfg_.train.val_sampler, static_cast<uint64_t>(cfg_.train.seed),
                     cfg_.train.val_batch, flame_cpu_, regions_, cfg_.metrics);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  last_val_ = {
+  const Json record = {
       {"type", "val"}, {"step", step}, {"seconds", secs}, {"metrics", MetricsRecord(report)}};
-  Log(last_val_);
+  Log(record);
   io::WriteFileAtomic((run_ / "val_metrics.md").string(), report.ToMarkdown());
-  const auto& m = last_val_["metrics"];
+  const auto& m = record["metrics"];
   spdlog::info("step {}: validation LVE {} FDD {} ({:.1f} s)", step, m.value("lve", Json()).dump(),
                m.value("fdd", Json()).dump(), secs);
-}
-
-TrainResult Run::Go() {
-  Prepare();
-  TrainResult result;
-  result.start_step = step_;
-  const auto& tc = cfg_.train;
-  const int64_t local_batch = tc.batch / opt_.world;
-  Progress progress("train", tc.steps - step_, "steps");
-  StepWindow window;
-  while (step_ < tc.steps) {
-    const double lr = LearningRate(tc.optimizer, step_ + 1, tc.steps);
-    at::Tensor grad_norm;
-    diffusion::LossTerms terms = GuardMemory(
-        [&] {
-          const data::WindowBatch batch = sampler_->Next(local_batch);
-          diffusion::LossTerms t = Forward(batch);
-          t.at("total").backward();
-          if (dist_) dist_->AllReduceGradients(params_);
-          grad_norm = optim_->ClipGradients();
-          optim_->Step(lr);
-          optim_->ZeroGrad();
-          return t;
-        },
-        [&] {
-          return "train step " + std::to_string(step_ + 1) + " of run '" + opt_.output +
-                 "' (train.batch = " + std::to_string(tc.batch) + ", data '" + opt_.data + "')";
-        });
-    ++step_;
-    StepWindow::Terms logged(terms.begin(), terms.end());
-    logged.emplace_back("grad_norm", grad_norm);
-    window.Add(logged);
-    progress.Advance();
-    if (Due(step_, tc.log_every, tc.steps)) {
-      const double rate = window.StepsPerSecond();
-      Json losses = Json::object();
-      double grad = 0.0;
-      for (const auto& [k, mean] : window.Means()) {
-        if (k == "grad_norm")
-          grad = mean;
-        else
-          losses[k] = mean;
-      }
-      last_train_ = {{"type", "train"},    {"step", step_},  {"epoch", sampler_->epoch()},
-                     {"lr", lr},           {"loss", losses}, {"grad_norm", grad},
-                     {"steps_per_s", rate}};
-      if (device_.is_cuda()) last_train_["peak_gpu_mib"] = PeakCudaMemoryMiB(device_);
-      Log(last_train_);
-      char status[96];
-      std::snprintf(status, sizeof status, "loss %.4g lr %.2g", losses["total"].get<double>(), lr);
-      progress.SetStatus(status);
-      window.Reset();
-    }
-    const bool checkpoint = Due(step_, tc.checkpoint_every, tc.steps);
-    const bool validate = Due(step_, tc.validate_every, tc.steps);
-    // steps_per_s counts training steps alone: checkpoints and validation are excluded.
-    if (checkpoint || validate)
-      window.Exclude([&] {
-        if (checkpoint) SaveCheckpoint(step_);
-        if (validate) Validate(step_);
-      });
-  }
-  progress.Finish();
-  if (last_checkpoint_.empty() && lead_) SaveCheckpoint(step_);
-  result.final_step = step_;
-  result.last_train = last_train_;
-  result.last_val = last_val_;
-  result.checkpoint = last_checkpoint_;
-  return result;
+  return record;
 }
 
 }  // namespace
 
-TrainResult Train(const RunConfig& config, const TrainOptions& options) {
+RunResult Train(const RunConfig& config, const TrainOptions& options) {
   ETHEAD_CHECK(!options.data.empty(), "train: no --data folder");
   ETHEAD_CHECK(!options.output.empty(), "train: no --output run folder");
   // Before the run folder exists: a bad --data leaves nothing behind.
   ETHEAD_CHECK(fs::is_directory(options.data), "data folder '", options.data, "' does not exist");
-  Run run(config, options);
-  return run.Go();
+  GeneratorTask task(config, options);
+  return RunTraining(task, options);
 }
 
 }  // namespace ethead::train

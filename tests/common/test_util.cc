@@ -1,7 +1,10 @@
 #include "common/test_util.h"
 
 #include <ATen/ATen.h>
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -49,6 +52,31 @@ CommandResult RunCommand(const std::string& command) {
   const int status = pclose(p);
   r.exit_code = status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
+}
+
+CommandResult RunRanks(const std::vector<std::string>& args, int world) {
+  // A free port: bound, read, released (the run's rank 0 binds it next).
+  int port = 0;
+  {
+    const int fd = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    if (fd >= 0 && bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+        getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0)
+      port = ntohs(a.sin_port);
+    if (fd >= 0) close(fd);
+  }
+  std::string script, waits = "s=0;";
+  for (int r = 0; r < world; ++r) {
+    script += "RANK=" + std::to_string(r) + " WORLD_SIZE=" + std::to_string(world) +
+              " LOCAL_RANK=" + std::to_string(r) +
+              " MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " OMP_NUM_THREADS=1 " +
+              JoinArgs(args) + " & p" + std::to_string(r) + "=$!; ";
+    waits += " wait $p" + std::to_string(r) + " || s=1;";
+  }
+  return RunCommand(script + waits + " exit $s");
 }
 
 CommandResult RunPython(const std::string& script, const std::string& args) {

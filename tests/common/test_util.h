@@ -64,6 +64,12 @@ CommandResult RunPython(const std::string& script, const std::string& args = "")
 // The arguments joined by spaces into one command line (none holds a space).
 std::string JoinArgs(const std::vector<std::string>& args);
 
+// Runs `args` as `world` processes of one data-parallel run, as torchrun
+// starts them (RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR=127.0.0.1, a free
+// MASTER_PORT, OMP_NUM_THREADS=1), and waits for all; ok when every one exited
+// with 0 (the output holds every rank's).
+CommandResult RunRanks(const std::vector<std::string>& args, int world);
+
 // Starts argv[0] with `args` (no shell), its output to /dev/null, and returns
 // its pid without waiting: for tests that kill a run part-way.
 pid_t SpawnQuiet(const std::vector<std::string>& args);

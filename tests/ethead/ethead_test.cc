@@ -52,7 +52,7 @@ latent::LatentConfig TinyLatent(int64_t speech_dim) {
 // weights, trained (so it says) against the export `mase_dir`.
 void WriteLatent(const std::string& dir, const std::string& mase_dir, uint64_t seed) {
   SeedEverything(seed);
-  latent::LatentSpace space(TinyLatent(32), latent::EncoderFingerprint(mase_dir));
+  latent::LatentSpace space(TinyLatent(32), mase::EncoderFingerprint(mase_dir));
   io::Checkpoint ck;
   ck.model = space.State();
   ck.config = {{"model", ToJson(space.config())},
@@ -100,7 +100,7 @@ class EtheadTest : public ::testing::Test {
     TrainOptions o;
     o.data = dir_->Path("train");
     o.output = dir_->Path(name);
-    const TrainResult r = Train(c, o);
+    const RunResult r = Train(c, o);
     return io::LoadCheckpoint(r.checkpoint, false).model;
   }
   static TempDir* dir_;

@@ -126,7 +126,8 @@ def check_st(path):
     header = json.loads(blob[8:8 + n])
     data = blob[8 + n:]
     meta = header.pop("__metadata__")
-    assert meta == {"format": "pt", "who": "ethead"}, meta
+    # The version ethead stamps on every file it writes (io/safetensors.h).
+    assert meta == {"format": "pt", "who": "ethead", "ethead.format_version": "1"}, meta
     arrs = arrays()
     inv = {v: k for k, v in ST.items()}
     end = 0

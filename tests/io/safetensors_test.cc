@@ -150,6 +150,33 @@ TEST(SafeTensors, MalformedFilesGiveClearErrors) {
   EXPECT_THROW(f.Get("b"), Error);
 }
 
+// Every file ethead writes carries its format version; a newer one is refused
+// by name, an older or unstamped one is read.
+TEST(SafeTensors, FormatVersionIsStampedAndANewerOneRefused) {
+  TempDir dir;
+  SaveSafeTensors(dir / "ours.safetensors", {{"a", at::ones({2})}});
+  EXPECT_EQ(SafeTensorsFile(dir / "ours.safetensors").metadata().at(kFormatVersionKey),
+            std::to_string(kFormatVersion));
+  auto write = [&](const std::string& file, const std::string& version) {
+    const std::string header = R"({"__metadata__":{"ethead.format_version":")" + version +
+                               R"("},"x":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})";
+    const uint64_t n = header.size();
+    WriteFileAtomic(dir / file, std::string(reinterpret_cast<const char*>(&n), 8) + header +
+                                    std::string(4, '\0'));
+  };
+  write("newer.safetensors", std::to_string(kFormatVersion + 1));
+  const std::string msg = ErrorOf(dir / "newer.safetensors");
+  EXPECT_NE(msg.find("newer.safetensors"), std::string::npos) << msg;
+  EXPECT_NE(
+      msg.find("written by a newer ethead (file format " + std::to_string(kFormatVersion + 1)),
+      std::string::npos)
+      << msg;
+  write("garbled.safetensors", "one");
+  EXPECT_NE(ErrorOf(dir / "garbled.safetensors").find("is not a number"), std::string::npos);
+  write("same.safetensors", std::to_string(kFormatVersion));
+  EXPECT_EQ(LoadSafeTensors(dir / "same.safetensors").at("x").numel(), 1);
+}
+
 // A header alone, with 0 data bytes. The reference implementation
 // (huggingface/safetensors) computes the element count with checked_mul and
 // refuses these with ValidationOverflow: 2^32 * 2^32 elements wrap to 0 in

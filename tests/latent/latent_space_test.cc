@@ -15,6 +15,7 @@
 
 #include "common/test_util.h"
 #include "ethead/core/error.h"
+#include "ethead/core/sha256.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/npy.h"
 #include "ethead/mase/speech_encoder.h"
@@ -22,6 +23,7 @@
 namespace ethead::latent {
 namespace {
 
+using ethead::mase::EncoderFingerprint;
 using ethead::testing::RunPython;
 using ethead::testing::SourcePath;
 using ethead::testing::Succeeded;

@@ -19,6 +19,7 @@
 #include <fstream>
 #include <thread>
 
+#include "common/data_parallel.h"
 #include "common/test_util.h"
 #include "ethead/core/config.h"
 #include "ethead/io/checkpoint.h"
@@ -116,7 +117,7 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
 
   // 3. The library reads the run; its encoder is the one trained against.
   const LatentSpace space = LatentSpace::Load(root / "a");
-  EXPECT_EQ(space.encoder_fingerprint(), EncoderFingerprint(root / "enc"));
+  EXPECT_EQ(space.encoder_fingerprint(), mase::EncoderFingerprint(root / "enc"));
   EXPECT_EQ(space.dim(), 32);
   space.RequireEncoder(root / "enc");
   EXPECT_THROW(space.RequireEncoder(root / "enc2"), Error);
@@ -169,6 +170,31 @@ TEST(TrainLatentTest, LearnsResumesBitForBitAndRefusesBadInput) {
   const testing::CommandResult r = RunCommand(JoinArgs(Args(root, "a", true, "wide")));
   EXPECT_FALSE(r.ok());
   EXPECT_NE(r.output.find("speech_dim"), std::string::npos) << r.output;
+
+  // 6. Data parallel: 2 and 3 Gloo processes encode their rows of a global
+  // batch of 12 and InfoNCE runs over the gathered batch: what one process
+  // computes; a distributed run resumes bit for bit.
+  io::MakeDirs(root / "dp");
+  testing::CheckDataParallel(
+      root / "dp", [&](const std::string& run, bool resume, bool distributed) {
+        std::vector<std::string> a = {kCli,
+                                      "train-latent",
+                                      "--encoder",
+                                      root / "enc",
+                                      "--data",
+                                      root / "data",
+                                      "--output",
+                                      run,
+                                      "--quiet",
+                                      "--config",
+                                      SourcePath("configs/latent_tiny.json")};
+        for (const char* s : {"train.device=cpu", "train.batch=12", "train.steps=6",
+                              "train.log_every=1", "train.checkpoint_every=3"})
+          a.insert(a.end(), {"--set", s});
+        if (resume) a.push_back("--resume");
+        if (distributed) a.push_back("--distributed");
+        return a;
+      });
 }
 
 }  // namespace

@@ -60,7 +60,7 @@ TEST(FineTune, TrainsTheTransformerAndTheLastBlocksOnly) {
   c.train.val_clips = 2;
   c.train.validate_every = 4;
   c.train.val_sampler.sampling_steps = 2;
-  const TrainResult r = Train(c, o);
+  const RunResult r = Train(c, o);
   EXPECT_EQ(r.final_step, 4);
   EXPECT_TRUE(r.last_val.contains("metrics")) << r.last_val.dump();
   const auto ck = io::LoadCheckpoint(io::ResolveCheckpoint(dir.Path("run")));

@@ -298,7 +298,7 @@ TEST_F(PipelineTest, ErrorsNameTheProblem) {
   j["model"]["face"]["width"] = 48;
   j["model"]["head"]["width"] = 48;
   std::ofstream(other.Path("ck/config.json")) << j.dump();
-  EXPECT_NE(message([&] { TalkingHead(other.Path("ck"), Ddim()); }).find("has shape"),
+  EXPECT_NE(message([&] { TalkingHead(other.Path("ck"), Ddim()); }).find("shape mismatches"),
             std::string::npos);
   TalkingHead head(dir_->Path("run"), Ddim());
   const std::vector<float> tiny(100, 0.1f);

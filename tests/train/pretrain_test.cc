@@ -20,6 +20,7 @@
 #include <fstream>
 #include <thread>
 
+#include "common/data_parallel.h"
 #include "common/test_util.h"
 #include "ethead/audio/write.h"
 #include "ethead/core/config.h"
@@ -191,6 +192,24 @@ TEST(PretrainTest, TinyRunLearnsAndResumesBitForBit) {
   EXPECT_EQ(got.at("features").size(0), std::llround(static_cast<double>(signal.size()) / 640.0));
   EXPECT_TRUE(at::allclose(got.at("features"), frames, 1e-5, 1e-6));
   EXPECT_TRUE(at::allclose(got.at("utterance"), frames.mean(0), 1e-5, 1e-6));
+
+  // 5. Data parallel: 2 and 3 Gloo processes with their rows of a global
+  // batch of 6 compute what one process computes with the whole batch
+  // (masks and modality dropout drawn for the whole batch, DINO's centre over
+  // it), and a distributed run resumes bit for bit.
+  io::MakeDirs(root / "dp");
+  testing::CheckDataParallel(root / "dp", [&](const std::string& run, bool resume,
+                                              bool distributed) {
+    std::vector<std::string> a = {kCli,           "pretrain", "--data",
+                                  root / "cache", "--output", run,
+                                  "--quiet",      "--config", SourcePath("configs/mase_tiny.json")};
+    for (const char* s : {"train.device=cpu", "train.batch=6", "train.steps=6", "train.log_every=1",
+                          "train.checkpoint_every=3"})
+      a.insert(a.end(), {"--set", s});
+    if (resume) a.push_back("--resume");
+    if (distributed) a.push_back("--distributed");
+    return a;
+  });
 }
 
 }  // namespace

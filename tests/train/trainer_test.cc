@@ -142,7 +142,7 @@ TEST_F(TrainTest, ShortRunLowersTheLossAndResumesBitForBit) {
   c.train.checkpoint_every = 20;
   c.train.validate_every = 40;
   c.train.val_sampler.sampling_steps = 5;
-  const TrainResult full = Train(c, o);
+  const RunResult full = Train(c, o);
   EXPECT_EQ(full.final_step, 40);
   const auto log = ReadLog(dir_->Path("run_a/log.jsonl"));
   std::vector<Json> train;
@@ -166,7 +166,7 @@ TEST_F(TrainTest, ShortRunLowersTheLossAndResumesBitForBit) {
   half.train.steps = 20;
   Train(half, o);
   o.resume = true;
-  const TrainResult resumed = Train(c, o);
+  const RunResult resumed = Train(c, o);
   EXPECT_EQ(resumed.start_step, 20);
   EXPECT_EQ(resumed.final_step, 40);
   const auto a = io::LoadCheckpoint(io::ResolveCheckpoint(dir_->Path("run_a")));

@@ -24,7 +24,7 @@ at::Tensor ResampleFrames(const at::Tensor& features, int64_t frames);
 
 // Both steps for a clip of `samples` audio samples: (B, T, C) -> (B, MotionFrames, C).
 at::Tensor AlignToMotion(const at::Tensor& features, int64_t samples,
-                         double sample_rate = kSpeechRate, double fps = 25.0);
+                         double sample_rate = kSpeechRate, double fps = kMotionFps);
 
 }  // namespace ethead::backbones
 

@@ -34,7 +34,7 @@
 
 namespace ethead::data {
 
-inline constexpr double kCorpusFps = 25.0;
+inline constexpr double kCorpusFps = kMotionFps;
 inline constexpr int kCorpusSampleRate = kSpeechRate;
 inline constexpr int kMaxSpeakers = 24;  // RAVDESS's actor field
 

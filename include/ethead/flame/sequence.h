@@ -9,6 +9,7 @@
 
 #include <string>
 
+#include "ethead/core/rates.h"
 #include "ethead/flame/flame_model.h"
 
 namespace ethead::flame {
@@ -18,7 +19,7 @@ struct FlameSequence {
   at::Tensor jaw;    // (T, 3) axis-angle
   at::Tensor neck;   // (T, 3) axis-angle: the head rotation
   at::Tensor shape;  // (100,)
-  double fps = 25.0;
+  double fps = kMotionFps;
   int64_t frames() const { return exp.defined() ? exp.size(0) : 0; }
 };
 

@@ -19,6 +19,15 @@
 
 namespace ethead::io {
 
+// The version of the files ethead writes. Every safetensors file it writes
+// (checkpoints' model and optimizer, exported encoders, converted weights
+// written here) carries it as __metadata__ "ethead.format_version"; reading a
+// file of a newer version is refused with a message that says so. Files
+// without it (older ethead, weights from elsewhere) are read. Raise it when
+// a file ethead writes changes in a way an older reader would misread.
+inline constexpr int kFormatVersion = 1;
+inline constexpr const char* kFormatVersionKey = "ethead.format_version";
+
 struct SafeTensorInfo {
   std::string dtype;            // "F32", "BF16", ...
   std::vector<int64_t> shape;   // row-major

@@ -69,16 +69,6 @@ at::Tensor InfoNce(const at::Tensor& a, const at::Tensor& b, double temperature)
 // no host sync.
 at::Tensor RetrievalTopK(const at::Tensor& query, const at::Tensor& keys, int64_t k);
 
-// The SHA-256 of a file's bytes as 64 lowercase hex digits; errors name the file.
-std::string Sha256File(const std::string& path);
-// The SHA-256 of bytes as 64 lowercase hex digits.
-std::string Sha256(const std::string& bytes);
-
-// The identity of an exported MASE speech encoder (`ethead export-encoder`):
-// "sha256:<hex of dir/model.safetensors>;width:<D>" with D from
-// dir/config.json. Errors name the missing or bad file.
-std::string EncoderFingerprint(const std::string& mase_dir);
-
 // The trained latent space, frozen: no parameter requires a gradient; Face and
 // Head are differentiable with respect to their inputs.
 class LatentSpace {

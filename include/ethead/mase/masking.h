@@ -32,6 +32,17 @@
 
 namespace ethead::mase {
 
+// Which rows of a step's global batch one process holds under data
+// parallelism (data::AvWindowSampler's: rows rank, rank + world, ...). Every
+// random draw of a step is made for the whole global batch and cut to these
+// rows, so `world` processes together draw exactly what one process draws
+// with the whole batch. The default is the whole batch.
+struct BatchShard {
+  int64_t rank = 0, world = 1;
+  // Uniform [0, 1) of `local_shape` (its first dimension the local rows).
+  at::Tensor Rand(at::IntArrayRef local_shape, const at::TensorOptions& options) const;
+};
+
 // saliency (B, mel_frames) -> (B, mel_frames / patch_time): the mean over each
 // time patch's frames (audio::PatchSaliency's aggregation, on tensors).
 at::Tensor TimePatchSaliency(const at::Tensor& saliency, int64_t patch_time);
@@ -45,11 +56,13 @@ at::Tensor AudioMaskProbabilities(const at::Tensor& patch_saliency, int64_t freq
 // Exactly k distinct positions per row drawn without replacement from
 // probabilities (B, N) (Gumbel top-k: top-k of log p + Gumbel noise) ->
 // (B, N) bool, true = masked.
-at::Tensor SampleWithoutReplacement(const at::Tensor& probabilities, int64_t k);
+at::Tensor SampleWithoutReplacement(const at::Tensor& probabilities, int64_t k,
+                                    const BatchShard& shard = {});
 
 // The student's audio mask for saliency (B, mel_frames) under `config`
 // (masking.audio_masking "emotion" or "uniform") -> (B, audio_tokens) bool.
-at::Tensor AudioMask(const MaseConfig& config, const at::Tensor& saliency);
+at::Tensor AudioMask(const MaseConfig& config, const at::Tensor& saliency,
+                     const BatchShard& shard = {});
 
 // r(step) = start + (end - start) * clamp(step / total_steps, 0, 1).
 double VisualRatio(const MaseMaskingConfig& masking, int64_t step, int64_t total_steps);
@@ -80,10 +93,12 @@ at::Tensor ProsodyScores(const at::Tensor& visual, const at::Tensor& prosody);
 
 // Ranking-based mask: candidates = the round(k * candidate_factor) (at most N)
 // highest scores of (B, N); k of them masked uniformly at random -> (B, N) bool.
-at::Tensor RankedMask(const at::Tensor& scores, int64_t k, double candidate_factor);
+at::Tensor RankedMask(const at::Tensor& scores, int64_t k, double candidate_factor,
+                      const BatchShard& shard = {});
 
 // k of N tokens per row uniformly at random -> (B, N) bool.
-at::Tensor RandomMask(int64_t batch, int64_t n, int64_t k, const at::TensorOptions& options);
+at::Tensor RandomMask(int64_t batch, int64_t n, int64_t k, const at::TensorOptions& options,
+                      const BatchShard& shard = {});
 
 // Indices of the visible tokens of a mask (B, N) bool with the same number of
 // masked tokens in every row, ascending -> (B, N - k) int64.

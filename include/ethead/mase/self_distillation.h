@@ -26,6 +26,9 @@ struct MaseBatch {
   at::Tensor mel;       // (B, mel_frames, n_mels) float32 log-Mel (unnormalised)
   at::Tensor saliency;  // (B, mel_frames) float32 |z(log F0)|, 0 on unvoiced frames
   at::Tensor frames;    // (B, window_frames, 3, H, W) uint8 RGB face crops at 25 fps
+  // Data parallel: the rows of the global batch these are (masking.h); the
+  // masks and the modality dropout are drawn for the whole global batch.
+  BatchShard shard;
 };
 
 // All device scalars (0-dim tensors): read them at a logging cadence only.
@@ -49,7 +52,8 @@ class SelfDistillationImpl : public torch::nn::Cloneable<SelfDistillationImpl> {
 
   // Masks and modality dropout use the device's default generator (so a
   // trainer's saved generator state makes a resumed run bit-exact). In
-  // training mode the batch's mean teacher output is kept for UpdateTeacher.
+  // training mode the batch's mean teacher output is kept for UpdateTeacher
+  // (batch_centre: a data-parallel trainer averages it over the processes).
   MaseStepOutput Forward(const MaseBatch& batch, int64_t step, int64_t total_steps);
   // After the optimiser step: the teacher EMA (momentum EmaMomentum(step)) and
   // DINO's centre EMA with the last Forward's batch mean. Under NoGrad.
@@ -74,7 +78,8 @@ class SelfDistillationImpl : public torch::nn::Cloneable<SelfDistillationImpl> {
 
  private:
   // Per-sample Bernoulli(modality_dropout) (B,) bool on `device`; undefined when 0.
-  at::Tensor DrawDropout(int64_t batch, const at::TensorOptions& options) const;
+  at::Tensor DrawDropout(int64_t batch, const at::TensorOptions& options,
+                         const BatchShard& shard) const;
 };
 TORCH_MODULE(SelfDistillation);
 

@@ -30,6 +30,11 @@
 
 namespace ethead::mase {
 
+// The identity of an exported speech encoder (`ethead export-encoder`):
+// "sha256:<hex of dir/model.safetensors>;width:<D>" with D from
+// dir/config.json. Errors name the missing or bad file.
+std::string EncoderFingerprint(const std::string& dir);
+
 class SpeechEncoder {
  public:
   // A randomly initialised encoder of `config` (the probe's baseline).

@@ -24,9 +24,12 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ethead/core/config.h"
+#include "ethead/core/rates.h"
+#include "ethead/flame/regions.h"
 #include "ethead/io/npy.h"
 #include "ethead/metrics/vertex_metrics.h"
 
@@ -46,7 +49,7 @@ struct MetricsConfig {
   // (the and DiffPoseTalk's reading); "gt": mean over GT beats, the
   // direction of Bailando's BA (music beats as reference).
   std::string beat_average_over = "pred";
-  double kinetic_frame_time = 1.0 / 25.0;
+  double kinetic_frame_time = 1.0 / kMotionFps;
   int64_t kinetic_sliding_window = 2;
   std::string kinetic_up_axis = "y";
   bool kinetic_float32 = true;  // round features to float32 like kinetic.py
@@ -79,6 +82,11 @@ struct MetricsConfig {
   void Validate() const;
 };
 
+// The paper's display units of its five metrics (the table's "×1e-5"), in
+// table order: LVE 1e-5, EVE 1e-6, FDD 1e-7 (squared metres), BA 1e-1, FID_k 1e-2.
+const std::vector<std::pair<std::string, double>>& DisplayUnits();
+double DisplayUnit(const std::string& metric);  // throws for another name
+
 // Vertex regions of the facial metrics, as index tensors (K) into the mesh.
 struct Regions {
   at::Tensor lips;   // LVE
@@ -87,6 +95,8 @@ struct Regions {
   // From a regions .npz (FLAME_masks converted): needs `lips`, `eye_region`
   // and `forehead`; errors name the file and the missing member.
   static Regions FromNpz(const io::TensorMap& arrays, const std::string& path);
+  // The same from FLAME's loaded regions (flame::FlameRegions).
+  static Regions FromFlame(const flame::FlameRegions& regions);
 };
 
 // One test sequence. Leave the face tensors undefined to skip LVE/EVE/FDD for
@@ -134,6 +144,10 @@ struct MetricsReport {
 
   // Raw values in SI units (squared metres for LVE/EVE/FDD).
   Json ToJson() const;
+  // The set's smoothness as the ablation tables read it: {"face_acc_pred",
+  // "face_acc_gt", "face_ratio", "head_acc_pred", "head_acc_gt", "head_ratio"}
+  // (0 where unset).
+  Json SmoothnessJson() const;
   // The paper's table: LVE ×1e-5, EVE ×1e-6, FDD ×1e-7, BA ×1e-1, FID ×1e-2,
   // then the two smoothness ratios; one row for the whole set and one per emotion.
   std::string ToMarkdown() const;

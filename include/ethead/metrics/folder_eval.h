@@ -47,6 +47,18 @@ class SequenceSkinner {
                                 const at::Tensor& neck, const at::Tensor& shape) const = 0;
 };
 
+// The FLAME motion of one sequence: exp (T, E), jaw (T, 3), neck (T, 3) axis-angle.
+struct Motion {
+  at::Tensor exp, jaw, neck;
+};
+
+// One sequence as the Evaluator takes it: ground truth and prediction skinned
+// with the subject's `shape` (the ground truth's), the face at zero head pose
+// (with `face`), the head rotations and joint trajectories (with `head`).
+SequenceSample MakeSample(const SequenceSkinner& skinner, const std::string& name,
+                          const std::string& emotion, const Motion& gt, const Motion& pred,
+                          const at::Tensor& shape, bool face = true, bool head = true);
+
 struct FolderEvalOptions {
   // Emotion label of a clip name ("" when unknown), for per-emotion reports;
   // `ethead eval` passes data::EmotionOfClip.

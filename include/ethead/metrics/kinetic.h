@@ -22,10 +22,12 @@
 #include <string>
 #include <vector>
 
+#include "ethead/core/rates.h"
+
 namespace ethead::metrics {
 
 struct KineticOptions {
-  double frame_time = 1.0 / 25.0;  // seconds per frame (AIST++ itself: 1/60)
+  double frame_time = 1.0 / kMotionFps;  // seconds per frame (AIST++ itself: 1/60)
   int64_t sliding_window = 2;
   std::string up_axis = "y";  // "y" or "z"
   bool float32_output = true;

@@ -11,6 +11,7 @@
 #include <functional>
 #include <string>
 
+#include "ethead/core/rates.h"
 #include "ethead/render/mesh_renderer.h"
 
 namespace ethead::render {
@@ -18,7 +19,7 @@ namespace ethead::render {
 struct PreviewOptions {
   int size = 512;  // height of a view; each view is size x size pixels
   View view = View::kFront;
-  double fps = 25.0;
+  double fps = kMotionFps;
   std::string audio;  // optional WAV/FLAC to mux
   // Mesh (V, 3) whose ambient occlusion shades every frame, typically the
   // model's template (closed mouth, so the inside of the mouth stays dark);

@@ -31,6 +31,7 @@
 #include "ethead/latent/config.h"
 #include "ethead/latent/latent_space.h"
 #include "ethead/mase/speech_encoder.h"
+#include "ethead/train/loop.h"
 #include "ethead/train/optimizer.h"
 
 namespace ethead::train {
@@ -38,29 +39,18 @@ namespace ethead::train {
 // The "train" section of configs/latent*.json. The paper gives batch 64 and
 // "approximately 3 hours"; the optimiser is the generators' (AdamW, lr 1e-4,
 // warm-up, cosine decay), the steps a choice (docs/latent.md).
-struct LatentLoopConfig {
-  int64_t steps = 20000;
-  int64_t batch = 64;
-  OptimizerConfig optimizer = DefaultOptimizer();
-  int64_t log_every = 50;
-  int64_t checkpoint_every = 1000;
-  int64_t keep_checkpoints = 3;
+struct LatentLoopConfig : LoopConfig {
+  LatentLoopConfig() {
+    steps = 20000;
+    optimizer = DefaultOptimizer();
+  }
   int64_t val_every = 1000;     // with --val; the last step always validates
   int64_t val_candidates = 64;  // windows per retrieval group (the batch)
-  int64_t seed = 0;
-  std::string device = "auto";
   template <typename V>
   void Fields(V& v) {
-    v("steps", steps);
-    v("batch", batch);
-    v("optimizer", optimizer);
-    v("log_every", log_every);
-    v("checkpoint_every", checkpoint_every);
-    v("keep_checkpoints", keep_checkpoints);
+    LoopConfig::Fields(v);
     v("val_every", val_every);
     v("val_candidates", val_candidates);
-    v("seed", seed);
-    v("device", device);
   }
   void Validate() const;
   static OptimizerConfig DefaultOptimizer();
@@ -77,25 +67,19 @@ struct LatentTrainConfig {
   }
 };
 
-struct LatentTrainOptions {
+// RunOptions (output, resume, distributed) and the inputs.
+struct LatentTrainOptions : RunOptions {
   std::string encoder;  // `ethead export-encoder` folder (the frozen E_sp)
   std::string data;     // 3D clip folder (<clip>.npz beside <clip>.wav), as `ethead train` reads
   std::string val;      // optional held-out clip folder: retrieval figures
-  std::string output;   // run folder
-  bool resume = false;
-};
-
-struct LatentTrainResult {
-  int64_t start_step = 0, final_step = 0;
-  Json last_train = Json::object();  // the last train record
-  Json last_val = Json::object();    // the last validation record (with --val)
-  std::string checkpoint;            // the newest checkpoint folder
 };
 
 // Runs (or resumes) a train-latent run; throws ethead::Error naming the
 // folder, the file or the config key on bad input, before the run folder is
-// touched where it can.
-LatentTrainResult TrainLatent(const LatentTrainConfig& config, const LatentTrainOptions& options);
+// touched where it can. With options.distributed each process encodes its
+// rows of every global batch and InfoNCE runs over the gathered batch: the
+// same loss and update as one process on the whole batch.
+RunResult TrainLatent(const LatentTrainConfig& config, const LatentTrainOptions& options);
 
 // Every clip of `root` as the latent space sees it: the motion in physical
 // units and the speech encoder's per-frame features, cut to a common length

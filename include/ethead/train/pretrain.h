@@ -20,6 +20,7 @@
 
 #include "ethead/core/config.h"
 #include "ethead/mase/config.h"
+#include "ethead/train/loop.h"
 #include "ethead/train/optimizer.h"
 
 namespace ethead::train {
@@ -28,27 +29,16 @@ namespace ethead::train {
 // and batch 64; the rest is DINO's (Caron et al. 2021), the method the paper
 // builds on: weight decay 0.04, gradient clipping at norm 3.0, a linear
 // warm-up (DINO: 10 of 100 epochs, here 10% of the steps) then cosine decay.
-struct PretrainLoopConfig {
-  int64_t steps = 100000;
-  int64_t batch = 64;
-  OptimizerConfig optimizer = DefaultOptimizer();
+struct PretrainLoopConfig : LoopConfig {
+  PretrainLoopConfig() {
+    steps = 100000;
+    optimizer = DefaultOptimizer();
+  }
   bool bf16 = true;  // autocast to bfloat16 on CUDA (CPU runs stay float32)
-  int64_t log_every = 50;
-  int64_t checkpoint_every = 1000;
-  int64_t keep_checkpoints = 3;  // newest checkpoint folders kept
-  int64_t seed = 0;
-  std::string device = "auto";
   template <typename V>
   void Fields(V& v) {
-    v("steps", steps);
-    v("batch", batch);
-    v("optimizer", optimizer);
+    LoopConfig::Fields(v);
     v("bf16", bf16);
-    v("log_every", log_every);
-    v("checkpoint_every", checkpoint_every);
-    v("keep_checkpoints", keep_checkpoints);
-    v("seed", seed);
-    v("device", device);
   }
   void Validate() const;
   static OptimizerConfig DefaultOptimizer();
@@ -65,21 +55,18 @@ struct PretrainConfig {
   }
 };
 
-struct PretrainOptions {
-  std::string data;    // `ethead prep av` cache folder
-  std::string output;  // run folder
-  bool resume = false;
-};
-
-struct PretrainResult {
-  int64_t start_step = 0, final_step = 0;
-  Json last_train = Json::object();  // the last log record
-  std::string checkpoint;            // the newest checkpoint folder
+// RunOptions (output, resume, distributed) and the cache.
+struct PretrainOptions : RunOptions {
+  std::string data;  // `ethead prep av` cache folder
 };
 
 // Runs (or resumes) a pre-training run; throws ethead::Error naming the
-// cache, the run folder or the config key on bad input.
-PretrainResult Pretrain(const PretrainConfig& config, const PretrainOptions& options);
+// cache, the run folder or the config key on bad input. With
+// options.distributed every process draws its rows of each global batch, the
+// masks and modality dropout are drawn for the whole batch (mase::BatchShard),
+// DINO's centre follows the global batch's mean: a run over N processes
+// computes what one process computes with the whole batch.
+RunResult Pretrain(const PretrainConfig& config, const PretrainOptions& options);
 
 }  // namespace ethead::train
 

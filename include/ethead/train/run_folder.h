@@ -24,6 +24,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <new>
 #include <string>
 #include <utility>
@@ -82,8 +83,10 @@ class StepWindow {
   void Add(const Terms& terms);
   int64_t steps() const { return steps_; }
   // The mean of every term over the window, by name, in the order added (one
-  // device-to-host copy).
-  std::vector<std::pair<std::string, double>> Means() const;
+  // device-to-host copy). `reduce`, when given, maps the stacked sums (terms,)
+  // before the copy: a data-parallel loop's mean over the processes.
+  std::vector<std::pair<std::string, double>> Means(
+      const std::function<at::Tensor(const at::Tensor&)>& reduce = {}) const;
   double StepsPerSecond() const;
   // Runs fn without counting its time as training time.
   template <typename Fn>

@@ -26,6 +26,7 @@
 #include "ethead/diffusion/schedule.h"
 #include "ethead/metrics/evaluator.h"
 #include "ethead/model/talking_head_model.h"
+#include "ethead/train/loop.h"
 #include "ethead/train/optimizer.h"
 
 namespace ethead::latent {
@@ -34,10 +35,10 @@ class LatentSpace;
 
 namespace ethead::train {
 
-struct TrainLoopConfig {
-  int64_t steps = 50000;
-  int64_t batch = 64;
-  OptimizerConfig optimizer;
+// The "train" section of configs/talking_head*.json: the loop's keys
+// (train/loop.h) and the generators' own.
+struct TrainLoopConfig : LoopConfig {
+  TrainLoopConfig() { steps = 50000; }
   bool bf16 = true;  // autocast to bfloat16 on CUDA (CPU runs stay float32)
   // The head generator's face condition during training: "gt" (the ground
   // truth face motion of the window, teacher forcing) or "pred" (the face
@@ -50,33 +51,21 @@ struct TrainLoopConfig {
   // the checkpoints carry their weights (inference uses them).
   std::string backbones = "frozen";
   int64_t emotion2vec_blocks = 6;
-  int64_t log_every = 50;
-  int64_t checkpoint_every = 1000;
-  int64_t keep_checkpoints = 3;  // newest checkpoint folders kept
   int64_t validate_every = 5000;
   int64_t val_clips = 32;  // the first N validation clips (sorted by name); 0 = all
   int64_t val_batch = 16;
   diffusion::SamplerConfig val_sampler = DefaultValSampler();
-  int64_t seed = 0;
-  std::string device = "auto";
   template <typename V>
   void Fields(V& v) {
-    v("steps", steps);
-    v("batch", batch);
-    v("optimizer", optimizer);
+    LoopConfig::Fields(v);
     v("bf16", bf16);
     v("head_condition", head_condition);
     v("backbones", backbones);
     v("emotion2vec_blocks", emotion2vec_blocks);
-    v("log_every", log_every);
-    v("checkpoint_every", checkpoint_every);
-    v("keep_checkpoints", keep_checkpoints);
     v("validate_every", validate_every);
     v("val_clips", val_clips);
     v("val_batch", val_batch);
     v("val_sampler", val_sampler);
-    v("seed", seed);
-    v("device", device);
   }
   void Validate() const;
   static diffusion::SamplerConfig DefaultValSampler();
@@ -130,29 +119,15 @@ at::Tensor EmoSupervisionLoss(const latent::LatentSpace& space, const model::Mot
                               const at::Tensor& face_pred, const at::Tensor& head_pred,
                               const at::Tensor& mase, int64_t window);
 
-struct TrainOptions {
+// RunOptions (output, resume, distributed) and the generators' inputs.
+struct TrainOptions : RunOptions {
   std::string data;       // training clips (folder tree)
   std::string val;        // validation clips; empty = no validation
-  std::string output;     // run folder
   std::string cache;      // `ethead prep 3d` cache of `data`; empty = compute on load
   std::string val_cache;  // the same for `val`
-  bool resume = false;
-  // Distributed data parallel (train/distributed.h): this process's rank
-  // among `world`. A process group is set up when `distributed` is set (also
-  // for world 1) or world > 1.
-  int64_t rank = 0, world = 1;
-  bool distributed = false;
 };
 
-// What a finished (or stopped) run reports.
-struct TrainResult {
-  int64_t start_step = 0, final_step = 0;
-  Json last_train = Json::object();  // the last train log record
-  Json last_val = Json::object();    // the last validation record (may be empty)
-  std::string checkpoint;            // the newest checkpoint folder
-};
-
-TrainResult Train(const RunConfig& config, const TrainOptions& options);
+RunResult Train(const RunConfig& config, const TrainOptions& options);
 
 // Scores a model's samples of `clips` with the paper's metrics: every clip
 // generated whole (sliding windows), cut to its length, FLAME vertices at

@@ -27,6 +27,8 @@
 #include <string>
 #include <vector>
 
+#include "ethead/core/rates.h"
+
 namespace ethead::video {
 
 // The Haar cascade Debian's `opencv-data` package installs.
@@ -35,7 +37,7 @@ inline constexpr const char* kDefaultFaceCascade =
 
 struct FaceCropConfig {
   int64_t face_size = 112;      // output pixels (square)
-  double fps = 25.0;            // output frame rate
+  double fps = kMotionFps;      // output frame rate
   std::string crop = "centre";  // "centre" | "detector"
   // Detector settings (crop = "detector").
   std::string cascade = kDefaultFaceCascade;

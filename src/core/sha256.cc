@@ -1,4 +1,5 @@
-// SHA-256 (FIPS 180-4), for the fingerprint of a speech-encoder export.
+#include "ethead/core/sha256.h"
+
 #include <array>
 #include <cstdint>
 #include <cstdio>
@@ -7,9 +8,8 @@
 #include <vector>
 
 #include "ethead/core/error.h"
-#include "ethead/latent/latent_space.h"
 
-namespace ethead::latent {
+namespace ethead {
 namespace {
 
 constexpr std::array<uint32_t, 64> kK = {
@@ -124,4 +124,4 @@ std::string Sha256File(const std::string& path) {
   return s.HexDigest();
 }
 
-}  // namespace ethead::latent
+}  // namespace ethead
