@@ -1,4 +1,5 @@
 // ethead infer: WAV files or folders -> FLAME sequences with a trained model.
+#include <algorithm>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -11,6 +12,8 @@
 #include "ethead/io/output_policy.h"
 #include "ethead/model/speech_features.h"
 #include "ethead/pipeline/talking_head.h"
+#include "ethead/train/distributed.h"
+#include "inference_flags.h"
 #ifdef ETHEAD_WITH_RENDER
 #include "ethead/render/preview.h"
 #endif
@@ -20,7 +23,7 @@ namespace fs = std::filesystem;
 
 int InferMain(int argc, char** argv) {
   std::string checkpoint, input, output, meshes;
-  bool render = false;
+  bool render = false, distributed = false;
   ArgParser args(
       "ethead infer",
       "infer --checkpoint <run folder> --input <file|folder> --output <folder> [options]",
@@ -29,27 +32,20 @@ int InferMain(int argc, char** argv) {
       "folder's layout. The subject's shape comes from a <name>.npz beside the audio when "
       "there is one, else the mean head. The paper samples with DDPM over all 500 steps; "
       "--sampler ddim --steps 50 is ~10x faster. A file that fails is reported and skipped; "
-      "the exit code is 1 when any failed. Options in [] set the config key named there "
-      "(pipeline::InferenceOptions; --config and --set set any key).");
+      "the exit code is 1 when any failed. With --distributed, one process per device as "
+      "torchrun starts them: the batches of files are shared out over the processes, each "
+      "file generated as one process generates it. Options in [] set the config key named "
+      "there (pipeline::InferenceOptions; --config and --set set any key).");
   args.AddString("checkpoint", &checkpoint, "run folder or checkpoint folder", true);
   args.AddString("input", &input, "audio file or folder", true);
   args.AddString("output", &output, "output folder", true);
   ConfigArgs<pipeline::InferenceOptions> cfg(args);
-  cfg.Option("device", "device", "auto | cpu | cuda[:N]");
   cfg.Option("batch", "batch", "utterances sampled together");
-  cfg.Option("sampler", "sampler.kind", "ddpm (all steps) | ddim");
-  cfg.Option("steps", "sampler.sampling_steps", "DDIM sampling steps; 0: all");
-  cfg.Option("eta", "sampler.eta", "DDIM stochasticity: 0 deterministic, 1 DDPM-like");
-  cfg.Option("border-blend", "sampler.border_blend",
-             "blend each window's first N frames onto the frames it continues (0: off, the "
-             "paper's sampler)");
-  cfg.Option("seed", "seed", "noise seed (utterance i of a run uses seed + i)");
-  cfg.Flag("bf16", "execution.bf16", true, "run the denoisers in bfloat16 on CUDA");
-  cfg.Flag("no-cuda-graphs", "execution.cuda_graphs", false,
-           "run the denoiser eagerly on CUDA (no graphs)");
-  cfg.Flag("host-noise", "execution.host_noise", true,
-           "draw the noise on the CPU: a seed gives the same noise on every device");
+  AddSamplerFlags(cfg, "file i of a batch of files uses seed + i");
   cfg.Flag("vertices", "vertices", true, "also store vertices (T, 5023, 3) in each .npz");
+  args.AddFlag("distributed", &distributed,
+               "share the batches out over processes started by torchrun (RANK, WORLD_SIZE, "
+               "LOCAL_RANK); one device each");
   args.AddString("meshes", &meshes, "also write <name>/frame_NNNNNN.obj|.ply per clip");
   args.AddFlag("render", &render, "also write a preview video <name>.mp4 (audio muxed)");
   args.SetEpilog(
@@ -59,6 +55,11 @@ int InferMain(int argc, char** argv) {
       "      --sampler ddim --steps 50 --device cuda\n");
   if (!args.Parse(argc, argv)) return 0;
   pipeline::InferenceOptions o = cfg.Resolve();
+  train::DistributedEnv env;  // one process unless --distributed
+  if (distributed) {
+    env = train::DistributedEnv::FromEnvironment();
+    o.device = train::Distributed::ProcessDevice(o.device, env).str();
+  }
   const bool store_vertices = o.vertices;
   o.vertices = o.vertices || !meshes.empty() || render;  // meshes and previews need them
 #ifndef ETHEAD_WITH_RENDER
@@ -83,10 +84,16 @@ int InferMain(int argc, char** argv) {
     if (!meshes.empty()) io::CheckOutputFolder(stem);
     if (render) io::CheckOutputFile(stem + ".mp4");
   }
-  JobRunner runner("ethead infer", static_cast<int64_t>(jobs.size()));
+  int64_t mine = 0;  // this process's files
+  for (size_t j0 = 0; j0 < jobs.size(); j0 += o.batch)
+    if (static_cast<int64_t>(j0 / o.batch) % env.world == env.rank)
+      mine += std::min<int64_t>(o.batch, static_cast<int64_t>(jobs.size() - j0));
+  JobRunner runner("ethead infer", mine);
   int64_t frames = 0;
   bool claimed = false;
   for (size_t j0 = 0; j0 < jobs.size(); j0 += o.batch) {
+    // Batch b is process b mod world's: the same batches, seeds and bytes as one process.
+    if (static_cast<int64_t>(j0 / o.batch) % env.world != env.rank) continue;
     const size_t j1 = std::min(jobs.size(), j0 + static_cast<size_t>(o.batch));
     std::vector<pipeline::Utterance> utts;
     std::vector<size_t> index;

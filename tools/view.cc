@@ -3,13 +3,11 @@
 #include <ATen/ATen.h>
 #include <c10/core/InferenceMode.h>
 
-#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -20,6 +18,7 @@
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/gltf_export.h"
 #include "ethead/flame/sequence.h"
+#include "ethead/flame/viewer_page.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"
 #ifdef ETHEAD_WITH_RENDER
@@ -42,7 +41,7 @@ bool EndsWith(const std::string& s, const std::string& ext) {
 // Where the build placed three.js and the page template: $ETHEAD_WEB_DIR, the
 // install tree (<prefix>/share/ethead/web beside <prefix>/bin/ethead) or the
 // build tree.
-std::string FindWebDir() {
+std::vector<std::string> WebDirCandidates() {
   std::vector<std::string> candidates;
   if (const char* env = std::getenv("ETHEAD_WEB_DIR")) candidates.push_back(env);
   std::error_code ec;
@@ -51,20 +50,7 @@ std::string FindWebDir() {
 #ifdef ETHEAD_WEB_BUILD_DIR
   candidates.push_back(ETHEAD_WEB_BUILD_DIR);
 #endif
-  for (const std::string& c : candidates)
-    if (fs::is_regular_file(fs::path(c) / "three.core.js", ec)) return c;
-  std::string tried;
-  for (const std::string& c : candidates) tried += " " + c;
-  ETHEAD_FAIL(
-      "ethead view: three.js is not vendored (looked in:", tried,
-      "); run tools/setup.sh (it runs `npm ci` in tools/web) and configure the build again, "
-      "or set ETHEAD_WEB_DIR");
-}
-
-void Replace(std::string* page, const std::string& marker, const std::string& value) {
-  const size_t at = page->find(marker);
-  ETHEAD_CHECK(at != std::string::npos, "ethead view: the page template lacks ", marker);
-  page->replace(at, marker.size(), value);
+  return candidates;
 }
 
 }  // namespace
@@ -124,35 +110,21 @@ int ViewMain(int argc, char** argv) {
   }
   io::CheckNoAlias(output, {input, flame_path, audio});
   io::CheckOutputFile(output);
-  const std::string web = FindWebDir();
-  std::string page = io::ReadFile(web + "/viewer.html");
+  const std::string web = flame::FindWebDir(WebDirCandidates());
 
-  nlohmann::json data;
-  std::string glb;
+  flame::ViewerPage page;
+  page.wav = wav;
+  page.source = fs::path(input).filename().string();
   if (is_glb) {
-    glb = io::ReadFile(input);
-    flame::CheckGlb(glb, input);
+    page.glb = io::ReadFile(input);
+    flame::CheckGlb(page.glb, input);
   } else {
     c10::InferenceMode guard;
     const flame::FlameSequence seq = flame::ReadFlameSequence(input);
     const flame::FlameModel model = flame::FlameModel::Load(flame_path);
-    glb = flame::GltfBytes(model, seq, flame::GltfFormat::kGlb, zero_pose, input);
-    // The box of every frame's vertices, as the preview video frames its camera.
-    at::Tensor lo, hi;
-    for (int64_t t0 = 0; t0 < seq.frames(); t0 += 256) {
-      const int64_t t1 = std::min(seq.frames(), t0 + 256);
-      const at::Tensor v =
-          flame::SkinFrames(model, seq.exp.slice(0, t0, t1), seq.jaw.slice(0, t0, t1),
-                            zero_pose ? at::Tensor() : seq.neck.slice(0, t0, t1), seq.shape, 256)
-              .vertices.reshape({-1, 3})
-              .to(at::kFloat);
-      const at::Tensor l = std::get<0>(v.min(0)), h = std::get<0>(v.max(0));
-      lo = lo.defined() ? at::minimum(lo, l) : l;
-      hi = hi.defined() ? at::maximum(hi, h) : h;
-    }
-    data["box"] = {{"min", {lo[0].item<float>(), lo[1].item<float>(), lo[2].item<float>()}},
-                   {"max", {hi[0].item<float>(), hi[1].item<float>(), hi[2].item<float>()}}};
-    data["fps"] = seq.fps;
+    page.glb = flame::GltfBytes(model, seq, flame::GltfFormat::kGlb, zero_pose, input);
+    page.extra["box"] = flame::SequenceBox(model, seq, zero_pose);
+    page.extra["fps"] = seq.fps;
 #ifdef ETHEAD_WITH_RENDER
     // The preview's ambient occlusion of the template (closed mouth).
     try {
@@ -161,33 +133,18 @@ int ViewMain(int argc, char** argv) {
           renderer.AmbientOcclusion(model.v_template(), model.faces()).to(at::kFloat).contiguous();
       std::vector<float> values(ao.data_ptr<float>(), ao.data_ptr<float>() + ao.numel());
       for (float& x : values) x = std::round(x * 1000.0f) / 1000.0f;
-      data["ambient"] = values;
+      page.extra["ambient"] = values;
     } catch (const Error& e) {
       spdlog::warn("no ambient occlusion in the page (the preview's OpenGL is unavailable: {})",
                    e.what());
     }
 #endif
   }
-  data["glb"] = flame::Base64Encode(glb);
-  data["audio"] = wav.empty() ? "" : flame::Base64Encode(wav);
-  data["source"] = fs::path(input).filename().string();
-  std::string json = data.dump();
-  // Inside <script>: no "</" may close it early ('<' occurs only in strings).
-  for (size_t at = json.find("</"); at != std::string::npos; at = json.find("</", at + 3))
-    json.replace(at, 2, "<\\/");
-  Replace(&page, "@ETHEAD_DATA@", json);
-  Replace(&page, "@ETHEAD_THREE_CORE@", flame::Base64Encode(io::ReadFile(web + "/three.core.js")));
-  Replace(&page, "@ETHEAD_THREE_MODULE@",
-          flame::Base64Encode(io::ReadFile(web + "/three.module.js")));
-  Replace(&page, "@ETHEAD_BUFFER_GEOMETRY_UTILS@",
-          flame::Base64Encode(io::ReadFile(web + "/BufferGeometryUtils.js")));
-  Replace(&page, "@ETHEAD_SKELETON_UTILS@",
-          flame::Base64Encode(io::ReadFile(web + "/SkeletonUtils.js")));
-  Replace(&page, "@ETHEAD_GLTF_LOADER@", flame::Base64Encode(io::ReadFile(web + "/GLTFLoader.js")));
-  io::WriteFileAtomic(output, page);
-  ETHEAD_CHECK(fs::file_size(output) == page.size(), output, ": written size does not match");
-  std::printf("wrote %s (%zu bytes: %zu-byte .glb%s)\n", output.c_str(), page.size(), glb.size(),
-              wav.empty() ? ", no audio" : ", with audio");
+  const std::string html = flame::AssembleViewerPage(web, page);
+  io::WriteFileAtomic(output, html);
+  ETHEAD_CHECK(fs::file_size(output) == html.size(), output, ": written size does not match");
+  std::printf("wrote %s (%zu bytes: %zu-byte .glb%s)\n", output.c_str(), html.size(),
+              page.glb.size(), wav.empty() ? ", no audio" : ", with audio");
   return 0;
 }
 

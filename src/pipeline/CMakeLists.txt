@@ -1,4 +1,4 @@
 ethead_add_component(pipeline
-  SOURCES talking_head.cc streaming.cc
+  SOURCES benchmark.cc talking_head.cc streaming.cc stream_session.cc
   PUBLIC_DEPS ethead::model
   PRIVATE_DEPS ethead::audio ethead::backbones)

@@ -5,26 +5,19 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <vector>
 
 #include "ethead/audio/decode.h"
+#include "ethead/audio/stream_resample.h"
 #include "ethead/backbones/align.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/tensor_checks.h"
+#include "talking_head_impl.h"
 
 namespace ethead::pipeline {
-
-void StreamingOptions::Validate() const {
-  ParseDevice(device);
-  sampler.Validate();
-  ETHEAD_CHECK(std::isfinite(context_ms) && context_ms >= 40 && context_ms <= 3600e3,
-               "context_ms: ", context_ms,
-               " is outside [40, 3600000] (a log-Mel frame reaches 40 ms before its motion frame)");
-  ETHEAD_CHECK(std::isfinite(lookahead_ms) && lookahead_ms >= 0 && lookahead_ms <= 3600e3,
-               "lookahead_ms: ", lookahead_ms, " is outside [0, 3600000]");
-}
 
 // ---------------------------------------------------------------------------
 // MotionStream
@@ -143,15 +136,10 @@ StreamFrames MotionStream::Pull(int64_t max_windows, bool last) {
 }
 
 // ---------------------------------------------------------------------------
-// StreamingTalkingHead
+// SpeechStream
 
-struct StreamingTalkingHead::Impl {
-  StreamingOptions options;
-  std::string checkpoint;
-  c10::Device device{c10::kCPU};
-  std::unique_ptr<model::TalkingHeadModel> model;
-  std::unique_ptr<model::SpeechFeaturizer> featurizer;
-  model::MotionStats stats_cpu;
+struct SpeechStream::Impl {
+  TalkingHead::Impl* head;
   at::Tensor shape;
   diffusion::SampleOptions sample_options;
   std::unique_ptr<MotionStream> motion;
@@ -162,13 +150,15 @@ struct StreamingTalkingHead::Impl {
   int64_t audio_base = 0, received = 0;
   int64_t featurized = 0;  // frames whose features were pushed to `motion`
   bool ended = false;
+  double rate = 0;  // the input's rate (0: none yet)
+  std::unique_ptr<audio::StreamingResampler> resampler;
 
+  const model::TalkingHeadConfig& config() const { return head->model->config(); }
   // Window w's frames are [w·T_w, (w + 1)·T_w); the last may be short.
   int64_t Total() const {
     return ended ? backbones::MotionFrames(received, audio::kSpeechRate, config().features.fps)
                  : -1;
   }
-  const model::TalkingHeadConfig& config() const { return model->config(); }
   int64_t Needed(int64_t w) const { return (w + 1) * tw * spf + lookahead; }
   // Where the features of the window starting at frame `a` begin: `context`
   // before it, down to the motion-frame grid (so the slice's frames are the
@@ -176,6 +166,11 @@ struct StreamingTalkingHead::Impl {
   int64_t SliceStart(int64_t a) const {
     const int64_t s = a * spf - context;
     return s <= 0 ? 0 : (s / spf) * spf;
+  }
+
+  void Append(const std::vector<float>& x) {
+    audio.insert(audio.end(), x.begin(), x.end());
+    received += static_cast<int64_t>(x.size());
   }
 
   // Computes and pushes the features of the next window, if it can be.
@@ -193,17 +188,18 @@ struct StreamingTalkingHead::Impl {
     }
     const int64_t s0 = SliceStart(a);
     const float* x = audio.data() + (s0 - audio_base);
-    const model::SpeechFeatureFrames f = featurizer->Compute(x, s1 - s0);
+    const model::SpeechFeatureFrames f = head->featurizer->Compute(x, s1 - s0);
     const int64_t first = a - s0 / spf;
     ETHEAD_CHECK(f.content.size(0) >= first + (b - a), "streaming features: ", f.content.size(0),
                  " frames from samples [", s0, ", ", s1, "), frames [", a, ", ", b, ") needed");
     const bool enhanced = config().face.enhancement_dim > 0;
     ETHEAD_CHECK(!enhanced || f.enhancement.defined(),
                  "streaming features: the model has input enhancement, its featurizer gave none");
-    motion->Push(stats_cpu.NormaliseContent(f.content.narrow(0, first, b - a)),
-                 stats_cpu.NormaliseEmotion(f.emotion.narrow(0, first, b - a)),
-                 enhanced ? stats_cpu.NormaliseEnhancement(f.enhancement.narrow(0, first, b - a))
-                          : at::Tensor());
+    const model::MotionStats& st = head->stats_cpu;
+    motion->Push(
+        st.NormaliseContent(f.content.narrow(0, first, b - a)),
+        st.NormaliseEmotion(f.emotion.narrow(0, first, b - a)),
+        enhanced ? st.NormaliseEnhancement(f.enhancement.narrow(0, first, b - a)) : at::Tensor());
     featurized = b;
     // The next window's features start no earlier than this.
     const int64_t keep = std::min(SliceStart(featurized), received);
@@ -215,52 +211,45 @@ struct StreamingTalkingHead::Impl {
   }
 
   void NewMotion() {
-    motion = std::make_unique<MotionStream>(*model, options.sampler, sample_options, shape);
+    motion =
+        std::make_unique<MotionStream>(*head->model, head->options.sampler, sample_options, shape);
     audio.clear();
     audio_base = received = featurized = 0;
     ended = false;
+    rate = 0;
+    resampler.reset();
   }
 };
 
-StreamingTalkingHead::StreamingTalkingHead(const std::string& checkpoint, StreamingOptions options,
-                                           const at::Tensor& shape)
+SpeechStream::SpeechStream(TalkingHead::Impl& head, const at::Tensor& shape)
     : impl_(std::make_unique<Impl>()) {
-  options.Validate();
   Impl& m = *impl_;
-  m.options = options;
-  m.device = ParseDevice(options.device);
-  m.checkpoint = io::ResolveCheckpoint(checkpoint);
-  m.model = std::make_unique<model::TalkingHeadModel>(
-      model::TalkingHeadModel::Load(m.checkpoint, m.device));
+  m.head = &head;
+  const InferenceOptions& options = head.options;
+  options.stream.Validate();
   m.tw = m.config().window;
-  ETHEAD_CHECK(options.sampler.border_blend <= m.tw, "border_blend (--border-blend) ",
-               options.sampler.border_blend, " exceeds the checkpoint's window of ", m.tw,
-               " frames");
   const double spf = audio::kSpeechRate / m.config().features.fps;
-  ETHEAD_CHECK(std::abs(spf - std::round(spf)) < 1e-9, "checkpoint '", m.checkpoint,
+  ETHEAD_CHECK(std::abs(spf - std::round(spf)) < 1e-9, "checkpoint '", head.checkpoint,
                "': streaming needs a whole number of samples per motion frame, ",
                audio::kSpeechRate, " Hz at ", m.config().features.fps, " fps gives ", spf);
   m.spf = std::llround(spf);
-  m.context = std::llround(options.context_ms * audio::kSpeechRate / 1000.0);
-  m.lookahead = std::llround(options.lookahead_ms * audio::kSpeechRate / 1000.0);
-  m.featurizer = m.model->MakeFeaturizer(options.device);
-  m.stats_cpu = m.model->stats().To(c10::Device(c10::kCPU));
+  m.context = std::llround(options.stream.context_ms * audio::kSpeechRate / 1000.0);
+  m.lookahead = std::llround(options.stream.lookahead_ms * audio::kSpeechRate / 1000.0);
   ETHEAD_CHECK(!shape.defined() || shape.numel() == flame::kNumShape, "shape has ", shape.numel(),
                " values, expected ", flame::kNumShape);
   if (shape.defined()) io::CheckFinite(shape, "shape");
   m.shape = shape;
   // As TalkingHead's utterance 0 of a call: seed, and its row seed.
-  static_cast<diffusion::ExecutionOptions&>(m.sample_options) = options.execution;
-  m.sample_options.bf16 = options.execution.bf16 && m.device.is_cuda();
-  m.sample_options.seed = options.seed;
+  m.sample_options = head.SampleOptions(options.seed);
   m.sample_options.row_seeds = {options.seed};
   c10::InferenceMode guard;
   m.NewMotion();
-  if (options.warmup && m.device.is_cuda()) {
+  if (options.stream.warmup && head.device.is_cuda()) {
+    std::lock_guard<std::mutex> lock(head.mu);
     // A full window and a short (padded) one: the graphs of both kinds.
     for (int64_t k : {m.tw, m.tw - 1}) {
       if (k < 1) continue;
-      MotionStream warm(*m.model, options.sampler, m.sample_options, shape);
+      MotionStream warm(*head.model, options.sampler, m.sample_options, shape);
       const int64_t e = m.config().face.enhancement_dim;
       warm.Push(at::zeros({k, m.config().face.content_dim}),
                 at::zeros({k, m.config().face.emotion_dim}),
@@ -270,19 +259,30 @@ StreamingTalkingHead::StreamingTalkingHead(const std::string& checkpoint, Stream
   }
 }
 
-StreamingTalkingHead::~StreamingTalkingHead() = default;
+SpeechStream::~SpeechStream() = default;
 
-void StreamingTalkingHead::Push(const float* samples, int64_t n) {
+void SpeechStream::Push(double sample_rate, const float* samples, int64_t n) {
   Impl& m = *impl_;
   ETHEAD_CHECK(!m.ended, "streaming: Push after the input ended");
   ETHEAD_CHECK(n >= 0, "streaming: a negative sample count ", n);
+  ETHEAD_CHECK(std::isfinite(sample_rate) && sample_rate >= 1000 && sample_rate <= 768000,
+               "streaming: sample rate ", sample_rate, " Hz is outside [1000, 768000] Hz");
+  ETHEAD_CHECK(m.rate == 0 || m.rate == sample_rate, "streaming: audio at ", sample_rate,
+               " Hz after audio at ", m.rate, " Hz (one rate per stream; Restart for another)");
+  if (m.rate == 0) {
+    m.rate = sample_rate;
+    if (sample_rate != audio::kSpeechRate)
+      m.resampler = std::make_unique<audio::StreamingResampler>(sample_rate, audio::kSpeechRate);
+  }
   if (n == 0) return;
   audio::CheckSignal(samples, n, StrCat("streaming audio (samples ", m.received, " on)"));
-  m.audio.insert(m.audio.end(), samples, samples + n);
-  m.received += n;
+  if (m.resampler)
+    m.Append(m.resampler->Push(samples, n));
+  else
+    m.Append(std::vector<float>(samples, samples + n));
 }
 
-StreamFrames StreamingTalkingHead::Pull(int64_t max_windows) {
+StreamFrames SpeechStream::Pull(int64_t max_windows) {
   Impl& m = *impl_;
   c10::InferenceMode guard;
   if (m.ended) {
@@ -291,6 +291,7 @@ StreamFrames StreamingTalkingHead::Pull(int64_t max_windows) {
                  " samples at 16 kHz; the speech backbones' receptive field of ",
                  model::kMinSamples, " samples (25 ms) is the least)");
   }
+  std::lock_guard<std::mutex> lock(m.head->mu);
   // Features of every window that can be generated, then the windows.
   const int64_t limit = max_windows < 0 ? -1 : max_windows;
   while ((limit < 0 || m.featurized - m.motion->frames_emitted() < limit * m.tw) &&
@@ -299,27 +300,31 @@ StreamFrames StreamingTalkingHead::Pull(int64_t max_windows) {
   return m.motion->Pull(max_windows, m.ended);
 }
 
-void StreamingTalkingHead::EndInput() { impl_->ended = true; }
+void SpeechStream::EndInput() {
+  Impl& m = *impl_;
+  if (m.ended) return;
+  if (m.resampler) m.Append(m.resampler->Finish());
+  m.ended = true;
+}
 
-StreamFrames StreamingTalkingHead::Finish() {
+StreamFrames SpeechStream::Finish() {
   EndInput();
   return Pull();
 }
 
-void StreamingTalkingHead::Restart() {
+void SpeechStream::Restart() {
   c10::InferenceMode guard;
   impl_->NewMotion();
 }
 
-int64_t StreamingTalkingHead::samples() const { return impl_->received; }
-int64_t StreamingTalkingHead::frames_emitted() const { return impl_->motion->frames_emitted(); }
-int64_t StreamingTalkingHead::total_frames() const { return impl_->Total(); }
-bool StreamingTalkingHead::done() const {
+int64_t SpeechStream::samples() const { return impl_->received; }
+int64_t SpeechStream::frames_emitted() const { return impl_->motion->frames_emitted(); }
+int64_t SpeechStream::total_frames() const { return impl_->Total(); }
+bool SpeechStream::done() const {
   return impl_->ended && impl_->motion->frames_emitted() >= impl_->Total();
 }
-int64_t StreamingTalkingHead::window() const { return impl_->tw; }
-int64_t StreamingTalkingHead::SamplesNeeded(int64_t w) const { return impl_->Needed(w); }
-const model::TalkingHeadConfig& StreamingTalkingHead::config() const { return impl_->config(); }
-const std::string& StreamingTalkingHead::checkpoint() const { return impl_->checkpoint; }
+int64_t SpeechStream::window() const { return impl_->tw; }
+double SpeechStream::fps() const { return impl_->config().features.fps; }
+int64_t SpeechStream::SamplesNeeded(int64_t w) const { return impl_->Needed(w); }
 
 }  // namespace ethead::pipeline

@@ -4,6 +4,7 @@
 #include <c10/core/InferenceMode.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <mutex>
 #include <numeric>
@@ -14,8 +15,18 @@
 #include "ethead/core/logging.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/tensor_checks.h"
+#include "ethead/pipeline/streaming.h"
+#include "talking_head_impl.h"
 
 namespace ethead::pipeline {
+
+void StreamOptions::Validate() const {
+  ETHEAD_CHECK(std::isfinite(context_ms) && context_ms >= 40 && context_ms <= 3600e3,
+               "context_ms: ", context_ms,
+               " is outside [40, 3600000] (a log-Mel frame reaches 40 ms before its motion frame)");
+  ETHEAD_CHECK(std::isfinite(lookahead_ms) && lookahead_ms >= 0 && lookahead_ms <= 3600e3,
+               "lookahead_ms: ", lookahead_ms, " is outside [0, 3600000]");
+}
 
 void InferenceOptions::Validate() const {
   ParseDevice(device);
@@ -41,15 +52,31 @@ at::Tensor ShapeBesideAudio(const std::string& audio_path) {
   return shape;
 }
 
-struct TalkingHead::Impl {
-  InferenceOptions options;
-  std::string checkpoint;
-  c10::Device device{c10::kCPU};
-  std::unique_ptr<model::TalkingHeadModel> model;
-  std::unique_ptr<model::SpeechFeaturizer> featurizer;
-  flame::FlameModel flame_cpu, flame_dev;
-  std::mutex mu;
-};
+at::Tensor ReadShape(const std::string& npz) {
+  const io::TensorMap m = io::ReadNpz(npz);
+  auto it = m.find("shape");
+  ETHEAD_CHECK(it != m.end(), "'", npz, "': no member 'shape' (a FLAME sequence .npz)");
+  ETHEAD_CHECK(it->second.numel() == flame::kNumShape, "'", npz, "': member 'shape' has ",
+               it->second.numel(), " values, expected ", flame::kNumShape);
+  io::CheckFinite(it->second, "'" + npz + "': member 'shape'");
+  return it->second.to(at::kFloat).reshape({-1});
+}
+
+const flame::FlameModel& TalkingHead::Impl::Flame() {
+  std::call_once(flame_once, [this] {
+    flame_cpu = model->config().flame.LoadModel();
+    if (options.vertices) flame_dev = flame_cpu.To(device);
+  });
+  return flame_cpu;
+}
+
+diffusion::SampleOptions TalkingHead::Impl::SampleOptions(uint64_t seed) const {
+  diffusion::SampleOptions so;
+  static_cast<diffusion::ExecutionOptions&>(so) = options.execution;
+  so.bf16 = options.execution.bf16 && device.is_cuda();  // the CPU stays fp32
+  so.seed = seed;
+  return so;
+}
 
 TalkingHead::TalkingHead(const std::string& checkpoint, InferenceOptions options)
     : impl_(std::make_unique<Impl>()) {
@@ -64,8 +91,8 @@ TalkingHead::TalkingHead(const std::string& checkpoint, InferenceOptions options
                options.sampler.border_blend, " exceeds the checkpoint's window of ", window,
                " frames");
   impl_->featurizer = impl_->model->MakeFeaturizer(options.device);
-  impl_->flame_cpu = impl_->model->config().flame.LoadModel();
-  if (options.vertices) impl_->flame_dev = impl_->flame_cpu.To(impl_->device);
+  impl_->stats_cpu = impl_->model->stats().To(c10::Device(c10::kCPU));
+  if (options.vertices) impl_->Flame();  // a missing FLAME model fails here, not mid-run
 }
 
 TalkingHead::~TalkingHead() = default;
@@ -73,7 +100,11 @@ TalkingHead::~TalkingHead() = default;
 const model::TalkingHeadConfig& TalkingHead::config() const { return impl_->model->config(); }
 const InferenceOptions& TalkingHead::options() const { return impl_->options; }
 const std::string& TalkingHead::checkpoint() const { return impl_->checkpoint; }
-const flame::FlameModel& TalkingHead::flame_model() const { return impl_->flame_cpu; }
+const flame::FlameModel& TalkingHead::flame_model() const { return impl_->Flame(); }
+
+std::unique_ptr<SpeechStream> TalkingHead::OpenStream(const at::Tensor& shape) {
+  return std::unique_ptr<SpeechStream>(new SpeechStream(*impl_, shape));
+}
 
 InferenceResult TalkingHead::Generate(const float* samples, int64_t n, double sample_rate,
                                       const at::Tensor& shape) {
@@ -100,7 +131,7 @@ std::vector<InferenceResult> TalkingHead::GenerateBatch(const std::vector<Uttera
   auto& model = *impl_->model;
   const auto& opt = impl_->options;
   std::vector<InferenceResult> results(utts.size());
-  const model::MotionStats stats = model.stats().To(c10::Device(c10::kCPU));
+  const model::MotionStats& stats = impl_->stats_cpu;
   // Features once per utterance (on the CPU), longest first.
   std::vector<model::UtteranceInputs> inputs(utts.size());
   for (size_t i = 0; i < utts.size(); ++i) {
@@ -127,10 +158,7 @@ std::vector<InferenceResult> TalkingHead::GenerateBatch(const std::vector<Uttera
   for (size_t i0 = 0; i0 < order.size(); i0 += opt.batch) {
     const size_t i1 = std::min(order.size(), i0 + static_cast<size_t>(opt.batch));
     std::vector<model::UtteranceInputs> batch;
-    diffusion::SampleOptions so;
-    static_cast<diffusion::ExecutionOptions&>(so) = opt.execution;
-    so.bf16 = opt.execution.bf16 && impl_->device.is_cuda();
-    so.seed = opt.seed + order[i0];
+    diffusion::SampleOptions so = impl_->SampleOptions(opt.seed + order[i0]);
     for (size_t k = i0; k < i1; ++k) {
       batch.push_back(inputs[order[k]]);
       so.row_seeds.push_back(opt.seed + order[k]);

@@ -8,7 +8,9 @@
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -63,9 +65,11 @@ inline void CheckDataParallel(const std::string& root, const RunArgs& make) {
     ASSERT_TRUE(Succeeded(RunRanks(make(run, false, true), world))) << world << " processes";
     const std::vector<Json> log = LogRecords(run + "/log.jsonl", "train");
     ASSERT_EQ(log.size(), one.size()) << world << " processes";
+    double worst = 0.0;
     for (size_t i = 0; i < log.size(); ++i) {
       const double a = one[i]["loss"]["total"].get<double>();
       const double b = log[i]["loss"]["total"].get<double>();
+      worst = std::max(worst, std::abs(a - b) / std::abs(a));
       EXPECT_LE(std::abs(a - b), (i == 0 ? 1e-5 : 1e-4) * std::abs(a))
           << world << " processes, step " << i + 1 << ": " << a << " vs " << b;
     }
@@ -74,6 +78,10 @@ inline void CheckDataParallel(const std::string& root, const RunArgs& make) {
                                    root + "/single/" + mid + "/model.safetensors");
     EXPECT_LT(gap, 0.01) << world << " processes: the weights ended " << gap
                          << " of the last steps' motion apart";
+    std::printf(
+        "data parallel, %d Gloo processes: loss within %.2e (relative), weights %.2e of "
+        "the last three steps' motion apart\n",
+        world, worst, gap);
   }
   // Resume bit for bit: dist2 as if killed after its step-3 checkpoint.
   const std::string copy = root + "/dist2-resumed";

@@ -10,9 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "common/test_util.h"
 #include "ethead/audio/features.h"
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
+#include "ethead/io/checkpoint.h"
 #include "ethead/model/speech_features.h"
 #include "ethead/model/talking_head_model.h"
 
@@ -168,6 +170,146 @@ TEST(SampleSequences, TrimsEachUtteranceAndIgnoresItsBatchmates) {
   EXPECT_TRUE(at::allclose(one[0].exp, both[0].exp, 1e-5, 1e-6));
   EXPECT_TRUE(at::allclose(one[0].neck, both[0].neck, 1e-5, 1e-6));
   EXPECT_THROW(m.SampleSequences({}, ddim, so), Error);
+}
+
+// Saved as a checkpoint and loaded back: every parameter, buffer and
+// statistic equal; a tensor map that does not fit is refused naming the
+// file, the tensor and what is wrong.
+TEST(TalkingHeadModel, CheckpointRoundTripIsExactAndMismatchesAreNamed) {
+  const TalkingHeadModel m = TinyModel();
+  testing::TempDir dir;
+  io::Checkpoint ck;
+  ck.model = m.Tensors();
+  ck.config = {{"model", ToJson(m.config())}};
+  io::SaveCheckpoint(dir / "ck", ck);
+  const TalkingHeadModel back = TalkingHeadModel::Load(dir / "ck", c10::Device(c10::kCPU));
+  const io::TensorMap a = m.Tensors(), b = back.Tensors();
+  ASSERT_EQ(a.size(), b.size());
+  for (const auto& [name, t] : a) {
+    ASSERT_TRUE(b.count(name)) << name;
+    EXPECT_TRUE(at::equal(t, b.at(name))) << name;
+  }
+  EXPECT_TRUE(a.count("stats.face_mean"));
+  // One generator tensor of another shape, one missing.
+  const std::string some = m.generator()->named_parameters().begin()->key();
+  io::TensorMap bad = a;
+  bad[some] = at::zeros({3, 3});
+  TalkingHeadModel target = TinyModel();
+  std::string e = ErrorOf([&] { target.LoadTensors(bad, "ck/model.safetensors"); });
+  EXPECT_NE(e.find("ck/model.safetensors"), std::string::npos) << e;
+  EXPECT_NE(e.find("1 shape mismatches: " + some + ": file (3, 3)"), std::string::npos) << e;
+  bad = a;
+  bad.erase(some);
+  e = ErrorOf([&] { target.LoadTensors(bad, "ck/model.safetensors"); });
+  EXPECT_NE(e.find("1 missing: " + some), std::string::npos) << e;
+  // A checkpoint whose config builds another network.
+  Json other = ck.config;
+  other["model"]["face"]["width"] = 24;
+  io::Checkpoint ck2 = ck;
+  ck2.config = other;
+  io::SaveCheckpoint(dir / "ck2", ck2);
+  e = ErrorOf([&] { TalkingHeadModel::Load(dir / "ck2", c10::Device(c10::kCPU)); });
+  EXPECT_NE(e.find("ck2/model.safetensors"), std::string::npos) << e;
+  EXPECT_NE(e.find("shape mismatches"), std::string::npos) << e;
+}
+
+// Rodrigues' formula, written out: R = I + sin(a) K + (1 - cos(a)) K^2.
+at::Tensor Rodrigues(const at::Tensor& r) {  // (T, 3) -> (T, 3, 3), float64
+  const int64_t t = r.size(0);
+  at::Tensor out = at::empty({t, 3, 3}, at::kDouble);
+  for (int64_t i = 0; i < t; ++i) {
+    const double x = r[i][0].item<double>(), y = r[i][1].item<double>(), z = r[i][2].item<double>();
+    const double a = std::sqrt(x * x + y * y + z * z);
+    const double kx = x / a, ky = y / a, kz = z / a;
+    const double k[3][3] = {{0, -kz, ky}, {kz, 0, -kx}, {-ky, kx, 0}};
+    for (int p = 0; p < 3; ++p)
+      for (int q = 0; q < 3; ++q) {
+        double k2 = 0;
+        for (int j = 0; j < 3; ++j) k2 += k[p][j] * k[j][q];
+        out[i][p][q] = (p == q ? 1.0 : 0.0) + std::sin(a) * k[p][q] + (1 - std::cos(a)) * k2;
+      }
+  }
+  return out;
+}
+
+// The network's normalised outputs -> FLAME parameters: the face
+// de-normalised (expression, then the jaw's pitch with yaw and roll zero),
+// the head's 6D (the first two columns of its matrix, Zhou et al. 2019)
+// de-normalised and back to axis-angle.
+TEST(TalkingHeadModel, ToFlameDenormalisesAndInvertsTheSixD) {
+  TalkingHeadConfig c = TinyModel().config();
+  at::manual_seed(4);
+  const at::Tensor fm = at::randn({51}), fs = at::rand({51}) + 0.5;
+  const at::Tensor hm = at::randn({6}) * 0.1, hs = at::rand({6}) + 0.5;
+  MotionStats s{fm, fs, hm, hs, at::zeros({6}), at::ones({6}), at::zeros({5}), at::ones({5})};
+  const TalkingHeadModel m(c, s);
+  const at::Tensor rot = at::randn({5, 3}).to(at::kDouble) * 0.3;  // axis-angle, radians
+  const at::Tensor mat = Rodrigues(rot);
+  const at::Tensor six = at::cat({mat.select(-1, 0), mat.select(-1, 1)}, -1).to(at::kFloat);
+  const at::Tensor face = at::randn({5, 51});
+  const FlameMotion f = m.ToFlame(face.unsqueeze(0), ((six - hm) / hs).unsqueeze(0));
+  const at::Tensor physical = face * fs + fm;
+  EXPECT_TRUE(at::allclose(f.exp[0], physical.narrow(1, 0, 50), 1e-5, 1e-6));
+  EXPECT_TRUE(at::allclose(f.jaw[0].select(1, 0), physical.select(1, 50), 1e-5, 1e-6));
+  EXPECT_EQ(f.jaw[0].narrow(1, 1, 2).abs().max().item<float>(), 0.0f);
+  EXPECT_TRUE(at::allclose(f.neck[0].to(at::kDouble), rot, 1e-4, 1e-5)) << f.neck[0] << "\n" << rot;
+}
+
+// The featurizer a model makes is the one its config names, checked against
+// the widths the generators were built for.
+TEST(TalkingHeadModel, FeaturizerFollowsTheConfigAndItsWidths) {
+  TalkingHeadModel narrow = TinyModel();  // built for 6 + 5 wide features
+  const std::string e = ErrorOf([&] { narrow.MakeFeaturizer("cpu"); });
+  EXPECT_NE(e.find("6 + 5 + 0 wide"), std::string::npos) << e;
+  TalkingHeadConfig c = narrow.config();
+  const SpeechFeaturizer direct(c.features, "cpu");
+  c.SetFeatureDims(direct.content_dim(), direct.emotion_dim());
+  MotionStats s{at::zeros({51}),
+                at::ones({51}),
+                at::zeros({6}),
+                at::ones({6}),
+                at::zeros({direct.content_dim()}),
+                at::ones({direct.content_dim()}),
+                at::zeros({direct.emotion_dim()}),
+                at::ones({direct.emotion_dim()})};
+  const TalkingHeadModel m(c, s);
+  const auto featurizer = m.MakeFeaturizer("cpu");
+  EXPECT_EQ(featurizer->content_dim(), MelContentDim(c.features));
+  const std::vector<float> x = Tone(16000);
+  const SpeechFeatureFrames ours = featurizer->Compute(x.data(), 16000);
+  const SpeechFeatureFrames ref = direct.Compute(x.data(), 16000);
+  EXPECT_EQ(ours.content.size(0), 25);  // round(1 s x 25 fps)
+  EXPECT_TRUE(at::equal(ours.content, ref.content));
+  EXPECT_TRUE(at::equal(ours.emotion, ref.emotion));
+}
+
+// Sampling: a seed gives the same sequence, another seed another one; a
+// model with input enhancement refuses inputs without it.
+TEST(SampleSequences, SeedsDecideTheNoiseAndEnhancementIsRequired) {
+  c10::InferenceMode guard;
+  TalkingHeadModel m = TinyModel();
+  at::manual_seed(2);
+  const UtteranceInputs u{at::randn({19, 6}), at::randn({19, 5}), at::zeros({100})};
+  diffusion::SamplerConfig ddpm;  // all 20 steps, fresh noise each step
+  diffusion::SampleOptions a, b;
+  a.row_seeds = {7};
+  b.row_seeds = {8};
+  const auto x = m.SampleSequences({u}, ddpm, a), y = m.SampleSequences({u}, ddpm, a),
+             z = m.SampleSequences({u}, ddpm, b);
+  EXPECT_TRUE(at::equal(x[0].exp, y[0].exp) && at::equal(x[0].neck, y[0].neck));
+  EXPECT_FALSE(at::allclose(x[0].exp, z[0].exp));
+  TalkingHeadConfig c = m.config();
+  c.SetFeatureDims(6, 5, 3);
+  MotionStats s = m.stats();
+  s.enhancement_mean = at::zeros({3});
+  s.enhancement_std = at::ones({3});
+  TalkingHeadModel enhanced(c, s);
+  enhanced.generator()->eval();
+  const std::string e = ErrorOf([&] { enhanced.SampleSequences({u}, ddpm, a); });
+  EXPECT_NE(e.find("needs enhancement features (T, 3)"), std::string::npos) << e;
+  UtteranceInputs with = u;
+  with.enhancement = at::randn({19, 3});
+  EXPECT_EQ(enhanced.SampleSequences({with}, ddpm, a)[0].exp.size(0), 19);
 }
 
 }  // namespace

@@ -33,6 +33,32 @@ if "$ethead" infer --checkpoint "$tmp/run" --input "$tmp/in/a.wav" --output "$tm
     --sampler ddim --eta 1.5 > "$tmp/eta.log" 2>&1; then echo "eta 1.5 accepted"; exit 1; fi
 grep -q "'eta' must be in \[0, 1\], got 1.5" "$tmp/eta.log" || { cat "$tmp/eta.log"; exit 1; }
 
+# --distributed: 2 and 3 processes (torchrun's variables) share the batches of a
+# folder out; every file is byte for byte what one process writes.
+mkdir -p "$tmp/many"
+for f in $(find "$tmp/data" -name '*.wav' | sort); do cp "$f" "$tmp/many/"; done
+"$ethead" infer --checkpoint "$tmp/run" --input "$tmp/many" --output "$tmp/one" --sampler ddim \
+    --steps 2 --device cpu --batch 3 --seed 4 --quiet > "$tmp/one.log" 2>&1 \
+  || { cat "$tmp/one.log"; exit 1; }
+for world in 2 3; do
+  pids=""
+  for rank in $(seq 0 $((world - 1))); do
+    RANK=$rank WORLD_SIZE=$world LOCAL_RANK=$rank "$ethead" infer --distributed \
+        --checkpoint "$tmp/run" --input "$tmp/many" --output "$tmp/shard$world" --sampler ddim \
+        --steps 2 --device cpu --batch 3 --seed 4 --quiet > "$tmp/shard$world.$rank.log" 2>&1 &
+    pids="$pids $!"
+  done
+  for p in $pids; do wait "$p" || { cat "$tmp"/shard$world.*.log; exit 1; }; done
+  n=0
+  for f in "$tmp"/one/*.npz; do
+    cmp -s "$f" "$tmp/shard$world/$(basename "$f")" \
+      || { echo "$world processes: $(basename "$f") differs from one process's"; exit 1; }
+    n=$((n + 1))
+  done
+  [ "$n" -eq "$(ls "$tmp/many" | wc -l)" ] || { echo "$n sequences for $(ls "$tmp/many" | wc -l) files"; exit 1; }
+  [ "$(ls "$tmp/shard$world" | grep -c npz)" -eq "$n" ] || { echo "$world processes: extra files"; exit 1; }
+done
+
 # A long WAV streams through its windows; the output has round(duration x 25) frames.
 "$py" - "$tmp/long.wav" "$long" <<'PY'
 import sys

@@ -49,12 +49,12 @@ class StreamingTest : public ::testing::Test {
     return s;
   }
   // A voiced tone whose pitch and loudness move (prosody has something to track).
-  static std::vector<float> Speech(double seconds) {
-    std::vector<float> x(static_cast<size_t>(std::llround(seconds * 16000)));
+  static std::vector<float> Speech(double seconds, double rate = 16000) {
+    std::vector<float> x(static_cast<size_t>(std::llround(seconds * rate)));
     double phase = 0;
     for (size_t i = 0; i < x.size(); ++i) {
-      const double t = i / 16000.0;
-      phase += 2 * M_PI * (140 + 40 * std::sin(2 * M_PI * 0.8 * t)) / 16000.0;
+      const double t = i / rate;
+      phase += 2 * M_PI * (140 + 40 * std::sin(2 * M_PI * 0.8 * t)) / rate;
       x[i] =
           static_cast<float>(0.3 * std::sin(phase) * (0.55 + 0.45 * std::sin(2 * M_PI * 2.5 * t)));
     }
@@ -70,11 +70,11 @@ class StreamingTest : public ::testing::Test {
     return head.Generate(x.data(), static_cast<int64_t>(x.size()), 16000);
   }
   // Streams `x` in chunks of `chunk` samples, pulling after each.
-  static StreamFrames Stream(StreamingTalkingHead& head, const std::vector<float>& x,
-                             size_t chunk) {
+  static StreamFrames Stream(SpeechStream& head, const std::vector<float>& x, size_t chunk,
+                             double rate = 16000) {
     std::vector<StreamFrames> parts;
     for (size_t i = 0; i < x.size(); i += chunk) {
-      head.Push(x.data() + i, static_cast<int64_t>(std::min(chunk, x.size() - i)));
+      head.Push(rate, x.data() + i, static_cast<int64_t>(std::min(chunk, x.size() - i)));
       StreamFrames f = head.Pull();
       if (f.frames() > 0) parts.push_back(f);
     }
@@ -205,11 +205,11 @@ TEST_F(StreamingTest, EnhancedModelStreamsWithItsEnhancementFeatures) {
         << e.what();
   }
   // From audio: every frame, finite.
-  StreamingOptions opt;
+  InferenceOptions opt;
   opt.device = "cpu";
   opt.sampler = Ddim();
-  StreamingTalkingHead head(dir_->Path("run_f0"), opt);
-  const StreamFrames a = Stream(head, x, 1600);
+  TalkingHead th(dir_->Path("run_f0"), opt);
+  const StreamFrames a = Stream(*th.OpenStream(), x, 1600);
   EXPECT_EQ(a.frames(), n);
   EXPECT_TRUE(at::isfinite(a.exp).all().item<bool>());
 }
@@ -297,15 +297,17 @@ TEST_F(StreamingTest, ChunkSizesAgreeAndWholeContextEqualsOffline) {
   const auto x = Speech(3.7);
   const diffusion::SamplerConfig s = Ddim();
   const InferenceResult offline = Offline(x, s, 5);
-  StreamingOptions exact;
+  InferenceOptions exact;
   exact.device = "cpu";
   exact.sampler = s;
   exact.seed = 5;
-  exact.context_ms = exact.lookahead_ms = 10000;
-  StreamingOptions live = exact;
-  live.context_ms = 5000;
-  live.lookahead_ms = 0;
-  StreamingTalkingHead exact_head(dir_->Path("run"), exact), live_head(dir_->Path("run"), live);
+  exact.stream.context_ms = exact.stream.lookahead_ms = 10000;
+  InferenceOptions live = exact;
+  live.stream.context_ms = 5000;
+  live.stream.lookahead_ms = 0;
+  TalkingHead exact_th(dir_->Path("run"), exact), live_th(dir_->Path("run"), live);
+  const auto exact_stream = exact_th.OpenStream(), live_stream = live_th.OpenStream();
+  SpeechStream &exact_head = *exact_stream, &live_head = *live_stream;
   StreamFrames first_live;
   for (size_t chunk : {size_t{1}, size_t{160}, size_t{5328}, x.size()}) {
     exact_head.Restart();
@@ -327,12 +329,45 @@ TEST_F(StreamingTest, ChunkSizesAgreeAndWholeContextEqualsOffline) {
   }
 }
 
+// A stream takes the subject's shape as offline generation does (the
+// generators' person token): with the whole utterance as context, the
+// shaped stream gives the shaped offline frames bit for bit, not the mean
+// head's. Audio at 48 kHz is resampled as it arrives: round(duration x 25)
+// frames, close to offline generation on the whole 48 kHz signal.
+TEST_F(StreamingTest, StreamTakesTheShapeAndResamplesAsItArrives) {
+  const auto x = Speech(2.2);
+  InferenceOptions o;
+  o.device = "cpu";
+  o.sampler = Ddim();
+  o.seed = 3;
+  o.stream.context_ms = o.stream.lookahead_ms = 10000;
+  TalkingHead th(dir_->Path("run"), o);
+  const at::Tensor shape = at::linspace(-0.5, 0.5, 100);
+  const InferenceResult shaped =
+      th.Generate(x.data(), static_cast<int64_t>(x.size()), 16000, shape);
+  const InferenceResult mean = th.Generate(x.data(), static_cast<int64_t>(x.size()), 16000);
+  const StreamFrames s = Stream(*th.OpenStream(shape), x, 800);
+  EXPECT_TRUE(Same(s, shaped.sequence)) << "max diff " << MaxDiff(s, shaped.sequence);
+  EXPECT_FALSE(Same(s, mean.sequence));
+  // 48 kHz: the same speech, three times the samples.
+  const auto x48 = Speech(2.2, 48000);
+  const InferenceResult off48 = th.Generate(x48.data(), static_cast<int64_t>(x48.size()), 48000);
+  const StreamFrames s48 = Stream(*th.OpenStream(), x48, 4800, 48000);
+  ASSERT_EQ(s48.frames(), off48.sequence.frames());
+  ASSERT_EQ(s48.frames(), backbones::MotionFrames(static_cast<int64_t>(x.size())));
+  const double d = MaxDiff(s48, off48.sequence);
+  std::printf("48 kHz stream vs offline on the whole 48 kHz signal: max diff %.3g\n", d);
+  EXPECT_LT(d, 0.05);
+}
+
 // Windows come out as soon as their audio is in; the total is round(n / 640).
 TEST_F(StreamingTest, FramesComeOutPerWindowAndTotalIsRoundDuration) {
-  StreamingOptions o;
+  InferenceOptions o;
   o.device = "cpu";
   o.sampler = Ddim(2);
-  StreamingTalkingHead head(dir_->Path("run"), o);
+  TalkingHead th(dir_->Path("run"), o);
+  const auto stream = th.OpenStream();
+  SpeechStream& head = *stream;
   EXPECT_EQ(head.SamplesNeeded(0), 32 * 640);
   for (double seconds : {0.03, 0.5, 1.279, 1.3, 2.56, 2.57, 3.7}) {
     head.Restart();
@@ -341,7 +376,7 @@ TEST_F(StreamingTest, FramesComeOutPerWindowAndTotalIsRoundDuration) {
     int64_t got = 0;
     for (int64_t i = 0; i < n; i += 640) {
       const int64_t k = std::min<int64_t>(640, n - i);
-      head.Push(x.data() + i, k);
+      head.Push(16000, x.data() + i, k);
       got += head.Pull().frames();
       EXPECT_EQ(got, (i + k) / (32 * 640) * 32) << seconds << " s, after " << i + k;
     }
@@ -359,10 +394,12 @@ TEST_F(StreamingTest, FramesComeOutPerWindowAndTotalIsRoundDuration) {
 }
 
 TEST_F(StreamingTest, BadInputIsAClearError) {
-  StreamingOptions o;
+  InferenceOptions o;
   o.device = "cpu";
   o.sampler = Ddim(2);
-  StreamingTalkingHead head(dir_->Path("run"), o);
+  TalkingHead th(dir_->Path("run"), o);
+  const auto stream = th.OpenStream();
+  SpeechStream& head = *stream;
   EXPECT_THROW(
       {
         try {
@@ -373,19 +410,22 @@ TEST_F(StreamingTest, BadInputIsAClearError) {
         }
       },
       Error);
-  EXPECT_THROW(head.Push(nullptr, 1), Error);  // after the input ended
+  EXPECT_THROW(head.Push(16000, nullptr, 1), Error);  // after the input ended
   head.Restart();
   std::vector<float> bad(100, 0.1f);
   bad[50] = std::nanf("");
-  EXPECT_THROW(head.Push(bad.data(), 100), Error);
-  EXPECT_THROW(head.Push(bad.data(), -1), Error);
-  StreamingOptions short_context = o;
-  short_context.context_ms = 20;
-  EXPECT_THROW(StreamingTalkingHead(dir_->Path("run"), short_context), Error);
-  StreamingOptions negative = o;
-  negative.lookahead_ms = -1;
-  EXPECT_THROW(StreamingTalkingHead(dir_->Path("run"), negative), Error);
-  EXPECT_THROW(StreamingTalkingHead(dir_->Path("nothing"), o), Error);
+  EXPECT_THROW(head.Push(16000, bad.data(), 100), Error);
+  EXPECT_THROW(head.Push(16000, bad.data(), -1), Error);
+  EXPECT_THROW(head.Push(100, bad.data(), 10), Error);  // a rate outside [1000, 768000]
+  head.Restart();
+  head.Push(16000, bad.data(), 10);
+  EXPECT_THROW(head.Push(48000, bad.data(), 10), Error);  // one rate per stream
+  InferenceOptions short_context = o;
+  short_context.stream.context_ms = 20;
+  EXPECT_THROW(TalkingHead(dir_->Path("run"), short_context).OpenStream(), Error);
+  InferenceOptions negative = o;
+  negative.stream.lookahead_ms = -1;
+  EXPECT_THROW(TalkingHead(dir_->Path("run"), negative).OpenStream(), Error);
 }
 
 }  // namespace

@@ -1,13 +1,16 @@
 // Streaming inference: speech pushed in chunks of any size while it arrives,
 // FLAME frames pulled as soon as a window of them can be generated
-// (docs/streaming.md).
+// (docs/streaming.md). A stream is opened on a TalkingHead, as sherpa-onnx's
+// recognizer hands out streams: the head holds the model and the options,
+// the stream one utterance.
 //
-//   ethead::pipeline::StreamingTalkingHead head("runs/tiny", {});
+//   ethead::pipeline::TalkingHead head("runs/tiny", {});
+//   auto stream = head.OpenStream();
 //   while (reading) {
-//     head.Push(samples, n);                       // 16 kHz mono, any n >= 0
-//     auto out = head.Pull();                      // out.exp (k, 50), k = 0 or a window's 32
+//     stream->Push(48000, samples, n);             // any rate (resampled), any n >= 0
+//     auto out = stream->Pull();                   // out.exp (k, 50), k = 0 or a window's 32
 //   }
-//   auto tail = head.Finish();                     // the rest: round(duration × 25) in all
+//   auto tail = stream->Finish();                  // the rest: round(duration × 25) in all
 //
 // The generators run window by window exactly as offline generation does
 // (diffusion::WindowStream: the same prefixes, noise and border blend), so
@@ -28,9 +31,12 @@
 //                          not equal (the longer the context, the closer)
 // A lookahead and context at least the utterance's length give the offline
 // features (every slice is the whole utterance) and so the offline frames,
-// all at Finish().
+// all at Finish(). Audio at another rate than 16 kHz is resampled as it
+// arrives (libsoxr HQ, audio/stream_resample.h): its frames are those of the
+// same audio resampled whole up to the filter's rounding.
 //
-// Not thread-safe: one stream per object (each loads its own model).
+// One stream is used by one thread at a time; streams of one head may live
+// on several threads (their generation takes the head's lock).
 #ifndef ETHEAD_PIPELINE_STREAMING_H_
 #define ETHEAD_PIPELINE_STREAMING_H_
 
@@ -42,35 +48,9 @@
 #include "ethead/core/config.h"
 #include "ethead/diffusion/generator.h"
 #include "ethead/model/talking_head_model.h"
+#include "ethead/pipeline/talking_head.h"
 
 namespace ethead::pipeline {
-
-struct StreamingOptions {
-  std::string device = "auto";       // auto | cpu | cuda[:N]
-  diffusion::SamplerConfig sampler;  // as InferenceOptions::sampler
-  uint64_t seed = 0;                 // the seed of TalkingHead's utterance 0
-  // Audio before a window's first frame its features see (at least 40 ms:
-  // what the log-Mel frames of its first frame reach back to).
-  double context_ms = 5000;
-  // Audio past a window's last frame waited for before it is generated.
-  double lookahead_ms = 0;
-  // On CUDA: sample a full and a short window of silence when the stream is
-  // made (their own noise; the stream's is untouched), so the CUDA graphs are
-  // captured before the first window, not during it.
-  bool warmup = true;
-  diffusion::ExecutionOptions execution;  // bf16 on CUDA only, as TalkingHead
-  template <typename V>
-  void Fields(V& v) {
-    v("device", device);
-    v("sampler", sampler);
-    v("seed", seed);
-    v("context_ms", context_ms);
-    v("lookahead_ms", lookahead_ms);
-    v("warmup", warmup);
-    v("execution", execution);
-  }
-  void Validate() const;
-};
 
 // Consecutive FLAME frames of a stream, on the CPU, float32.
 struct StreamFrames {
@@ -112,43 +92,44 @@ class MotionStream {
   std::unique_ptr<Impl> impl_;
 };
 
-class StreamingTalkingHead {
+class SpeechStream {
  public:
-  // `checkpoint`: a checkpoint folder or a run folder (its newest checkpoint);
-  // `shape` (100,): the subject's FLAME shape, undefined = the mean head.
-  StreamingTalkingHead(const std::string& checkpoint, StreamingOptions options,
-                       const at::Tensor& shape = {});
-  ~StreamingTalkingHead();
+  ~SpeechStream();
+  SpeechStream(const SpeechStream&) = delete;
+  SpeechStream& operator=(const SpeechStream&) = delete;
 
-  // n >= 0 samples of 16 kHz mono audio in [-1, 1] (finite; checked).
-  void Push(const float* samples, int64_t n);
+  // n >= 0 mono samples in [-1, 1] (finite; checked) at `sample_rate` Hz, in
+  // [1000, 768000]; other rates than 16 kHz are resampled as they arrive.
+  // A stream takes one rate until Restart.
+  void Push(double sample_rate, const float* samples, int64_t n);
   // Generates up to `max_windows` (< 0: all) of the windows that can be
   // generated now and returns their frames (none: k = 0).
   StreamFrames Pull(int64_t max_windows = -1);
-  // The audio has ended: after it Push throws and Pull also generates the
-  // windows that waited for look-ahead and the short last one.
+  // The audio has ended (the resampler is drained): after it Push throws and
+  // Pull also generates the windows that waited for look-ahead and the short last one.
   void EndInput();
   // EndInput() then Pull(): every frame not yet pulled. Throws if the stream
   // holds fewer than model::kMinSamples samples (as offline generation).
   StreamFrames Finish();
-  // Forgets the audio and frames: a new utterance with the same model, seed
-  // and options.
+  // Forgets the audio and frames: a new utterance with the same model, seed,
+  // shape and options.
   void Restart();
 
-  int64_t samples() const;         // pushed so far
+  int64_t samples() const;         // 16 kHz samples pushed so far (after resampling)
   int64_t frames_emitted() const;  // pulled so far
   // The frames the stream has in all: round(samples / 16000 · fps) once the
   // input ended, -1 before.
   int64_t total_frames() const;
   bool done() const;       // input ended and every frame pulled
   int64_t window() const;  // T_w, frames per window (32)
-  // Samples that must have been pushed before window w can be generated
-  // without EndInput: (w + 1) · T_w frames of audio plus the look-ahead.
+  double fps() const;      // frames per second of the output (25)
+  // 16 kHz samples that must have been pushed before window w can be
+  // generated without EndInput: (w + 1) · T_w frames of audio plus the look-ahead.
   int64_t SamplesNeeded(int64_t w) const;
-  const model::TalkingHeadConfig& config() const;
-  const std::string& checkpoint() const;  // the resolved checkpoint folder
 
  private:
+  friend class TalkingHead;
+  SpeechStream(TalkingHead::Impl& head, const at::Tensor& shape);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
