@@ -4,7 +4,7 @@
 # all 500 steps), each writing its per-window latencies as JSON; then the
 # Markdown table of docs/streaming.md (bench/stream_table.py).
 #   bench/stream_latency.sh <ethead> <run> <wav> <device> <output folder> [extra stream flags]
-# e.g. on the GPU (tools/gpu_figures.sh, stage "stream"):
+# e.g. on the GPU (scripts/gpu_figures.sh, stage "stream"):
 #   bench/stream_latency.sh build-cuda/tools/ethead /tmp/ethead-gpu/run speech20s.wav cuda out/
 # Environment: SAMPLERS (default "ddim:10 ddim:25 ddim:50 ddpm:0"), PYTHON (python3).
 set -euo pipefail

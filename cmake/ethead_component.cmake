@@ -11,7 +11,11 @@ function(ethead_add_component name)
   target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
   target_compile_options(${target} PRIVATE -Wall -Wextra
                          $<$<BOOL:${ETHEAD_WARNINGS_AS_ERRORS}>:-Werror>)
-  set_target_properties(${target} PROPERTIES OUTPUT_NAME ${target} EXPORT_NAME ${name})
+  # Versioned SONAMEs: libethead_<name>.so.<major>.<minor> (before 1.0 the ABI
+  # may change with every minor version, as the package's SameMinorVersion says).
+  set_target_properties(${target} PROPERTIES OUTPUT_NAME ${target} EXPORT_NAME ${name}
+                        VERSION ${PROJECT_VERSION}
+                        SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
   set_property(GLOBAL APPEND PROPERTY ETHEAD_COMPONENTS ${target})
 endfunction()
 
@@ -25,7 +29,7 @@ function(ethead_add_test name)
   target_compile_definitions(${name} PRIVATE
     ETHEAD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     ETHEAD_PYTHON="${ETHEAD_PYTHON}")
-  # The sanitizer build runs the executables itself (tools/sanitize_test.sh):
+  # The sanitizer build runs the executables itself (scripts/sanitize_test.sh):
   # listing the tests at build time would start each one under ASan there.
   if(ETHEAD_SANITIZE)
     set(_discovery PRE_TEST)

@@ -14,5 +14,8 @@ configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/etheadConfig.cmake.in
   ${PROJECT_BINARY_DIR}/etheadConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ethead)
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/etheadConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_SOURCE_DIR}/LICENSE ${PROJECT_SOURCE_DIR}/README.md
+        DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs)
 install(FILES ${PROJECT_BINARY_DIR}/etheadConfig.cmake ${PROJECT_BINARY_DIR}/etheadConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ethead)

@@ -4,7 +4,7 @@
 #   -DETHEAD_FUZZ=ON      also libFuzzer coverage instrumentation on every
 #                         target and the harnesses under fuzz/ (clang only;
 #                         implies ETHEAD_SANITIZE).
-# Both are meant for a build folder of their own (tools/fuzz.sh, tools/sanitize_test.sh).
+# Both are meant for a build folder of their own (scripts/fuzz.sh, scripts/sanitize_test.sh).
 option(ETHEAD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(ETHEAD_FUZZ "Build the libFuzzer harnesses under fuzz/ (clang; implies ETHEAD_SANITIZE)" OFF)
 if(ETHEAD_FUZZ)

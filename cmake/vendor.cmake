@@ -1,10 +1,10 @@
-# Libraries unpacked from Debian packages (tools/vendor_gpu_deps.sh) live under
+# Libraries unpacked from Debian packages (scripts/vendor_gpu_deps.sh) live under
 # ${ETHEAD_VENDOR_DIR}/usr; put that prefix in front of every search.
 if(ETHEAD_VENDOR_DIR)
   get_filename_component(_ethead_vendor "${ETHEAD_VENDOR_DIR}" ABSOLUTE)
   if(NOT EXISTS "${_ethead_vendor}/usr")
     message(FATAL_ERROR "ETHEAD_VENDOR_DIR=${ETHEAD_VENDOR_DIR} has no usr/ folder: "
-                        "run tools/vendor_gpu_deps.sh first")
+                        "run scripts/vendor_gpu_deps.sh first")
   endif()
   list(PREPEND CMAKE_PREFIX_PATH "${_ethead_vendor}/usr")
   list(PREPEND CMAKE_LIBRARY_PATH "${_ethead_vendor}/usr/lib/x86_64-linux-gnu")

@@ -1,5 +1,5 @@
 # libFuzzer harnesses, one executable fuzz_<target> per reader (docs/fuzzing.md).
-# Built only with -DETHEAD_FUZZ=ON (cmake/sanitize.cmake); run with tools/fuzz.sh.
+# Built only with -DETHEAD_FUZZ=ON (cmake/sanitize.cmake); run with scripts/fuzz.sh.
 add_library(ethead_fuzz_util STATIC fuzz_util.cc)
 target_link_libraries(ethead_fuzz_util PUBLIC ethead::core)
 
@@ -23,7 +23,7 @@ ethead_add_fuzzer(sequence ethead::flame)
 # the audio-visual cache (core + io) and the tracker import (audio + flame,
 # and the 25 fps frame count of backbones/align).
 ethead_add_fuzzer(av_cache ethead::io ethead::flame)
-target_sources(fuzz_av_cache PRIVATE ${PROJECT_SOURCE_DIR}/src/data/av_cache.cc)
+target_sources(fuzz_av_cache PRIVATE ${PROJECT_SOURCE_DIR}/src/av/av_cache.cc)
 ethead_add_fuzzer(tracker ethead::audio ethead::flame)
-target_sources(fuzz_tracker PRIVATE ${PROJECT_SOURCE_DIR}/src/data/tracker_import.cc
+target_sources(fuzz_tracker PRIVATE ${PROJECT_SOURCE_DIR}/src/tracking/tracker_import.cc
                                     ${PROJECT_SOURCE_DIR}/src/backbones/align.cc)

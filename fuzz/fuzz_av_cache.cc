@@ -1,4 +1,4 @@
-// data::AvCache (the `ethead prep av` cache) on a cache folder written from
+// av::AvCache (the `ethead prep av` cache) on a cache folder written from
 // the input: its first byte is a flag, the rest is split at the first
 // "\n#ETHEAD-FILE#\n" into index.json and shards/shard_00000.npz. With the
 // flag's low bit set, every shard's "bytes" in the index is set to the shard
@@ -11,8 +11,8 @@
 #include <cmath>
 #include <filesystem>
 
+#include "ethead/av/av_cache.h"
 #include "ethead/core/config.h"
-#include "ethead/data/av_cache.h"
 #include "fuzz_tensor.h"
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
@@ -50,11 +50,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fuzz::WriteFile(dir + "/index.json", reinterpret_cast<const uint8_t*>(index.data()),
                   index.size());
   fuzz::ExpectError(dir, [&] {
-    const data::AvCache cache = data::AvCache::Open(dir);
+    const av::AvCache cache = av::AvCache::Open(dir);
     const int64_t n = std::min<int64_t>(4, static_cast<int64_t>(cache.clips().size()));
     for (int64_t i = 0; i < n; ++i) {
-      const data::AvClipInfo& info = cache.clips()[i];
-      const data::AvClip c = cache.Clip(i);
+      const av::AvClipInfo& info = cache.clips()[i];
+      const av::AvClip c = cache.Clip(i);
       const int64_t t = info.frames, s = cache.face_size();
       if (c.frames.sizes() != at::IntArrayRef{t, s, s, 3} ||
           c.mel.sizes() != at::IntArrayRef{4 * t, cache.n_mels()} ||

@@ -1,4 +1,4 @@
-// data::ReadTrackerFile (`ethead import`: SMIRK / EMOCA / FLAME fits) on any
+// tracking::ReadTrackerFile (`ethead import`: SMIRK / EMOCA / FLAME fits) on any
 // bytes as a tracker .npz; the first byte picks the format (mod 3) and
 // whether a video frame rate of 30 fps is given (bit 2). An accepted file is
 // then converted (ConvertTracking, with silent audio of the file's duration
@@ -9,7 +9,7 @@
 
 #include <cmath>
 
-#include "ethead/data/tracker_import.h"
+#include "ethead/tracking/tracker_import.h"
 #include "fuzz_tensor.h"
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
@@ -32,10 +32,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
   static const std::string path = fuzz::TempPath("fit.npz");
   fuzz::WriteFile(path, data + 1, size - 1);
-  const data::TrackerFormat format = static_cast<data::TrackerFormat>(data[0] % 3);
+  const tracking::TrackerFormat format = static_cast<tracking::TrackerFormat>(data[0] % 3);
   const double video_fps = (data[0] & 4) ? 30.0 : 0.0;
-  data::TrackedFrames frames;
-  if (!fuzz::ExpectError(path, [&] { frames = data::ReadTrackerFile(path, format, video_fps); }))
+  tracking::TrackedFrames frames;
+  if (!fuzz::ExpectError(path,
+                         [&] { frames = tracking::ReadTrackerFile(path, format, video_fps); }))
     return 0;
   const int64_t n = frames.frames();
   if (frames.rotation.sizes() != at::IntArrayRef{n, 3} ||
@@ -47,10 +48,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const double seconds = n / frames.fps;
   if (seconds > 20.0) return 0;
   const std::vector<float> audio(static_cast<size_t>(std::llround(seconds * 16000)), 0.f);
-  data::ImportConfig config;
+  tracking::ImportConfig config;
   fuzz::ExpectError("", [&] {
-    data::ConversionReport report;
-    for (const data::ConvertedClip& c : data::ConvertTracking(frames, audio, config, &report)) {
+    tracking::ConversionReport report;
+    for (const tracking::ConvertedClip& c :
+         tracking::ConvertTracking(frames, audio, config, &report)) {
       const int64_t t = c.seq.frames();
       if (std::llabs(static_cast<long long>(t) - std::llround(c.audio.size() / 16000.0 * 25.0)) > 0)
         fuzz::Finding("converted clip whose frames are not round(duration x 25)");

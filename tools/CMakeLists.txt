@@ -2,8 +2,11 @@ add_executable(ethead ethead.cc info.cc features.cc embed.cc flame_synth.cc expo
                       synth.cc train.cc pretrain.cc train_latent.cc export_encoder.cc
                       infer.cc stream.cc bench.cc masks.cc prep_av.cc import.cc split.cc view.cc ablate.cc)
 target_link_libraries(ethead PRIVATE ethead::core ethead::io ethead::audio ethead::backbones ethead::model
-                                     ethead::flame ethead::metrics ethead::data
+                                     ethead::flame ethead::metrics ethead::data ethead::av ethead::tracking
                                      ethead::train ethead::pipeline ethead::mase)
+if(TARGET ethead_synth)
+  target_link_libraries(ethead PRIVATE ethead::synth)
+endif()
 if(TARGET ethead_render)
   target_sources(ethead PRIVATE render.cc)
   target_link_libraries(ethead PRIVATE ethead::render)
@@ -15,7 +18,7 @@ if(TARGET ethead_video)
 endif()
 # The JavaScript of `ethead view` pages (docs/viewer.md): three.js from the npm
 # registry, pinned in tools/web/package-lock.json and installed there by
-# tools/setup.sh (`npm ci`), copied with the page template into
+# scripts/setup.sh (`npm ci`), copied with the page template into
 # <build>/share/ethead/web and installed to <prefix>/share/ethead/web.
 set(ETHEAD_WEB_NODE_MODULES ${CMAKE_CURRENT_SOURCE_DIR}/web/node_modules)
 set(ETHEAD_WEB_BUILD_DIR ${PROJECT_BINARY_DIR}/share/ethead/web)
@@ -30,7 +33,7 @@ if(EXISTS ${ETHEAD_WEB_NODE_MODULES}/three/package.json)
   endforeach()
   install(DIRECTORY ${ETHEAD_WEB_BUILD_DIR}/ DESTINATION ${CMAKE_INSTALL_DATADIR}/ethead/web)
 else()
-  message(STATUS "three.js not installed in tools/web (run tools/setup.sh): `ethead view` "
+  message(STATUS "three.js not installed in tools/web (run scripts/setup.sh): `ethead view` "
                  "will say so")
 endif()
 set_source_files_properties(view.cc PROPERTIES COMPILE_DEFINITIONS

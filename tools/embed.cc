@@ -1,64 +1,19 @@
 // ethead embed: WavLM, emotion2vec or MASE features of one audio file or of
 // every audio file in a folder tree, written as .npz.
-#include "ethead/backbones/embed.h"
-
-#include <ATen/ATen.h>
-#include <c10/core/InferenceMode.h>
-
-#include <cmath>
 #include <filesystem>
-#include <functional>
-#include <memory>
 #include <string>
 #include <vector>
 
 #include "commands.h"
 #include "ethead/audio/features.h"
-#include "ethead/backbones/align.h"
 #include "ethead/core/args.h"
-#include "ethead/core/device.h"
-#include "ethead/core/error.h"
 #include "ethead/core/jobs.h"
-#include "ethead/core/rates.h"
 #include "ethead/io/npy.h"
 #include "ethead/io/output_policy.h"
-#include "ethead/mase/speech_encoder.h"
 #include "ethead/model/speech_features.h"
+#include "ethead/pipeline/speech_embedder.h"
 
 namespace ethead::tools {
-namespace {
-
-// The embedders by --model: the speech backbones, or an exported MASE
-// encoder (`ethead export-encoder`), whose frames are at 25 fps.
-using EmbedFn = std::function<io::TensorMap(const std::vector<float>&)>;
-
-EmbedFn MakeMaseEmbedder(const backbones::EmbedOptions& o) {
-  ETHEAD_CHECK(o.layer == "last", "--layer ", o.layer,
-               ": MASE gives its fused tokens only (leave --layer out)");
-  ETHEAD_CHECK(o.config.empty(), "--config: MASE reads config.json beside its weights");
-  ETHEAD_CHECK(o.fps >= 0 && std::isfinite(o.fps), "--fps: must be > 0, got ", o.fps);
-  const std::string dir = std::filesystem::path(o.weights).parent_path().string();
-  auto encoder = std::make_shared<mase::SpeechEncoder>(
-      mase::SpeechEncoder::Load(dir.empty() ? "." : dir, ParseDevice(o.device)));
-  const double fps = o.fps > 0 ? o.fps : kMotionFps;
-  return [encoder, fps](const std::vector<float>& signal) {
-    c10::InferenceMode guard;
-    const int64_t n = static_cast<int64_t>(signal.size());
-    at::Tensor features = encoder->Encode(signal).to(at::kCPU, at::kFloat);  // (T, C) at 25 fps
-    if (fps != kMotionFps)
-      features = backbones::ResampleFrames(features.unsqueeze(0),
-                                           backbones::MotionFrames(n, kSpeechRate, fps))
-                     .squeeze(0);
-    io::TensorMap out;
-    out["features"] = features.contiguous();
-    out["frame_rate"] = at::scalar_tensor(fps, at::kDouble);
-    out["num_samples"] = at::scalar_tensor(n, at::kLong);
-    out["utterance"] = encoder->Pooled(signal).to(at::kCPU, at::kFloat).contiguous();
-    return out;
-  };
-}
-
-}  // namespace
 
 int EmbedMain(int argc, char** argv) {
   backbones::EmbedOptions o;
@@ -78,7 +33,7 @@ int EmbedMain(int argc, char** argv) {
                  "and utterance (C), its pooled clip vector. A folder is processed recursively "
                  "into a mirrored folder.");
   args.AddString("model", &o.model, "wavlm | emotion2vec | mase", /*required=*/true);
-  args.AddString("weights", &o.weights, ".safetensors (tools/convert_weights.py)", true);
+  args.AddString("weights", &o.weights, ".safetensors (scripts/convert_weights.py)", true);
   args.AddString("config", &o.config, "config file, when not beside the weights");
   args.AddString("input", &input, "audio file or folder", /*required=*/true);
   args.AddString("output", &output, ".npz file (or folder) for a file; folder for a folder", true);
@@ -95,23 +50,14 @@ int EmbedMain(int argc, char** argv) {
       "      --output speech_mase.npz\n");
   if (!args.Parse(argc, argv)) return 0;
 
-  EmbedFn embed;
-  std::unique_ptr<backbones::Embedder> backbone;
-  if (o.model == "mase") {
-    embed = MakeMaseEmbedder(o);
-  } else {
-    backbone = std::make_unique<backbones::Embedder>(o);
-    embed = [&backbone](const std::vector<float>& s) {
-      return backbone->Embed(s.data(), static_cast<int64_t>(s.size()));
-    };
-  }
+  const pipeline::SpeechEmbedder embedder(o);
   const auto jobs = audio::PlanAudioJobs(input, output);
   JobRunner runner("ethead embed", static_cast<int64_t>(jobs.size()));
   const std::string folder = io::OutputFolderOf(input, output);
   for (const auto& job : jobs)
     runner.Run(job, [&] {
       const std::vector<float> signal = model::LoadUtterance(job.input);
-      const io::TensorMap result = embed(signal);
+      const io::TensorMap result = embedder.Embed(signal);
       if (!folder.empty()) io::ClaimOutputFolder(folder, "ethead embed");
       const auto parent = std::filesystem::path(job.output).parent_path();
       if (!parent.empty()) std::filesystem::create_directories(parent);

@@ -14,8 +14,6 @@
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"
 #include "ethead/latent/consistency.h"
-#include "ethead/latent/latent_space.h"
-#include "ethead/mase/speech_encoder.h"
 #include "ethead/metrics/flame_skinner.h"
 #include "ethead/metrics/folder_eval.h"
 
@@ -32,7 +30,7 @@ int EvalMain(int argc, char** argv) {
                  "are cut to the ground-truth length. Writes a JSON report and optionally the "
                  "paper's table in Markdown (LVE x1e-5, EVE x1e-6, FDD x1e-7, BA x1e-1, "
                  "FID x1e-2). Definitions: docs/metrics.md.");
-  args.AddString("flame", &flame_path, "FLAME model .npz (tools/convert_flame.py)", true);
+  args.AddString("flame", &flame_path, "FLAME model .npz (scripts/convert_flame.py)", true);
   args.AddString("regions", &regions_path, "vertex regions .npz (lips, eye_region, forehead)",
                  true);
   args.AddString("gt", &gt, "folder of ground-truth sequence .npz files", true);
@@ -73,26 +71,13 @@ int EvalMain(int argc, char** argv) {
   ETHEAD_CHECK(!latent_run.empty() || (encoder_dir.empty() && audio_dir.empty()),
                "--encoder and --audio need --latent");
   // The latent space, its encoder and every clip's audio are checked before any work.
-  std::unique_ptr<latent::LatentSpace> space;
-  std::unique_ptr<mase::SpeechEncoder> encoder;
-  std::vector<latent::ConsistencyClip> consistency_clips;
+  std::unique_ptr<latent::ConsistencyScorer> consistency;
   if (!latent_run.empty()) {
-    space = std::make_unique<latent::LatentSpace>(latent::LatentSpace::Load(latent_run));
-    if (encoder_dir.empty()) {
-      const Json j = LoadJsonFile(space->source() + "/config.json");
-      encoder_dir = j["encoder"].value("dir", std::string());
-      ETHEAD_CHECK(!encoder_dir.empty(), "'", space->source(),
-                   "/config.json' names no encoder.dir: pass --encoder");
-    }
-    space->RequireEncoder(encoder_dir);
-    encoder = std::make_unique<mase::SpeechEncoder>(
-        mase::SpeechEncoder::Load(encoder_dir, ParseDevice(device)));
-    for (const metrics::SequencePair& p : metrics::MatchSequenceFolders(gt, pred)) {
-      const std::string a = latent::FindClipAudio(p.gt_path, p.name, audio_dir);
-      ETHEAD_CHECK(!a.empty(), "--latent: no audio for clip '", p.name, "' (",
-                   audio_dir.empty() ? "beside " + p.gt_path : "in " + audio_dir, ")");
-      consistency_clips.push_back({p.name, p.gt_path, p.pred_path, a});
-    }
+    std::vector<latent::ConsistencyClip> clips;
+    for (const metrics::SequencePair& p : metrics::MatchSequenceFolders(gt, pred))
+      clips.push_back({p.name, p.gt_path, p.pred_path, ""});
+    consistency = std::make_unique<latent::ConsistencyScorer>(latent_run, encoder_dir, audio_dir,
+                                                              clips, ParseDevice(device));
   }
   const flame::FlameModel model = flame::FlameModel::Load(flame_path).To(ParseDevice(device));
   const flame::FlameRegions regions = flame::FlameRegions::Load(regions_path, model.num_vertices());
@@ -103,8 +88,8 @@ int EvalMain(int argc, char** argv) {
       metrics::EvaluateFolders(gt, pred, metrics::FlameSkinner(model), r, config, options);
   Json json = report.ToJson();
   std::string table = report.ToMarkdown();
-  if (space) {
-    const Json c = latent::SpeechMotionConsistency(*space, *encoder, consistency_clips);
+  if (consistency) {
+    const Json c = consistency->Score();
     json["latent_consistency"] = c;
     table += latent::ConsistencyMarkdown(c);
   }

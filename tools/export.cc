@@ -30,7 +30,7 @@ int ExportMain(int argc, char** argv) {
                  "one glTF 2.0 file (.gltf or .glb) with the shaped mesh, the expression "
                  "basis and pose correctives as morph targets, a skin on FLAME's joints "
                  "and the sequence as an animation (docs/gltf.md).");
-  args.AddString("flame", &flame_path, "FLAME model .npz (tools/convert_flame.py)", true);
+  args.AddString("flame", &flame_path, "FLAME model .npz (scripts/convert_flame.py)", true);
   args.AddString("input", &input, "sequence .npz", true);
   args.AddString("output", &output, "an .npy, .pc2, .gltf or .glb file, or a folder for obj/ply",
                  true);

@@ -20,7 +20,7 @@ int FeaturesMain(int argc, char** argv) {
                  "mel.sample_rate and writes an .npz with mel (frames, n_mels), f0, voicing and "
                  "saliency (frames,) and frame_rate. A folder is processed recursively into a "
                  "mirrored folder of .npz files; files that fail are reported and skipped.");
-  args.AddString("input", &input, "audio file or folder", /*required=*/true);
+  args.AddString("input", &input, "speech file (audio or video) or folder", /*required=*/true);
   args.AddString("output", &output, ".npz file (or folder) for a file; folder for a folder",
                  /*required=*/true);
   ConfigArgs<audio::FeatureConfig> cfg(

@@ -1,18 +1,18 @@
 // ethead import: face-tracker outputs of a video dataset -> training clips
-// (data/layouts.h, data/tracker_import.h; docs/real-data.md).
+// (tracking/layouts.h, tracking/tracker_import.h; docs/real-data.md).
 #include <cstdio>
 #include <string>
 
 #include "commands.h"
 #include "ethead/core/config_args.h"
 #include "ethead/core/error.h"
-#include "ethead/data/layouts.h"
+#include "ethead/tracking/layouts.h"
 
 namespace ethead::tools {
 
 int ImportMain(int argc, char** argv) {
   std::string from, layout;
-  data::DatasetImportOptions o;
+  tracking::DatasetImportOptions o;
   bool strict = false;
   ArgParser args("ethead import",
                  "import --from smirk|emoca|flame --layout ravdess|mead|hdtf|flat --input "
@@ -27,7 +27,7 @@ int ImportMain(int argc, char** argv) {
                  "features of clips that already exist, this makes the clips. Files that "
                  "do not parse or convert are skipped and listed (--strict: the first is an "
                  "error); the output folder appears complete or not at all.");
-  ConfigArgs<data::ImportConfig> cfg(args, "conversion config JSON (the keys --set takes)");
+  ConfigArgs<tracking::ImportConfig> cfg(args, "conversion config JSON (the keys --set takes)");
   args.AddString("from", &from, "tracker format: smirk, emoca or flame", true);
   args.AddString("layout", &layout, "input layout: ravdess, mead, hdtf or flat", true);
   args.AddString("input", &o.input, "folder of tracker .npz files (mirroring the videos)", true);
@@ -47,12 +47,12 @@ int ImportMain(int argc, char** argv) {
       "  ethead import --from emoca --layout hdtf --input emoca/hdtf --video HDTF/videos \\\n"
       "      --output clips/hdtf --set long_gap=drop\n");
   if (!args.Parse(argc, argv)) return 0;
-  o.format = data::ParseTrackerFormat(from);
-  o.layout = data::ParseDatasetLayout(layout);
+  o.format = tracking::ParseTrackerFormat(from);
+  o.layout = tracking::ParseDatasetLayout(layout);
   ETHEAD_CHECK(o.video_fps >= 0, "--video-fps: expected a frame rate > 0, got ", o.video_fps);
   o.strict = strict;
   o.config = cfg.Resolve();
-  const data::DatasetImportSummary s = data::ImportDataset(o);
+  const tracking::DatasetImportSummary s = tracking::ImportDataset(o);
   for (const auto& [file, why] : s.skipped)
     std::printf("skipped %s: %s\n", file.c_str(), why.c_str());
   std::printf(

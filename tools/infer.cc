@@ -1,8 +1,6 @@
-// ethead infer: WAV files or folders -> FLAME sequences with a trained model.
-#include <algorithm>
+// ethead infer: speech files or folders -> FLAME sequences with a trained model.
 #include <filesystem>
 #include <string>
-#include <vector>
 
 #include "commands.h"
 #include "ethead/audio/features.h"
@@ -10,7 +8,7 @@
 #include "ethead/core/error.h"
 #include "ethead/core/jobs.h"
 #include "ethead/io/output_policy.h"
-#include "ethead/model/speech_features.h"
+#include "ethead/pipeline/file_batches.h"
 #include "ethead/pipeline/talking_head.h"
 #include "ethead/train/distributed.h"
 #include "inference_flags.h"
@@ -27,9 +25,11 @@ int InferMain(int argc, char** argv) {
   ArgParser args(
       "ethead infer",
       "infer --checkpoint <run folder> --input <file|folder> --output <folder> [options]",
-      "Generates one FLAME sequence per audio file (<name>.npz with exp (T, 50), jaw (T, 3), "
+      "Generates one FLAME sequence per speech file (<name>.npz with exp (T, 50), jaw (T, 3), "
       "neck (T, 3) axis-angle, shape (100), fps; T = round(duration x 25)), mirroring a "
-      "folder's layout. The subject's shape comes from a <name>.npz beside the audio when "
+      "folder's layout. Speech files: what libsndfile reads (WAV, FLAC, OGG, MP3, ...), and "
+      "M4A/AAC and the sound of video (.mp4, .mov, .mkv, ...) through the ffmpeg program. The "
+      "subject's shape comes from a <name>.npz beside the audio when "
       "there is one, else the mean head. The paper samples with DDPM over all 500 steps; "
       "--sampler ddim --steps 50 is ~10x faster. A file that fails is reported and skipped; "
       "the exit code is 1 when any failed. With --distributed, one process per device as "
@@ -37,7 +37,7 @@ int InferMain(int argc, char** argv) {
       "file generated as one process generates it. Options in [] set the config key named "
       "there (pipeline::InferenceOptions; --config and --set set any key).");
   args.AddString("checkpoint", &checkpoint, "run folder or checkpoint folder", true);
-  args.AddString("input", &input, "audio file or folder", true);
+  args.AddString("input", &input, "speech file (audio or video) or folder", true);
   args.AddString("output", &output, "output folder", true);
   ConfigArgs<pipeline::InferenceOptions> cfg(args);
   cfg.Option("batch", "batch", "utterances sampled together");
@@ -84,43 +84,18 @@ int InferMain(int argc, char** argv) {
     if (!meshes.empty()) io::CheckOutputFolder(stem);
     if (render) io::CheckOutputFile(stem + ".mp4");
   }
-  int64_t mine = 0;  // this process's files
-  for (size_t j0 = 0; j0 < jobs.size(); j0 += o.batch)
-    if (static_cast<int64_t>(j0 / o.batch) % env.world == env.rank)
-      mine += std::min<int64_t>(o.batch, static_cast<int64_t>(jobs.size() - j0));
-  JobRunner runner("ethead infer", mine);
-  int64_t frames = 0;
+  // Batch b is process b mod world's: the same batches, seeds and bytes as one process.
+  const auto batches = pipeline::ShardBatches(jobs.size(), o.batch, env.rank, env.world);
+  JobRunner runner("ethead infer", pipeline::FilesIn(batches));
   bool claimed = false;
-  for (size_t j0 = 0; j0 < jobs.size(); j0 += o.batch) {
-    // Batch b is process b mod world's: the same batches, seeds and bytes as one process.
-    if (static_cast<int64_t>(j0 / o.batch) % env.world != env.rank) continue;
-    const size_t j1 = std::min(jobs.size(), j0 + static_cast<size_t>(o.batch));
-    std::vector<pipeline::Utterance> utts;
-    std::vector<size_t> index;
-    for (size_t j = j0; j < j1; ++j)
-      runner.Run(
-          jobs[j],
-          [&] {
-            pipeline::Utterance u;
-            u.samples = model::LoadUtterance(jobs[j].input);
-            u.shape = pipeline::ShapeBesideAudio(jobs[j].input);
-            utts.push_back(std::move(u));
-            index.push_back(j);
-          },
-          /*finished=*/false);
-    if (utts.empty()) continue;
-    const std::vector<pipeline::InferenceResult> results = head.GenerateBatch(utts);
-    for (size_t k = 0; k < results.size(); ++k) {
-      const FileJob& job = jobs[index[k]];
-      const pipeline::InferenceResult& r = results[k];
-      runner.Run(job, [&] {
+  const int64_t frames = pipeline::GenerateFiles(
+      head, jobs, batches, runner, [&](const FileJob& job, const pipeline::InferenceResult& r) {
         if (!claimed) io::ClaimOutputFolder(output, "ethead infer");
         claimed = true;
         const fs::path out = job.output;
         if (out.has_parent_path()) fs::create_directories(out.parent_path());
         flame::WriteFlameSequence(out.string(), r.sequence,
                                   store_vertices ? r.vertices : at::Tensor());
-        frames += r.sequence.frames();
         const std::string stem = fs::path(out).replace_extension().string();
         if (!meshes.empty())
           flame::ExportMeshes(r.vertices, head.flame_model().faces(), stem, mesh_format);
@@ -134,8 +109,6 @@ int InferMain(int argc, char** argv) {
         }
 #endif
       });
-    }
-  }
   return runner.Finish(output, " (" + std::to_string(frames) + " frames at 25 fps)");
 }
 

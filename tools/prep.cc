@@ -16,9 +16,13 @@ int PrepAvMain(int argc, char** argv);  // `prep av`: tools/prep_av.cc
 int PrepMain(int argc, char** argv) {
   if (argc >= 1 && std::string(argv[0]) == "av") return PrepAvMain(argc - 1, argv + 1);
   if (argc < 1 || std::string(argv[0]) != "3d") {
-    std::fprintf(stderr,
-                 "usage: ethead prep 3d --config <run config> --data <folder> --output <cache>\n"
-                 "(`prep 3d` is the one preparation step so far.)\n");
+    std::fprintf(
+        stderr,
+        "usage: ethead prep 3d --config <run config> --data <folder> --output <cache>\n"
+        "       ethead prep av --input <videos> --output <cache> [options]\n"
+        "  3d: the speech features of the generators' 3D clips, once (docs/talking-head.md)\n"
+        "  av: the audio-visual cache MASE pre-trains on (docs/mase-data.md)\n"
+        "`ethead prep 3d --help` and `ethead prep av --help` tell their options.\n");
     return argc >= 1 && (std::string(argv[0]) == "--help" || std::string(argv[0]) == "-h") ? 0 : 2;
   }
   std::string data, output, device = "auto";

@@ -8,7 +8,7 @@
 #include "ethead/core/config_args.h"
 #include "ethead/core/error.h"
 #ifdef ETHEAD_WITH_VIDEO
-#include "ethead/data/av_prep.h"
+#include "ethead/av/av_prep.h"
 #endif
 
 namespace ethead::tools {
@@ -30,7 +30,7 @@ int PrepAvMain(int argc, char** argv) {
   args.AddString("output", &output, "cache folder (new, empty, or an earlier cache to resume)",
                  true);
 #ifdef ETHEAD_WITH_VIDEO
-  ConfigArgs<data::AvPrepConfig> cfg(args, "prep config JSON (the keys --set takes)");
+  ConfigArgs<av::AvPrepConfig> cfg(args, "prep config JSON (the keys --set takes)");
   cfg.Option("face-size", "video.face_size", "face crop pixels (square)");
   cfg.Option("crop", "video.crop", "centre | detector (Haar cascade, package opencv-data)");
   cfg.Option("shard-clips", "shard_clips", "clips per shard");
@@ -49,8 +49,8 @@ int PrepAvMain(int argc, char** argv) {
       "this build cannot read video: OpenCV (with videoio and objdetect) was not found at "
       "configure time (Debian: apt-get install libopencv-dev, then reconfigure)");
 #else
-  const data::AvPrepConfig config = cfg.Resolve();
-  const data::AvPrepSummary s = data::WriteAvCache(input, output, config, at::get_num_threads());
+  const av::AvPrepConfig config = cfg.Resolve();
+  const av::AvPrepSummary s = av::WriteAvCache(input, output, config, at::get_num_threads());
   std::printf(
       "%s: %lld clip(s) in %lld shard(s) written, %lld reused; %lld skipped; %s baselines; "
       "%.1f s\n",

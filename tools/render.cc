@@ -22,7 +22,7 @@ int RenderMain(int argc, char** argv) {
                  "Renders every frame of a FLAME sequence offscreen with OpenGL (EGL, "
                  "headless) as a shaded mesh and encodes an MPEG-4 video at the sequence's "
                  "frame rate; with --audio the sound is muxed in by the ffmpeg tool.");
-  args.AddString("flame", &flame_path, "FLAME model .npz (tools/convert_flame.py)", true);
+  args.AddString("flame", &flame_path, "FLAME model .npz (scripts/convert_flame.py)", true);
   args.AddString("input", &input, "sequence .npz (exp, jaw, neck, shape, fps)", true);
   args.AddString("audio", &audio, "WAV/FLAC to mux into the video (needs ffmpeg)");
   args.AddString("output", &output, "video file (.mp4)", true);

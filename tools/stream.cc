@@ -11,9 +11,8 @@
 
 #include "commands.h"
 #include "ethead/audio/decode.h"
-#include "ethead/core/device.h"
+#include "ethead/audio/media.h"
 #include "ethead/core/error.h"
-#include "ethead/core/system_info.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"
 #include "ethead/pipeline/stream_session.h"
@@ -43,7 +42,8 @@ int StreamMain(int argc, char** argv) {
       "seed and sampler give the frames of `ethead infer` where the features allow "
       "(docs/streaming.md).");
   args.AddString("checkpoint", &checkpoint, "run folder or checkpoint folder", true);
-  args.AddString("input", &input, "- (raw PCM on standard input, the default) or an audio file");
+  args.AddString("input", &input,
+                 "- (raw PCM on standard input, the default) or a speech file (audio or video)");
   args.AddDouble("rate", &rate, "sample rate of raw PCM in Hz (default 16000; others resampled)");
   args.AddString("format", &format, "jsonl (default) | npy");
   args.AddDouble("chunk-ms", &chunk_ms,
@@ -87,8 +87,8 @@ int StreamMain(int argc, char** argv) {
   // pacing start once the stream is ready, so load time is no window's latency.
   std::vector<float> file_samples;
   if (!raw)
-    file_samples =
-        WithContext("'" + input + "'", [&] { return audio::LoadAudio(input, audio::kSpeechRate); });
+    file_samples = WithContext("'" + input + "'",
+                               [&] { return audio::LoadSpeechFile(input, audio::kSpeechRate); });
   const at::Tensor shape = !shape_file.empty() ? pipeline::ReadShape(shape_file)
                            : raw               ? at::Tensor()
                                                : pipeline::ShapeBesideAudio(input);
@@ -110,20 +110,9 @@ int StreamMain(int argc, char** argv) {
   const Json& s = r.summary;
   std::fputs(pipeline::SummaryLine(s, stream->window(), o.stream.lookahead_ms).c_str(), stderr);
   if (!report.empty()) {
-    const SystemInfo sys = CollectSystemInfo();
-    const Json j = {{"checkpoint", head.checkpoint()},
-                    {"options", ToJson(o)},
-                    {"device", ParseDevice(o.device).str()},
-                    {"cuda_devices", sys.cuda_devices},
-                    {"threads", sys.threads},
-                    {"torch", sys.torch_version},
-                    {"input", input},
-                    {"chunk_ms", chunk_ms},
-                    {"realtime", realtime},
-                    {"format", format},
-                    {"summary", s},
-                    {"windows", r.windows}};
-    io::WriteFileAtomic(report, j.dump(2) + "\n");
+    const Json settings = {
+        {"input", input}, {"chunk_ms", chunk_ms}, {"realtime", realtime}, {"format", format}};
+    io::WriteFileAtomic(report, pipeline::SessionReport(head, r, settings).dump(2) + "\n");
   }
   return 0;
 }

@@ -8,7 +8,7 @@
 #include "ethead/core/config_args.h"
 #include "ethead/core/error.h"
 #ifdef ETHEAD_WITH_ESPEAK
-#include "ethead/data/synthetic_corpus.h"
+#include "ethead/synth/synthetic_corpus.h"
 #endif
 #ifdef ETHEAD_WITH_RENDER
 #include "ethead/flame/flame_model.h"
@@ -30,7 +30,7 @@ int SynthMain(int argc, char** argv) {
                  "byte-identical files. See docs/synthetic-corpus.md.");
   args.AddString("output", &output, "corpus folder (replaced if it holds an earlier corpus)", true);
 #ifdef ETHEAD_WITH_ESPEAK
-  ConfigArgs<data::SyntheticCorpusConfig> cfg(args, "corpus config JSON (the keys below)");
+  ConfigArgs<synth::SyntheticCorpusConfig> cfg(args, "corpus config JSON (the keys below)");
   cfg.Option("speakers", "speakers", "speakers (RAVDESS actors 01..K), 1..24");
   cfg.Option("sentences", "sentences", "sentences in the text pool, 2..24");
   cfg.Option("seed", "seed", "seed");
@@ -47,11 +47,11 @@ int SynthMain(int argc, char** argv) {
       "this build has no synthetic corpus generator: libespeak-ng was not found at configure "
       "time (Debian: apt-get install libespeak-ng-dev, then reconfigure)");
 #else
-  data::SyntheticCorpusConfig config = cfg.Resolve();
+  synth::SyntheticCorpusConfig config = cfg.Resolve();
   config.threads = at::get_num_threads();  // the common --threads option
   const bool video = config.video;
   const int64_t video_size = config.video_size;
-  data::ClipVideoWriter writer;
+  synth::ClipVideoWriter writer;
 #ifdef ETHEAD_WITH_RENDER
   flame::FlameModel model;
   if (video) {
@@ -73,7 +73,7 @@ int SynthMain(int argc, char** argv) {
                "--video needs the preview renderer, which this build lacks (configure with "
                "EGL, OpenGL and OpenCV: -DETHEAD_WITH_RENDER=ON)");
 #endif
-  const data::CorpusSummary s = data::WriteSyntheticCorpus(output, config, writer);
+  const synth::CorpusSummary s = synth::WriteSyntheticCorpus(output, config, writer);
   std::printf("wrote %s: %lld clips, %.1f s of audio, in %.1f s\n", output.c_str(),
               static_cast<long long>(s.clips), s.audio_seconds, s.elapsed_seconds);
 #endif

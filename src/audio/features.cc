@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <map>
 
 #include "ethead/audio/decode.h"
+#include "ethead/audio/media.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
@@ -56,7 +58,7 @@ Features FeatureExtractor::Compute(const std::vector<float>& signal) const {
 }
 
 Features FeatureExtractor::ComputeFile(const std::string& path) const {
-  const std::vector<float> signal = LoadAudio(path, config_.mel.sample_rate);
+  const std::vector<float> signal = LoadSpeechFile(path, config_.mel.sample_rate);
   return WithContext("computing features of '" + path + "'", [&] { return Compute(signal); });
 }
 
@@ -82,11 +84,30 @@ std::vector<FileJob> PlanAudioJobs(const std::string& input, const std::string& 
   io::CheckOutputFolder(output);
   // Symlinked folders are followed, each real folder once (io::ListFiles);
   // the output mirrors the path below `input` as listed.
-  for (const std::string& file : io::ListFiles(input, AudioFileExtensions())) {
+  // A clip held twice (clip.wav beside clip.mp4) is read from the file of
+  // the first extension of SpeechFileExtensions: libsndfile's before ffmpeg's.
+  const std::vector<std::string>& exts = SpeechFileExtensions();
+  auto rank = [&](const std::string& f) {
+    return std::find(exts.begin(), exts.end(), io::LowerExtension(f)) - exts.begin();
+  };
+  std::map<std::string, std::string> by_output;  // output -> input
+  int64_t doubles = 0;
+  for (const std::string& file : io::ListFiles(input, exts)) {
     fs::path rel = fs::path(file).lexically_relative(input);
     rel.replace_extension(".npz");
-    jobs.push_back({file, (fs::path(output) / rel).string()});
+    const std::string out = (fs::path(output) / rel).string();
+    auto [it, fresh] = by_output.emplace(out, file);
+    if (!fresh) {
+      ++doubles;
+      if (rank(file) < rank(it->second)) it->second = file;
+    }
   }
+  if (doubles > 0)
+    spdlog::info(
+        "'{}': {} clip(s) found under two extensions (clip.wav and clip.mp4, say); "
+        "each is read from the first of them in SpeechFileExtensions' order",
+        input, doubles);
+  for (const auto& [out, file] : by_output) jobs.push_back({file, out});
   std::sort(jobs.begin(), jobs.end(),
             [](const FileJob& a, const FileJob& b) { return a.input < b.input; });
   ETHEAD_CHECK(!jobs.empty(), "folder '", input, "' holds no audio files");

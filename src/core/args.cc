@@ -90,6 +90,8 @@ void ArgParser::AddCallback(const std::string& name, const std::string& metavar,
 bool ArgParser::Parse(int argc, char** argv) {
   for (int i = 0; i < argc; ++i) {
     std::string arg = argv[i];
+    if (i == 0 && !positional_.empty() && !arg.empty() && arg[0] != '-')
+      arg = "--" + positional_ + "=" + arg;
     ETHEAD_CHECK(arg.rfind("--", 0) == 0 && arg.size() > 2, program_, ": unexpected argument '",
                  arg, "' (see --help)");
     std::string name = arg.substr(2), value;

@@ -12,6 +12,7 @@
 
 #include "ethead/core/device.h"
 #include "ethead/core/version.h"
+#include "ethead_build_info.h"
 
 #ifdef ETHEAD_WITH_CUDA
 #include <ATen/cuda/CUDAContext.h>
@@ -63,12 +64,14 @@ std::string DescribeBlas(const std::vector<std::string>& libs) {
 SystemInfo CollectSystemInfo() {
   SystemInfo info;
   info.ethead_version = ETHEAD_VERSION;
+  info.ethead_commit = ETHEAD_COMMIT;
   info.torch_version = TORCH_VERSION;
   info.blas_libraries = LoadedBlasLibraries();
   info.blas = DescribeBlas(info.blas_libraries);
   info.threads = CpuThreads();
 #ifdef ETHEAD_WITH_CUDA
   info.cuda_build = true;
+  info.cuda_runtime = StrCat(CUDART_VERSION / 1000, ".", CUDART_VERSION % 1000 / 10);
 #endif
   info.cuda_available = CudaAvailable();
 #ifdef ETHEAD_WITH_CUDA

@@ -56,7 +56,7 @@ RavdessName ParseRavdessName(const std::string& name_or_path) {
   const std::string expect =
       "expected a RAVDESS name MM-VV-EE-II-SS-RR-AA (seven two-digit fields, e.g. "
       "03-01-05-02-01-01-12)";
-  // A recording cut at a tracking gap (data/tracker_import.h) keeps its
+  // A recording cut at a tracking gap (tracking/tracker_import.h) keeps its
   // fields: "<name>_part<k>".
   std::string base = r.stem;
   const size_t part = base.rfind("_part");
@@ -229,6 +229,17 @@ Split SplitOutOfDomain(const std::vector<std::string>& ravdess,
     s.test.push_back(n);
   }
   return s;
+}
+
+bool IsHdtfName(const std::string& stem) {
+  for (const std::string p : {"RD_", "WDA_", "WRA_"}) {
+    if (stem.compare(0, p.size(), p) != 0) continue;
+    const size_t last = stem.find_last_of('_');
+    return last > p.size() && last + 1 < stem.size() &&
+           std::all_of(stem.begin() + static_cast<std::ptrdiff_t>(last) + 1, stem.end(),
+                       [](char c) { return c >= '0' && c <= '9'; });
+  }
+  return false;
 }
 
 }  // namespace ethead::data

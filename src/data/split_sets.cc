@@ -5,7 +5,6 @@
 
 #include "ethead/core/config.h"
 #include "ethead/core/error.h"
-#include "ethead/data/layouts.h"
 #include "ethead/data/motion_dataset.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"

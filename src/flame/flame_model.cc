@@ -15,7 +15,7 @@ at::Tensor GetArray(const io::TensorMap& arrays, const std::string& name,
   auto it = arrays.find(name);
   ETHEAD_CHECK(it != arrays.end(), origin, ": FLAME array '", name,
                "' is missing (a FLAME model .npz needs v_template, shapedirs, posedirs, "
-               "J_regressor, weights, kintree_table and f; see tools/convert_flame.py)");
+               "J_regressor, weights, kintree_table and f; see scripts/convert_flame.py)");
   return it->second;
 }
 

@@ -266,14 +266,6 @@ std::string GltfBytes(const FlameModel& model, const FlameSequence& seq, GltfFor
                                       kUnsignedByte, V, "VEC4");
   const int acc_weights = buf.Accessor(buf.View(weights.data(), weights.size() * 4, kArrayBuffer),
                                        0, kFloat, V, "VEC4");
-  // Morph targets: expression directions then pose correctives, (86, V, 3).
-  const std::vector<float> targets = floats(at::cat({expr_dirs, pose_dirs}, 0));
-  std::vector<int> acc_targets;  // one bufferView each: vertex views are not shared
-  for (int64_t m = 0; m < kGltfMorphTargets; ++m) {
-    const std::vector<float> one(targets.begin() + m * V * 3, targets.begin() + (m + 1) * V * 3);
-    acc_targets.push_back(buf.Accessor(buf.View(one.data(), one.size() * 4, kArrayBuffer), 0,
-                                       kFloat, V, "VEC3", &one, 3));
-  }
   // Inverse bind matrices: translation by -J_rest (column-major 4x4).
   std::vector<float> ibm(kNumJoints * 16, 0.0f);
   const at::Tensor jr = j_rest.contiguous();
@@ -287,8 +279,8 @@ std::string GltfBytes(const FlameModel& model, const FlameSequence& seq, GltfFor
       buf.Accessor(buf.View(ibm.data(), ibm.size() * 4, 0), 0, kFloat, kNumJoints, "MAT4");
 
   // Animation data, frame by frame.
-  std::vector<float> times(T), anim_w(T * kGltfMorphTargets), rot(kNumJoints * T * 4),
-      trans(kNumJoints * T * 3);
+  std::vector<float> times(T), rot(kNumJoints * T * 4), trans(kNumJoints * T * 3);
+  std::vector<float> raw_w(T * kGltfBasisTargets);  // each basis direction's coefficient
   const double* pe = exp.data_ptr<double>();
   const double* pjaw = jaw.data_ptr<double>();
   const double* pneck = neck.data_ptr<double>();
@@ -298,7 +290,7 @@ std::string GltfBytes(const FlameModel& model, const FlameSequence& seq, GltfFor
     std::array<Vec3, kNumJoints> aa{};  // root and eyes: zero (ethead sequences)
     aa[1] = {pneck[t * 3], pneck[t * 3 + 1], pneck[t * 3 + 2]};
     aa[2] = {pjaw[t * 3], pjaw[t * 3 + 1], pjaw[t * 3 + 2]};
-    float* w = &anim_w[t * kGltfMorphTargets];
+    float* w = &raw_w[t * kGltfBasisTargets];
     for (int64_t e = 0; e < kNumExpression; ++e)
       w[e] = static_cast<float>(pe[t * kNumExpression + e]);
     for (int64_t j = 0; j < kNumJoints; ++j) {
@@ -320,6 +312,33 @@ std::string GltfBytes(const FlameModel& model, const FlameSequence& seq, GltfFor
       }
     }
   }
+  // Morph targets: each basis direction D_m (the expression directions, then
+  // the pose correctives) twice, as +s_m D_m and -s_m D_m with s_m the
+  // largest |weight| it has in the sequence, so every animated weight lies in
+  // [0, 1]: max(w, 0) / s_m on the first, max(-w, 0) / s_m on the second.
+  // Importers that take [0, 1] as a weight's range (Blender's slider range,
+  // Unity, Unreal) then play the sequence exactly.
+  std::vector<double> scale(kGltfBasisTargets, 0.0);
+  for (int64_t t = 0; t < T; ++t)
+    for (int64_t m = 0; m < kGltfBasisTargets; ++m)
+      scale[m] = std::max(scale[m], std::abs(double{raw_w[t * kGltfBasisTargets + m]}));
+  for (double& v : scale)
+    if (v == 0.0) v = 1.0;  // a direction the sequence never moves
+  const at::Tensor basis = at::cat({expr_dirs, pose_dirs}, 0);  // (86, V, 3)
+  std::vector<int> acc_targets;  // one bufferView each: vertex views are not shared
+  for (int64_t m = 0; m < kGltfBasisTargets; ++m)
+    for (const double sign : {1.0, -1.0}) {
+      const std::vector<float> one = floats(basis[m] * (sign * scale[m]));
+      acc_targets.push_back(buf.Accessor(buf.View(one.data(), one.size() * 4, kArrayBuffer), 0,
+                                         kFloat, V, "VEC3", &one, 3));
+    }
+  std::vector<float> anim_w(T * kGltfMorphTargets);
+  for (int64_t t = 0; t < T; ++t)
+    for (int64_t m = 0; m < kGltfBasisTargets; ++m) {
+      const double w = raw_w[t * kGltfBasisTargets + m] / scale[m];
+      anim_w[t * kGltfMorphTargets + 2 * m] = static_cast<float>(std::max(w, 0.0));
+      anim_w[t * kGltfMorphTargets + 2 * m + 1] = static_cast<float>(std::max(-w, 0.0));
+    }
   const int view_times = buf.View(times.data(), times.size() * 4, 0);
   const int acc_times = buf.Accessor(view_times, 0, kFloat, T, "SCALAR", &times, 1);
   const int acc_anim_w = buf.Accessor(buf.View(anim_w.data(), anim_w.size() * 4, 0), 0, kFloat,
@@ -328,17 +347,23 @@ std::string GltfBytes(const FlameModel& model, const FlameSequence& seq, GltfFor
   const int view_trans = buf.View(trans.data(), trans.size() * 4, 0);
 
   // The document.
-  Json target_names = Json::array(), targets_json = Json::array();
+  std::vector<std::string> basis_names;
   for (int64_t e = 0; e < kNumExpression; ++e) {
     char name[32];
     std::snprintf(name, sizeof(name), "exp_%02lld", static_cast<long long>(e));
-    target_names.push_back(name);
+    basis_names.push_back(name);
   }
   for (int64_t j = 1; j < kNumJoints; ++j)
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c)
-        target_names.push_back(std::string("pose_") + kJointNames[j] + "_r" + std::to_string(r) +
-                               "c" + std::to_string(c));
+        basis_names.push_back(std::string("pose_") + kJointNames[j] + "_r" + std::to_string(r) +
+                              "c" + std::to_string(c));
+  Json target_names = Json::array(), targets_json = Json::array(), scales = Json::array();
+  for (int64_t m = 0; m < kGltfBasisTargets; ++m) {
+    target_names.push_back(basis_names[m] + "_pos");
+    target_names.push_back(basis_names[m] + "_neg");
+    scales.push_back(scale[m]);
+  }
   for (int a : acc_targets) targets_json.push_back({{"POSITION", a}});
   Json nodes = Json::array();
   nodes.push_back({{"name", "flame_head"}, {"mesh", 0}, {"skin", 0}});
@@ -377,10 +402,15 @@ std::string GltfBytes(const FlameModel& model, const FlameSequence& seq, GltfFor
   doc["extras"] = {{"fps", seq.fps},
                    {"frames", T},
                    {"morph_targets",
-                    "exp_00..exp_49: FLAME expression basis; pose_<joint>_rXcY: "
-                    "FLAME pose correctives, weight = (R_joint - I)[X][Y]"}};
+                    "exp_00..exp_49: FLAME expression basis; pose_<joint>_rXcY: FLAME pose "
+                    "correctives, coefficient (R_joint - I)[X][Y]; each as <name>_pos = "
+                    "+scale D and <name>_neg = -scale D, weights max(+-coefficient, 0) / scale "
+                    "in [0, 1]"},
+                   {"morph_target_scales", scales}};
   doc["scene"] = 0;
-  doc["scenes"] = Json::array({{{"name", "ethead"}, {"nodes", {0, 1}}}});
+  // The rate and length also where importers keep a scene's custom properties.
+  doc["scenes"] = Json::array(
+      {{{"name", "ethead"}, {"nodes", {0, 1}}, {"extras", {{"fps", seq.fps}, {"frames", T}}}}});
   doc["nodes"] = nodes;
   doc["meshes"] = Json::array({{{"name", "flame"},
                                 {"primitives", Json::array({{{"attributes",

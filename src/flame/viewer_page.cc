@@ -4,11 +4,13 @@
 #include <c10/core/InferenceMode.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 
 #include "ethead/core/error.h"
 #include "ethead/flame/gltf_export.h"
 #include "ethead/io/file_util.h"
+#include "ethead/io/output_policy.h"
 
 namespace ethead::flame {
 namespace fs = std::filesystem;
@@ -22,6 +24,43 @@ void Replace(std::string* page, const std::string& marker, const std::string& va
 
 }  // namespace
 
+std::vector<std::string> WebDirCandidates(const std::string& build_dir) {
+  std::vector<std::string> candidates;
+  if (const char* env = std::getenv("ETHEAD_WEB_DIR")) candidates.push_back(env);
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) candidates.push_back((exe.parent_path() / "../share/ethead/web").string());
+  if (!build_dir.empty()) candidates.push_back(build_dir);
+  return candidates;
+}
+
+std::string ReadPageAudio(const std::string& path) {
+  io::CheckInputFile(path);
+  std::string wav = io::ReadFile(path);
+  ETHEAD_CHECK(wav.size() >= 44 && wav.compare(0, 4, "RIFF") == 0 && wav.compare(8, 4, "WAVE") == 0,
+               "--audio '", path,
+               "' is not a WAV file (RIFF/WAVE header); browsers play WAV from the page");
+  return wav;
+}
+
+ViewerPage SequencePage(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
+                        const std::string& source) {
+  ViewerPage page;
+  page.source = fs::path(source).filename().string();
+  page.glb = GltfBytes(model, seq, GltfFormat::kGlb, zero_pose, source);
+  page.extra["box"] = SequenceBox(model, seq, zero_pose);
+  page.extra["fps"] = seq.fps;
+  return page;
+}
+
+ViewerPage GlbPage(const std::string& path) {
+  ViewerPage page;
+  page.source = fs::path(path).filename().string();
+  page.glb = io::ReadFile(path);
+  CheckGlb(page.glb, path);
+  return page;
+}
+
 std::string FindWebDir(const std::vector<std::string>& candidates) {
   std::error_code ec;
   for (const std::string& c : candidates)
@@ -32,7 +71,7 @@ std::string FindWebDir(const std::vector<std::string>& candidates) {
   for (const std::string& c : candidates) tried += " " + c;
   ETHEAD_FAIL(
       "ethead view: three.js is not vendored (looked in:", tried,
-      "); run tools/setup.sh (it runs `npm ci` in tools/web) and configure the build again, "
+      "); run scripts/setup.sh (it runs `npm ci` in tools/web) and configure the build again, "
       "or set ETHEAD_WEB_DIR");
 }
 

@@ -18,6 +18,8 @@ void SaveCheckpoint(const std::string& dir, const Checkpoint& ckpt) {
   if (!ckpt.optimizer.empty()) SaveSafeTensors(out.Path("optimizer.safetensors"), ckpt.optimizer);
   WriteFileAtomic(out.Path("config.json"), ckpt.config.dump(2) + "\n");
   WriteFileAtomic(out.Path("state.json"), ckpt.state.dump(2) + "\n");
+  if (!ckpt.provenance.is_null())
+    WriteFileAtomic(out.Path("provenance.json"), ckpt.provenance.dump(2) + "\n");
   out.Commit();
 }
 
@@ -31,6 +33,8 @@ Checkpoint LoadCheckpoint(const std::string& dir, bool with_optimizer) {
     if (with_optimizer && std::filesystem::exists(opt)) c.optimizer = LoadSafeTensors(opt);
     c.config = LoadJsonFile(dir + "/config.json");
     c.state = LoadJsonFile(dir + "/state.json");
+    if (std::filesystem::exists(dir + "/provenance.json"))
+      c.provenance = LoadJsonFile(dir + "/provenance.json");
     return c;
   });
 }

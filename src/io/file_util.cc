@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -229,8 +230,7 @@ std::vector<std::string> ListFiles(const std::string& root,
         todo.push_back(e.path());
         continue;
       }
-      std::string ext = e.path().extension().string();
-      std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+      const std::string ext = LowerExtension(e.path().string());
       if (std::find(extensions.begin(), extensions.end(), ext) == extensions.end()) continue;
       ETHEAD_CHECK(st.type() == fs::file_type::regular, "'", e.path().string(), "' is ",
                    KindOf(st.type()), ", expected a regular file");
@@ -339,6 +339,12 @@ void AtomicDirectory::Commit() {
   }
   committed_ = true;
   FsyncPath(ParentOf(final_), true);
+}
+
+std::string LowerExtension(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
 }
 
 }  // namespace ethead::io

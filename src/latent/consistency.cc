@@ -6,8 +6,10 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <utility>
 
 #include "ethead/audio/decode.h"
+#include "ethead/audio/media.h"
 #include "ethead/core/error.h"
 #include "ethead/core/progress.h"
 #include "ethead/core/rates.h"
@@ -45,7 +47,7 @@ Json SpeechMotionConsistency(const LatentSpace& space, const mase::SpeechEncoder
                    " fps; the latent space works at ", kMotionFps);
       ETHEAD_CHECK(pred.frames() >= gt.frames(), "'", c.pred, "' has ", pred.frames(),
                    " frames, its ground truth '", c.gt, "' ", gt.frames());
-      const at::Tensor speech = encoder.Encode(audio::LoadAudio(c.audio, kSpeechRate));
+      const at::Tensor speech = encoder.Encode(audio::LoadSpeechFile(c.audio, kSpeechRate));
       ETHEAD_CHECK(std::abs(speech.size(0) - gt.frames()) <= 1, "audio '", c.audio, "' lasts ",
                    speech.size(0), " frames, its ground truth '", c.gt, "' ", gt.frames());
       const int64_t t = std::min(speech.size(0), gt.frames());
@@ -104,5 +106,36 @@ std::string ConsistencyMarkdown(const Json& r) {
                 r["gt"]["head"].get<double>());
   return buf;
 }
+
+namespace {
+
+LatentSpace LoadSpaceWithEncoder(const std::string& latent_run, std::string* encoder_dir) {
+  LatentSpace space = LatentSpace::Load(latent_run);
+  if (encoder_dir->empty()) {
+    const Json j = LoadJsonFile(space.source() + "/config.json");
+    *encoder_dir = j["encoder"].value("dir", std::string());
+    ETHEAD_CHECK(!encoder_dir->empty(), "'", space.source(),
+                 "/config.json' names no encoder.dir: pass --encoder");
+  }
+  space.RequireEncoder(*encoder_dir);
+  return space;
+}
+
+}  // namespace
+
+ConsistencyScorer::ConsistencyScorer(const std::string& latent_run, std::string encoder_dir,
+                                     const std::string& audio_dir,
+                                     std::vector<ConsistencyClip> clips, c10::Device device)
+    : space_(LoadSpaceWithEncoder(latent_run, &encoder_dir)),
+      encoder_(mase::SpeechEncoder::Load(encoder_dir, device)),
+      clips_(std::move(clips)) {
+  for (ConsistencyClip& c : clips_) {
+    c.audio = FindClipAudio(c.gt, c.name, audio_dir);
+    ETHEAD_CHECK(!c.audio.empty(), "--latent: no audio for clip '", c.name, "' (",
+                 audio_dir.empty() ? "beside " + c.gt : "in " + audio_dir, ")");
+  }
+}
+
+Json ConsistencyScorer::Score() const { return SpeechMotionConsistency(space_, encoder_, clips_); }
 
 }  // namespace ethead::latent

@@ -8,6 +8,7 @@
 
 #include "ethead/audio/decode.h"
 #include "ethead/audio/features.h"
+#include "ethead/audio/media.h"
 #include "ethead/backbones/align.h"
 #include "ethead/backbones/embed.h"
 #include "ethead/core/device.h"
@@ -35,7 +36,7 @@ void CheckUtterance(const float* signal, int64_t n, const std::string& origin) {
 }
 
 std::vector<float> LoadUtterance(const std::string& path) {
-  std::vector<float> samples = audio::LoadAudio(path, audio::kSpeechRate);
+  std::vector<float> samples = audio::LoadSpeechFile(path, audio::kSpeechRate);
   CheckUtterance(samples.data(), static_cast<int64_t>(samples.size()), "'" + path + "'");
   return samples;
 }
@@ -56,10 +57,10 @@ void SpeechFeatureConfig::Validate() const {
                "(ethead export-encoder)");
   ETHEAD_CHECK(content != "wavlm" || !wavlm_weights.empty(),
                "wavlm_weights: content \"wavlm\" needs the converted WavLM weights "
-               "(tools/convert_weights.py), or content \"mel\"");
+               "(scripts/convert_weights.py), or content \"mel\"");
   ETHEAD_CHECK(emotion != "emotion2vec" || !emotion2vec_weights.empty(),
                "emotion2vec_weights: emotion \"emotion2vec\" needs the converted emotion2vec "
-               "weights (tools/convert_weights.py), or emotion \"prosody\"");
+               "weights (scripts/convert_weights.py), or emotion \"prosody\"");
   ETHEAD_CHECK(fps > 0, "fps: must be positive, got ", fps);
   front_end.Validate();
   ETHEAD_CHECK(front_end.mel.sample_rate == audio::kSpeechRate,

@@ -13,8 +13,10 @@
 #include <mutex>
 #include <thread>
 
+#include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/rates.h"
+#include "ethead/core/system_info.h"
 #include "ethead/io/npy.h"
 
 namespace ethead::pipeline {
@@ -287,6 +289,19 @@ SessionResult RunSession(
   ETHEAD_CHECK(r.frames == stream.total_frames(), "stream: wrote ", r.frames, " frames, expected ",
                stream.total_frames());
   return r;
+}
+
+Json SessionReport(const TalkingHead& head, const SessionResult& result, Json settings) {
+  const SystemInfo sys = CollectSystemInfo();
+  settings["checkpoint"] = head.checkpoint();
+  settings["options"] = ToJson(head.options());
+  settings["device"] = ParseDevice(head.options().device).str();
+  settings["cuda_devices"] = sys.cuda_devices;
+  settings["threads"] = sys.threads;
+  settings["torch"] = sys.torch_version;
+  settings["summary"] = result.summary;
+  settings["windows"] = result.windows;
+  return settings;
 }
 
 }  // namespace ethead::pipeline

@@ -175,4 +175,18 @@ bool WritePreviewVideo(const std::string& path, const at::Tensor& vertices, cons
   return muxed;
 }
 
+std::vector<float> RoundedOcclusion(const at::Tensor& vertices, const at::Tensor& faces) {
+  try {
+    MeshRenderer renderer(16, 16);
+    const at::Tensor ao =
+        renderer.AmbientOcclusion(vertices, faces).to(at::kCPU, at::kFloat).contiguous();
+    std::vector<float> values(ao.data_ptr<float>(), ao.data_ptr<float>() + ao.numel());
+    for (float& x : values) x = std::round(x * 1000.0f) / 1000.0f;
+    return values;
+  } catch (const Error& e) {
+    spdlog::warn("no ambient occlusion (this machine's OpenGL is unavailable: {})", e.what());
+    return {};
+  }
+}
+
 }  // namespace ethead::render

@@ -1,8 +1,8 @@
 ethead_add_component(train
   SOURCES ablate.cc autocast.cc distributed.cc export_encoder.cc loop.cc optimizer.cc pretrain.cc
-          run_folder.cc
+          provenance.cc run_folder.cc
           trainer.cc latent_train.cc
-  PUBLIC_DEPS ethead::model ethead::data ethead::diffusion ethead::metrics ethead::flame
+  PUBLIC_DEPS ethead::model ethead::data ethead::av ethead::diffusion ethead::metrics ethead::flame
               ethead::mase ethead::latent)
 if(ETHEAD_NCCL_FOUND)  # cmake/nccl.cmake
   target_include_directories(ethead_train PRIVATE ${ETHEAD_NCCL_INCLUDE_DIR})

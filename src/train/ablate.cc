@@ -18,12 +18,12 @@
 #include <map>
 #include <set>
 
+#include "ethead/av/av_cache.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
 #include "ethead/core/sha256.h"
-#include "ethead/data/av_cache.h"
 #include "ethead/data/motion_dataset.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/file_util.h"
@@ -278,7 +278,7 @@ void Ablation::CheckArguments() {
     ETHEAD_CHECK(!o_.av.empty(),
                  "--av: the table's rows pre-train MASE and need an "
                  "`ethead prep av` cache");
-    data::AvCache::Open(o_.av);  // validates the index and shards
+    av::AvCache::Open(o_.av);  // validates the index and shards
   }
   io::CheckNoAlias(o_.output, {o_.data, o_.val, o_.test});
   if (!o_.av.empty()) io::CheckNoAlias(o_.output, {o_.av});

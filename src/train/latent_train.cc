@@ -155,6 +155,9 @@ class LatentTask : public TrainingTask {
   const char* name() const override { return "train-latent"; }
   const LoopConfig& loop() const override { return cfg_.train; }
   std::string InputsDescription() const override { return "data '" + opt_.data + "'"; }
+  std::vector<std::pair<std::string, std::string>> Inputs() const override {
+    return {{"data", opt_.data}, {"val", opt_.val}, {"encoder", opt_.encoder}};
+  }
   // The encoder and the data are checked before the run folder is touched.
   void LoadInputs(const Process& process) override;
   void Build(const Process& process, const std::string& resume_from, const Json& saved) override;

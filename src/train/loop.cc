@@ -11,6 +11,7 @@
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
 #include "ethead/train/distributed.h"
+#include "ethead/train/provenance.h"
 
 namespace ethead::train {
 namespace fs = std::filesystem;
@@ -64,6 +65,7 @@ class Loop {
   StepWindow window_;
   int64_t step_ = 0;
   std::string last_checkpoint_;
+  Json provenance_;  // this start's (train/provenance.h)
 };
 
 void Loop::SetUpProcess() {
@@ -96,6 +98,11 @@ void Loop::Prepare() {
     Restore(resume_from);
   else
     folder_->Start(task_.RunConfigJson());
+  if (process_.lead()) {
+    provenance_ = MakeProvenance(task_.name(), task_.RunConfigJson(), process_.device,
+                                 process_.world, task_.Inputs());
+    folder_->RecordStart(provenance_);
+  }
   if (group_) group_->Broadcast(params_);  // every rank starts from rank 0's weights
 }
 
@@ -108,6 +115,8 @@ void Loop::SaveCheckpoint() {
   ck.state = task_.ExtraState();
   ck.state["step"] = step_;
   ck.state["optimizer_steps"] = optim_->steps();
+  ck.provenance = provenance_;
+  ck.provenance["step"] = step_;
   last_checkpoint_ =
       folder_->SaveCheckpoint(step_, std::move(ck), process_.device, task_.loop().keep_checkpoints);
 }

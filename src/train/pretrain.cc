@@ -9,12 +9,12 @@
 #include <memory>
 #include <unordered_set>
 
+#include "ethead/av/av_cache.h"
 #include "ethead/core/device.h"
 #include "ethead/core/error.h"
 #include "ethead/core/logging.h"
 #include "ethead/core/progress.h"
 #include "ethead/core/random.h"
-#include "ethead/data/av_cache.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/mase/self_distillation.h"
 #include "ethead/train/autocast.h"
@@ -60,6 +60,9 @@ class PretrainTask : public TrainingTask {
   const char* name() const override { return "pretrain"; }
   const LoopConfig& loop() const override { return cfg_.train; }
   std::string InputsDescription() const override { return "cache '" + opt_.data + "'"; }
+  std::vector<std::pair<std::string, std::string>> Inputs() const override {
+    return {{"data", opt_.data}};
+  }
   // The cache, checked against the config, before the run folder is touched.
   void LoadInputs(const Process& process) override;
   void Build(const Process& process, const std::string& resume_from, const Json& saved) override;
@@ -89,14 +92,14 @@ class PretrainTask : public TrainingTask {
   PretrainOptions opt_;
   const Process* process_ = nullptr;
   c10::Device device_{c10::kCPU};
-  std::unique_ptr<data::AvCache> cache_;
-  std::unique_ptr<data::AvWindowSampler> sampler_;
+  std::unique_ptr<av::AvCache> cache_;
+  std::unique_ptr<av::AvWindowSampler> sampler_;
   mase::SelfDistillation model_{nullptr};
   std::vector<std::pair<std::string, at::Tensor>> params_;
 };
 
 void PretrainTask::LoadInputs(const Process&) {
-  cache_ = std::make_unique<data::AvCache>(data::AvCache::Open(opt_.data));
+  cache_ = std::make_unique<av::AvCache>(av::AvCache::Open(opt_.data));
   // Audio-MAE normalises the log-Mel by the dataset's statistics.
   auto& a = cfg_.model.audio;
   if (!a.mel_mean) a.mel_mean = cache_->mel_mean();
@@ -144,7 +147,7 @@ void PretrainTask::Build(const Process& process, const std::string& resume_from,
                " student parameters are not parameters of the module");
   // Each process draws its rows of the global batch (AvWindowSampler's
   // interleaving, which mase::BatchShard follows).
-  sampler_ = std::make_unique<data::AvWindowSampler>(
+  sampler_ = std::make_unique<av::AvWindowSampler>(
       *cache_, cfg_.model.window_frames, cfg_.train.batch / process.world,
       static_cast<uint64_t>(cfg_.train.seed), process.rank, process.world);
   spdlog::info("pre-training on {} clips of '{}' ({} steps of {} windows, {})",
@@ -153,7 +156,7 @@ void PretrainTask::Build(const Process& process, const std::string& resume_from,
 }
 
 StepResult PretrainTask::Step(int64_t step) {
-  const data::AvWindowBatch cpu = sampler_->Next();
+  const av::AvWindowBatch cpu = sampler_->Next();
   mase::MaseBatch batch;
   batch.mel = Dev(cpu.mel);
   batch.saliency = Dev(cpu.saliency);

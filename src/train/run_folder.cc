@@ -18,6 +18,7 @@
 #include "ethead/core/logging.h"
 #include "ethead/io/file_util.h"
 #include "ethead/io/output_policy.h"
+#include "ethead/io/tensorboard.h"
 
 namespace ethead::train {
 
@@ -199,10 +200,32 @@ void RunFolder::Start(const Json& config) {
   const fs::path run = dir_;
   io::WriteFileAtomic((run / "config.json").string(), config.dump(2) + "\n");
   fs::remove(run / "log.jsonl");
+  // What an earlier start of this run left in its event files is dropped
+  // from TensorBoard's view, as log.jsonl is.
+  events_ = std::make_unique<io::EventWriter>(dir_);
+  events_->SessionStart(0);
+}
+
+void RunFolder::RecordStart(const Json& provenance) {
+  if (!writer_) return;
+  const std::string path = (fs::path(dir_) / "provenance.json").string();
+  Json starts = Json::array();
+  if (!resume_from_.empty() && fs::exists(path)) {
+    try {
+      const Json j = LoadJsonFile(path);
+      if (j.contains("starts") && j["starts"].is_array()) starts = j["starts"];
+    } catch (const Error& e) {
+      spdlog::warn("'{}' is unreadable ({}): its earlier starts are not kept", path, e.what());
+    }
+  }
+  starts.push_back(provenance);
+  io::WriteFileAtomic(path, Json{{"starts", starts}}.dump(2) + "\n");
 }
 
 void RunFolder::Log(const Json& record) {
   if (!writer_) return;
+  if (!events_) events_ = std::make_unique<io::EventWriter>(dir_);
+  events_->AddRecord(record.value("type", std::string("log")), record);
   const fs::path path = fs::path(dir_) / "log.jsonl";
   const std::string line = record.dump() + "\n";
   std::ofstream f(path, std::ios::app);
@@ -213,7 +236,10 @@ void RunFolder::Log(const Json& record) {
 
 void RunFolder::TruncateLog(int64_t step) {
   const fs::path path = fs::path(dir_) / "log.jsonl";
-  if (!writer_ || !fs::exists(path)) return;
+  if (!writer_) return;
+  if (!events_) events_ = std::make_unique<io::EventWriter>(dir_);
+  events_->SessionStart(step + 1);
+  if (!fs::exists(path)) return;
   std::ifstream in(path);
   std::string line, kept;
   while (std::getline(in, line)) {

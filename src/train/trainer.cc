@@ -164,6 +164,12 @@ class GeneratorTask : public TrainingTask {
   const char* name() const override { return "train"; }
   const LoopConfig& loop() const override { return cfg_.train; }
   std::string InputsDescription() const override { return "data '" + opt_.data + "'"; }
+  std::vector<std::pair<std::string, std::string>> Inputs() const override {
+    return {{"data", opt_.data},
+            {"val", opt_.val},
+            {"cache", opt_.cache},
+            {"val_cache", opt_.val_cache}};
+  }
   // Checks a resumed run's config against the checkpoint's, loads the clips
   // and their features, then builds the model and the window sampler.
   void Build(const Process& process, const std::string& resume_from, const Json& saved) override;

@@ -278,14 +278,14 @@ TEST(FineTune, TrainOnlyLastEmotion2vecBlocks) {
 }
 
 TEST(Backbones, ConvertedOfficialCheckpointsLoad) {
-  // tools/convert_weights.py on checkpoints written the way the originals are
+  // scripts/convert_weights.py on checkpoints written the way the originals are
   // (a torch.save'd state dict + config.json; a dict with `model` and `cfg`),
   // then loaded here with the config.json it writes.
   const TempDir tmp;
   const std::string& dir = tmp.path();
   ASSERT_TRUE(Succeeded(RunPython("backbones/convert_weights_test.py", "--make-originals " + dir)));
   const std::string conv =
-      std::string(ETHEAD_PYTHON) + " " + SourcePath("tools/convert_weights.py");
+      std::string(ETHEAD_PYTHON) + " " + SourcePath("scripts/convert_weights.py");
   ASSERT_TRUE(
       Succeeded(RunCommand(conv + " --model wavlm " + dir + "/wavlm " + dir + "/wavlm_out")));
   ASSERT_TRUE(Succeeded(RunCommand(conv + " --model emotion2vec " + dir + "/e2v/model.pt " + dir +

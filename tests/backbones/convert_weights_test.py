@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Tests tools/convert_weights.py on checkpoints written the way the published ones are.
+"""Tests scripts/convert_weights.py on checkpoints written the way the published ones are.
 
 WavLM: HF's pytorch_model.bin is a state dict saved by torch.save, next to config.json (here
 with the torch>=2.1 parametrizations names, a `wavlm.` prefix and pre-training leftovers).
@@ -20,9 +20,9 @@ import tempfile
 import torch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-TOOLS = os.path.join(HERE, "..", "..", "tools")
+SCRIPTS = os.path.join(HERE, "..", "..", "scripts")
 FIX = os.path.join(HERE, "fixtures")
-sys.path.insert(0, TOOLS)
+sys.path.insert(0, SCRIPTS)
 import convert_weights as cw  # noqa: E402
 
 import yaml  # noqa: E402  (python3-yaml)
@@ -54,7 +54,7 @@ def e2v_original(d, with_cfg=True):
 
 
 def run(*args):
-    p = subprocess.run([sys.executable, os.path.join(TOOLS, "convert_weights.py"), *args],
+    p = subprocess.run([sys.executable, os.path.join(SCRIPTS, "convert_weights.py"), *args],
                        capture_output=True, text=True)
     return p.returncode, p.stdout + p.stderr
 

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-for p in (HERE, os.path.join(HERE, "..", "..", "tools")):
+for p in (HERE, os.path.join(HERE, "..", "..", "scripts")):
     if os.path.exists(os.path.join(p, "convert_weights.py")):
         sys.path.insert(0, p)
         break

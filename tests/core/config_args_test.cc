@@ -115,5 +115,24 @@ TEST(JobRunner, RecordsFailuresNamingTheInputOnceAndSetsTheExitCode) {
   EXPECT_EQ(r.Finish("out"), 1);
 }
 
+TEST(ArgParser, APositionalFirstArgumentIsTheNamedOption) {
+  std::string input, output;
+  ArgParser p("ethead x", "x", "test");
+  p.AddString("input", &input, "in", true);
+  p.AddString("output", &output, "out");
+  p.SetPositional("input");
+  ASSERT_TRUE(Parse(p, {"seq=1.npz", "--output", "a.html", "--log-level", "warn"}));
+  EXPECT_EQ(input, "seq=1.npz");
+  EXPECT_EQ(output, "a.html");
+  // Only the first argument, and never without SetPositional.
+  ArgParser q("ethead x", "x", "test");
+  q.AddString("input", &input, "in");
+  q.SetPositional("input");
+  EXPECT_THROW(Parse(q, {"--input", "a", "b"}), Error);
+  ArgParser r("ethead x", "x", "test");
+  r.AddString("input", &input, "in");
+  EXPECT_THROW(Parse(r, {"a.npz"}), Error);
+}
+
 }  // namespace
 }  // namespace ethead

@@ -1,8 +1,8 @@
-"""tools/ablate_paired.py on a hand-made table.json: the paired differences it
+"""scripts/ablate_paired.py on a hand-made table.json: the paired differences it
 prints against the hand-computed ones, the repeated row printed once, and the
 errors (no such baseline, unequal seed counts).
 
-usage: ablate_paired_test.py <tools/ablate_paired.py>
+usage: ablate_paired_test.py <scripts/ablate_paired.py>
 """
 import json
 import os

@@ -1,4 +1,4 @@
-"""Test of tools/convert_flame.py on a pickle built the way the official
+"""Test of scripts/convert_flame.py on a pickle built the way the official
 generic_model.pkl is: chumpy arrays (a class named chumpy.ch.Ch in a fake
 module, pickled with its state dict holding `x`), a scipy.sparse.csc_matrix
 J_regressor, uint32 faces and kintree_table with 2^32-1 for the root, plus

@@ -6,11 +6,13 @@
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "common/test_util.h"
 #include "ethead/core/error.h"
@@ -125,7 +127,24 @@ TEST_F(GltfExport, GlbContainerIsWellFormed) {
   EXPECT_EQ(glb.compare(24 + json_len, 4, std::string("BIN\0", 4)), 0);
   const nlohmann::json doc = nlohmann::json::parse(glb.substr(20, json_len));
   EXPECT_EQ(doc["skins"][0]["joints"].size(), 5u);
-  EXPECT_EQ(doc["meshes"][0]["primitives"][0]["targets"].size(), 86u);
+  EXPECT_EQ(doc["meshes"][0]["primitives"][0]["targets"].size(),
+            static_cast<size_t>(kGltfMorphTargets));
+  // Every animated morph weight lies in [0, 1] (what Blender, Unity and Unreal
+  // take as a weight's range), read from the BIN chunk as the accessor says.
+  {
+    const auto& acc = doc["accessors"][doc["animations"][0]["samplers"][0]["output"].get<int>()];
+    const auto& view = doc["bufferViews"][acc["bufferView"].get<int>()];
+    const size_t at = 28 + json_len + view.value("byteOffset", 0) + acc.value("byteOffset", 0);
+    const size_t n = acc["count"].get<size_t>();
+    ASSERT_EQ(n, 30u * kGltfMorphTargets);
+    std::vector<float> w(n);
+    std::memcpy(w.data(), glb.data() + at, n * 4);
+    float lo = 1, hi = 0;
+    for (float x : w) lo = std::min(lo, x), hi = std::max(hi, x);
+    EXPECT_GE(lo, 0.0f);
+    EXPECT_LE(hi, 1.0f);
+    EXPECT_EQ(hi, 1.0f);  // each direction's largest |coefficient| is its scale
+  }
   EXPECT_EQ(doc["animations"][0]["channels"].size(), 11u);  // weights + 5 x (rotation, translation)
   EXPECT_EQ(doc["accessors"][doc["animations"][0]["samplers"][0]["input"].get<int>()]["max"][0],
             static_cast<float>(29.0 / 25.0));
@@ -149,10 +168,11 @@ TEST_F(GltfExport, GlbContainerIsWellFormed) {
 }
 
 TEST_F(GltfExport, KhronosValidatorReportsNoError) {
-  if (!HaveProgram("node")) GTEST_SKIP() << "node missing (Debian package nodejs; tools/setup.sh)";
+  if (!HaveProgram("node"))
+    GTEST_SKIP() << "node missing (Debian package nodejs; scripts/setup.sh)";
   const std::string validator = SourcePath("tools/web/validate.js");
   ASSERT_TRUE(std::filesystem::exists(SourcePath("tools/web/node_modules/gltf-validator")))
-      << "gltf-validator is not installed: run tools/setup.sh (npm ci in tools/web)";
+      << "gltf-validator is not installed: run scripts/setup.sh (npm ci in tools/web)";
   ASSERT_TRUE(Succeeded(Export(tmp_ / "anim.glb")));
   ASSERT_TRUE(Succeeded(Export(tmp_ / "anim.gltf")));
   for (const char* file : {"anim.glb", "anim.gltf"}) {

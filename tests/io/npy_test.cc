@@ -288,7 +288,7 @@ TEST(NpzFuzzFindings, DeclaredSizesAreCheckedBeforeAllocating) {
 
 // fuzz_npy under UBSan: numpy's empty arrays (shape (0, 5)) have no storage,
 // and DecodeNpy passed its null data pointer to memcpy (undefined behaviour,
-// reported by the sanitizer build, tools/sanitize_test.sh).
+// reported by the sanitizer build, scripts/sanitize_test.sh).
 TEST(NpyFuzzFindings, EmptyArrayIsRead) {
   const at::Tensor t = ReadNpy(CorpusFile("npy/seed-empty.npy"));
   EXPECT_EQ(t.sizes(), (at::IntArrayRef{0, 5}));

@@ -20,10 +20,10 @@ add_test(NAME pipeline.window_stitching
 # COST: started first, alongside the others, not alone at the end of a fresh run.
 set_tests_properties(pipeline.window_stitching PROPERTIES COST 1000
                      PASS_REGULAR_EXPRESSION "stitching_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
-# tools/window_borders.py on sequences with known border steps.
+# scripts/window_borders.py on sequences with known border steps.
 add_test(NAME pipeline.window_borders_tool
          COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/window_borders_test.py
-                 ${PROJECT_SOURCE_DIR}/tools/window_borders.py)
+                 ${PROJECT_SOURCE_DIR}/scripts/window_borders.py)
 set_tests_properties(pipeline.window_borders_tool PROPERTIES PASS_REGULAR_EXPRESSION
                      "window_borders_test: ok")
 # ethead stream on standard input and output: formats, chunk sizes, equality with infer, bad input.
@@ -32,8 +32,8 @@ add_test(NAME pipeline.stream_cli
                  ${PROJECT_SOURCE_DIR} ${ETHEAD_PYTHON})
 set_tests_properties(pipeline.stream_cli PROPERTIES
                      PASS_REGULAR_EXPRESSION "stream_cli_test: ok" ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")
-# tools/lead_in.py: silence before the clips, and off the generated sequences again.
+# scripts/lead_in.py: silence before the clips, and off the generated sequences again.
 add_test(NAME pipeline.lead_in_tool
          COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/lead_in_test.py
-                 ${PROJECT_SOURCE_DIR}/tools/lead_in.py)
+                 ${PROJECT_SOURCE_DIR}/scripts/lead_in.py)
 set_tests_properties(pipeline.lead_in_tool PROPERTIES PASS_REGULAR_EXPRESSION "lead_in_test: ok")

@@ -59,6 +59,43 @@ for world in 2 3; do
   [ "$(ls "$tmp/shard$world" | grep -c npz)" -eq "$n" ] || { echo "$world processes: extra files"; exit 1; }
 done
 
+# Video and AAC in (ffmpeg's audio track): infer on an .m4a and an .mp4 is byte for byte infer
+# on the same audio as WAV (the track as ffmpeg decodes it), a folder with clip.wav beside
+# clip.mp4 generates the clip once, and a video without sound is an error naming it.
+if command -v ffmpeg > /dev/null; then
+  mkdir -p "$tmp/media" "$tmp/decoded" "$tmp/both"
+  ff() { ffmpeg -nostdin -hide_banner -loglevel error -y "$@"; }
+  ff -i "$tmp/in/a.wav" -c:a aac -b:a 96k "$tmp/media/a.m4a"
+  ff -f lavfi -i color=c=gray:s=64x64:r=25 -i "$tmp/in/a.wav" -shortest -c:v mpeg4 -c:a aac \
+      "$tmp/media/v.mp4"
+  ff -f lavfi -i color=c=gray:s=64x64:r=25 -t 1 -c:v mpeg4 "$tmp/media/silent.mp4"
+  ff -i "$tmp/media/a.m4a" -map 0:a:0 -c:a pcm_f32le "$tmp/decoded/a.wav"
+  ff -i "$tmp/media/v.mp4" -map 0:a:0 -c:a pcm_f32le "$tmp/decoded/v.wav"
+  status=0
+  "$ethead" infer --checkpoint "$tmp/run" --input "$tmp/media" --output "$tmp/media_out" \
+      --sampler ddim --steps 2 --device cpu --seed 5 --batch 1 --quiet > "$tmp/media.log" 2>&1 \
+    || status=$?
+  [ "$status" -eq 1 ] && grep -q "silent.mp4' has no audio track" "$tmp/media.log" \
+    || { cat "$tmp/media.log"; echo "a video without sound: expected exit 1 naming it"; exit 1; }
+  "$ethead" infer --checkpoint "$tmp/run" --input "$tmp/decoded" --output "$tmp/decoded_out" \
+      --sampler ddim --steps 2 --device cpu --seed 5 --batch 1 --quiet > "$tmp/dec.log" 2>&1 \
+    || { cat "$tmp/dec.log"; exit 1; }
+  for n in a v; do
+    cmp -s "$tmp/media_out/$n.npz" "$tmp/decoded_out/$n.npz" \
+      || { echo "infer on $n's media file differs from infer on its audio as WAV"; exit 1; }
+  done
+  cp "$tmp/in/a.wav" "$tmp/both/a.wav"
+  cp "$tmp/media/v.mp4" "$tmp/both/a.mp4"
+  "$ethead" infer --checkpoint "$tmp/run" --input "$tmp/both" --output "$tmp/both_out" \
+      --sampler ddim --steps 2 --device cpu --seed 5 --batch 1 --quiet > "$tmp/both.log" 2>&1 \
+    || { cat "$tmp/both.log"; exit 1; }
+  "$ethead" infer --checkpoint "$tmp/run" --input "$tmp/in/a.wav" --output "$tmp/wav_out/" \
+      --sampler ddim --steps 2 --device cpu --seed 5 --batch 1 --quiet > "$tmp/wav.log" 2>&1 \
+    || { cat "$tmp/wav.log"; exit 1; }
+  [ "$(ls "$tmp/both_out" | grep -c npz)" -eq 1 ] && cmp -s "$tmp/both_out/a.npz" "$tmp/wav_out/a.npz" \
+    || { ls "$tmp/both_out"; echo "clip.wav beside clip.mp4: not generated once from the WAV"; exit 1; }
+fi
+
 # A long WAV streams through its windows; the output has round(duration x 25) frames.
 "$py" - "$tmp/long.wav" "$long" <<'PY'
 import sys

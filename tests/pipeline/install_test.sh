@@ -7,6 +7,13 @@ build=$1; src=$2; py=$3
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 cmake --install "$build" --prefix "$tmp/prefix" > "$tmp/install.log"
+# Versioned SONAMEs, the licence and the docs in the install tree.
+lib=$(find "$tmp/prefix" -name 'libethead_pipeline.so' | head -n 1)
+soname=$(objdump -p "$lib" | awk '/SONAME/ {print $2}')
+mm=$(sed -n 's/^project(ethead VERSION \([0-9]*\.[0-9]*\)\..*/\1/p' "$src/CMakeLists.txt")
+[ "$soname" = "libethead_pipeline.so.$mm" ] || { echo "install_test: SONAME '$soname', version $mm" >&2; exit 1; }
+[ -f "$tmp/prefix/share/doc/ethead/LICENSE" ] && [ -f "$tmp/prefix/share/doc/ethead/docs/design.md" ] \
+  || { echo "install_test: LICENSE or docs not installed" >&2; exit 1; }
 cmake -S "$src/docs/examples" -B "$tmp/example" -G Ninja -DCMAKE_BUILD_TYPE=Release \
     -DCMAKE_PREFIX_PATH="$tmp/prefix" > "$tmp/configure.log"
 cmake --build "$tmp/example" > "$tmp/build.log"

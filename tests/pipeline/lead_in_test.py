@@ -1,8 +1,8 @@
-"""tools/lead_in.py on a hand-made clip: the padded audio is K frames of zeros followed by the
+"""scripts/lead_in.py on a hand-made clip: the padded audio is K frames of zeros followed by the
 original samples exactly, the shape file travels along, trimming a padded sequence gives back
 the original arrays, and existing output folders and bad arguments are refused.
 
-  lead_in_test.py <tools/lead_in.py>
+  lead_in_test.py <scripts/lead_in.py>
 """
 import os
 import subprocess

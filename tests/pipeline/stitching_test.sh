@@ -1,7 +1,7 @@
 #!/bin/sh
 # Window stitching as the model issue asks: no discontinuity at window borders
 # beyond the data's own. The README demo's tiny model (its corpus, 600 CPU
-# steps) generates the held-out speaker with DDIM 25; tools/window_borders.py
+# steps) generates the held-out speaker with DDIM 25; scripts/window_borders.py
 # compares the mean jump into a window's first frame with the other jumps, for
 # the prediction and for the ground truth at the same frames. With the default
 # border blend the prediction's ratio must be within 10% of the data's; with
@@ -22,7 +22,7 @@ for blend in 4 0; do
   "$ethead" infer --checkpoint "$tmp/run" --input "$tmp/test" --output "$tmp/pred$blend" \
       --sampler ddim --steps 25 --border-blend $blend --batch 60 --device cpu --quiet \
       > "$tmp/infer$blend.log" 2>&1 || { tail "$tmp/infer$blend.log"; exit 1; }
-  "$py" "$src/tools/window_borders.py" "$tmp/pred$blend" "$tmp/test" > "$tmp/borders$blend.json"
+  "$py" "$src/scripts/window_borders.py" "$tmp/pred$blend" "$tmp/test" > "$tmp/borders$blend.json"
 done
 "$py" - "$tmp/borders4.json" "$tmp/borders0.json" <<'PY'
 import json, sys

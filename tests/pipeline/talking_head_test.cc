@@ -16,6 +16,7 @@
 #include "ethead/core/error.h"
 #include "ethead/io/checkpoint.h"
 #include "ethead/io/npy.h"
+#include "ethead/pipeline/file_batches.h"
 #include "ethead/train/trainer.h"
 
 namespace ethead::pipeline {
@@ -51,6 +52,36 @@ class PipelineTest : public ::testing::Test {
   static TempDir* dir_;
 };
 TempDir* PipelineTest::dir_ = nullptr;
+
+// The batches of a folder shared out over processes: batch b is process b mod
+// world's, together every file once, in order, and each batch as one process
+// makes it (written from the rule, not from the function's earlier output).
+TEST(ShardBatches, EveryFileOnceInTheBatchesOfOneProcess) {
+  const std::vector<FileBatch> one = ShardBatches(10, 3);
+  ASSERT_EQ(one.size(), 4u);
+  EXPECT_EQ(one[3].begin, 9u);
+  EXPECT_EQ(one[3].end, 10u);
+  for (int64_t world : {2, 3, 5}) {
+    std::vector<int> seen(10, 0);
+    int64_t files = 0;
+    for (int64_t rank = 0; rank < world; ++rank) {
+      const std::vector<FileBatch> mine = ShardBatches(10, 3, rank, world);
+      files += FilesIn(mine);
+      for (const FileBatch& b : mine) {
+        const size_t index = b.begin / 3;
+        EXPECT_EQ(static_cast<int64_t>(index) % world, rank);
+        EXPECT_EQ(b.begin, one[index].begin);
+        EXPECT_EQ(b.end, one[index].end);
+        for (size_t j = b.begin; j < b.end; ++j) ++seen[j];
+      }
+    }
+    EXPECT_EQ(files, 10) << "world " << world;
+    for (int n : seen) EXPECT_EQ(n, 1) << "world " << world;
+  }
+  EXPECT_TRUE(ShardBatches(0, 4).empty());
+  EXPECT_THROW(ShardBatches(4, 0), Error);
+  EXPECT_THROW(ShardBatches(4, 2, 2, 2), Error);
+}
 
 TEST_F(PipelineTest, LengthsAreRoundDurationTimesFps) {
   TalkingHead head(dir_->Path("run"), Ddim());

@@ -1,6 +1,6 @@
-"""tools/window_borders.py on hand-made sequences whose answers are known.
+"""scripts/window_borders.py on hand-made sequences whose answers are known.
 
-  window_borders_test.py <tools/window_borders.py>
+  window_borders_test.py <scripts/window_borders.py>
 
 Ground truth: smooth sinusoids. Prediction: the ground truth with every
 window's face parameters shifted by a constant (a step at each border, no

@@ -108,7 +108,7 @@ try:
     assert "song" in why["01-02-03-01-01-01-01.npz"], why
     assert "RAVDESS name" in why["notes-01.npz"], why
     assert "Actor_01" in why["01-01-08-01-01-01-01.npz"], why
-    assert "no audio stream" in why["01-01-04-01-01-01-01.npz"], why
+    assert "no audio track" in why["01-01-04-01-01-01-01.npz"], why
     audio_of = {os.path.basename(s["tracker"])[:-4]: s["audio"] for s in rep["sources"]}
     assert audio_of["01-01-03-01-01-01-01"].endswith("Actor_01/01-01-03-01-01-01-01.mp4")
     assert audio_of["01-01-03-01-01-01-02"].endswith(
@@ -238,7 +238,7 @@ try:
     d = p("bad", "no_audio")
     tf.save(os.path.join(d, "clip.npz"), good, "smirk")
     tf.make_video(os.path.join(d, "clip.mp4"), None, seconds=2)
-    cases["no_audio"] = ({}, {}, "clip.mp4' has no audio stream")
+    cases["no_audio"] = ({}, {}, "clip.mp4' has no audio track")
     # --strict: an error naming the file, and nothing written (two of the cases; the
     # others are the same path with another message, checked as skips below).
     for case in ("all_lost", "no_audio"):

@@ -60,7 +60,7 @@ std::string Wav(double seconds) {
 
 TEST(Viewer, BrowserFrameMatchesOpenGlPreview) {
   if (!HaveProgram("chromium"))
-    GTEST_SKIP() << "chromium missing (Debian package chromium; tools/setup.sh installs it)";
+    GTEST_SKIP() << "chromium missing (Debian package chromium; scripts/setup.sh installs it)";
   TempDir tmp;
   flame::WriteSyntheticFlame(tmp.path(), 1);
   const std::string model = tmp / "model.npz", seq = tmp / "seq.npz", page = tmp / "view.html";

@@ -19,8 +19,15 @@ set_tests_properties(train.run_lock PROPERTIES PASS_REGULAR_EXPRESSION "run_lock
 if(TARGET ethead_video AND ETHEAD_WITH_ESPEAK AND ETHEAD_WITH_RENDER)
   # corpus videos -> prep av -> pretrain (kill -9, --resume), bit for bit.
   ethead_add_test(pretrain_test SOURCES pretrain_test.cc
-                  DEPS ethead::train ethead::mase ethead::data ethead::flame ethead::io
+                  DEPS ethead::train ethead::mase ethead::synth ethead::av ethead::flame ethead::io
                        ethead::audio ethead::render)
   add_dependencies(pretrain_test ethead)
   target_compile_definitions(pretrain_test PRIVATE ETHEAD_CLI="$<TARGET_FILE:ethead>")
 endif()
+# A run's TensorBoard event files (read back with a reader written from the format's
+# specification) and its provenance (`ethead info --checkpoint`).
+add_test(NAME train.run_records
+         COMMAND ${ETHEAD_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/run_records_test.py
+                 $<TARGET_FILE:ethead> ${PROJECT_SOURCE_DIR})
+set_tests_properties(train.run_records PROPERTIES PASS_REGULAR_EXPRESSION "run_records_test: ok"
+                     ENVIRONMENT "ETHEAD_LOG_LEVEL=warn")

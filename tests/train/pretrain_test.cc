@@ -24,7 +24,6 @@
 #include "common/test_util.h"
 #include "ethead/audio/write.h"
 #include "ethead/core/config.h"
-#include "ethead/data/synthetic_corpus.h"
 #include "ethead/flame/flame_model.h"
 #include "ethead/flame/sequence.h"
 #include "ethead/flame/synthetic.h"
@@ -35,6 +34,7 @@
 #include "ethead/mase/speech_encoder.h"
 #include "ethead/model/speech_features.h"
 #include "ethead/render/preview.h"
+#include "ethead/synth/synthetic_corpus.h"
 
 namespace ethead::train {
 namespace {
@@ -56,20 +56,20 @@ const std::string kCli = ETHEAD_CLI;
 // repetition 01), rendered as tools/synth.cc renders them (the whole
 // 60-clip corpus would take minutes on llvmpipe).
 void BuildCache(const TempDir& root) {
-  data::SyntheticCorpusConfig config;
+  synth::SyntheticCorpusConfig config;
   config.speakers = 1;
   config.sentences = 2;
-  std::vector<data::ClipSpec> specs;
-  for (const data::ClipSpec& s : data::PlanCorpus(config))
+  std::vector<synth::ClipSpec> specs;
+  for (const synth::ClipSpec& s : synth::PlanCorpus(config))
     if (s.intensity == 1 && s.statement == 1 && s.repetition == 1) specs.push_back(s);
   ASSERT_EQ(specs.size(), 8u);
-  const std::vector<data::SyntheticClip> clips = data::GenerateClips(specs, 0, 2);
+  const std::vector<synth::SyntheticClip> clips = synth::GenerateClips(specs, 0, 2);
   const flame::FlameModel model =
       flame::FlameModel::FromArrays(flame::MakeSyntheticFlame(0).model, "synthetic FLAME");
   io::MakeDirs(root / "videos");
-  for (const data::SyntheticClip& c : clips) {
+  for (const synth::SyntheticClip& c : clips) {
     const std::string wav = root / ("videos/" + c.spec.name + ".wav");
-    audio::WriteWav16(wav, c.audio, data::kCorpusSampleRate);
+    audio::WriteWav16(wav, c.audio, synth::kCorpusSampleRate);
     render::PreviewOptions opts;
     opts.size = 64;
     opts.fps = c.motion.fps;

@@ -147,7 +147,7 @@ void PicksTheNearestSourceFramesAndCropsTheCentre() {
 
 void DetectorFindsNoFaceInAPattern() {
   ASSERT_TRUE(fs::exists(kDefaultFaceCascade))
-      << kDefaultFaceCascade << " missing: install opencv-data (tools/setup.sh)";
+      << kDefaultFaceCascade << " missing: install opencv-data (scripts/setup.sh)";
   TempDir dir;
   const std::string path = dir / "coded.avi";
   WriteCodedVideo(path, 20);

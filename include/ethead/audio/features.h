@@ -75,8 +75,11 @@ class FeatureExtractor {
 void WriteFeaturesNpz(const std::string& path, const Features& features);
 
 // `input` a file: one job to `output` (a .npz path, or a folder that gets
-// <stem>.npz). `input` a folder: every audio file below it (by extension,
-// recursively, sorted) to the same relative path under `output` with .npz.
+// <stem>.npz). `input` a folder: every speech file below it (by extension,
+// audio/media.h's SpeechFileExtensions: audio, and the sound of video;
+// recursively, sorted) to the same relative path under `output` with .npz; a
+// clip under two extensions (clip.wav beside clip.mp4) once, from the first
+// extension of that list.
 std::vector<FileJob> PlanAudioJobs(const std::string& input, const std::string& output);
 
 }  // namespace ethead::audio

@@ -61,7 +61,7 @@ struct Emotion2vecConfig {
 
   static Emotion2vecConfig Base();
   // From a model_conf mapping (config.yaml read as JSON, or the config.json
-  // written by tools/convert_weights.py); a wrapping {"model_conf": ...} is
+  // written by scripts/convert_weights.py); a wrapping {"model_conf": ...} is
   // accepted and a model_type other than "emotion2vec" throws.
   static Emotion2vecConfig FromModelConf(const Json& j, const std::string& origin);
   void Validate() const;

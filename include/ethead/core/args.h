@@ -30,6 +30,9 @@ class ArgParser {
   void AddCallback(const std::string& name, const std::string& metavar, const std::string& help,
                    std::function<void(const std::string&)> set);
   void SetEpilog(std::string text) { epilog_ = std::move(text); }
+  // A first argument that is not an option is the value of --`name`
+  // (`ethead view seq.npz ...` is `ethead view --input seq.npz ...`).
+  void SetPositional(std::string name) { positional_ = std::move(name); }
 
   // Returns false when --help was asked for (the help text is on stdout).
   // Throws ethead::Error for unknown options, missing values or required
@@ -44,7 +47,7 @@ class ArgParser {
     std::function<void(const std::string&)> set;
   };
   Option& Add(const std::string& name, const std::string& help, bool takes_value);
-  std::string program_, usage_, summary_, epilog_;
+  std::string program_, usage_, summary_, epilog_, positional_;
   std::vector<Option> options_;
   std::string log_level_;
   int64_t threads_ = 0;

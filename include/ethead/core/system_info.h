@@ -12,8 +12,10 @@ namespace ethead {
 
 struct SystemInfo {
   std::string ethead_version;
+  std::string ethead_commit;  // the source tree's commit at build time ("<sha>-dirty", "unknown")
   std::string torch_version;
-  std::string blas;                         // e.g. "OpenBLAS 0.3.21 (...)" or "mkl"
+  std::string cuda_runtime;  // the CUDA runtime the build compiled against, "" for a CPU build
+  std::string blas;          // e.g. "OpenBLAS 0.3.21 (...)" or "mkl"
   std::vector<std::string> blas_libraries;  // loaded shared objects that provide BLAS
   int threads = 0;                          // CPU threads (core/device.h CpuThreads)
   bool cuda_build = false;                  // compiled against a CUDA LibTorch
@@ -23,7 +25,9 @@ struct SystemInfo {
   template <typename V>
   void Fields(V& v) {
     v("ethead_version", ethead_version);
+    v("ethead_commit", ethead_commit);
     v("torch_version", torch_version);
+    v("cuda_runtime", cuda_runtime);
     v("blas", blas);
     v("blas_libraries", blas_libraries);
     v("threads", threads);

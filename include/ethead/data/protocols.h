@@ -63,6 +63,9 @@ struct MeadName {
 // neutral, sad, surprised), optionally "level_N". Throws naming what is missing.
 MeadName ParseMeadName(const std::string& name_or_path);
 
+// HDTF's clip names: RD_, WDA_ or WRA_, a name, '_', digits (e.g. WDA_BarackObama_000).
+bool IsHdtfName(const std::string& stem);
+
 // Emotion label of a clip for per-emotion reports: RAVDESS names, then MEAD
 // names; "" when neither parses (HDTF has no labels).
 std::string EmotionOfClip(const std::string& name_or_path);

@@ -7,7 +7,7 @@
 //   v_posed  = v_shaped + posedirs . vec(R_1..R_4 - I)   (the four non-root joints)
 //   vertices = sum_j weights[:, j] * G_j(v_posed)        (kinematic chain of kintree_table)
 // The model comes from an .npz with the official array names (see
-// tools/convert_flame.py for turning the licensed generic_model.pkl into one).
+// scripts/convert_flame.py for turning the licensed generic_model.pkl into one).
 #ifndef ETHEAD_FLAME_FLAME_MODEL_H_
 #define ETHEAD_FLAME_FLAME_MODEL_H_
 

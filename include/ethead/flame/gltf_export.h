@@ -7,14 +7,18 @@
 //   mesh      POSITION = v_template + shapedirs[..., :100] . shape (metres),
 //             NORMAL (area-weighted, of that mesh), JOINTS_0 / WEIGHTS_0 (the
 //             four largest skinning weights, renormalised), indices (F*3 uint32)
-//   targets   86 POSITION morph targets: the 50 expression directions, then
-//             the 36 pose correctives posedirs[..., k] (k = 9 (j-1) + 3 r + c
-//             for joint j = 1..4, entry (r, c) of R_j - I)
+//   targets   172 POSITION morph targets: each of the 86 basis directions D
+//             (the 50 expression directions, then the 36 pose correctives
+//             posedirs[..., k], k = 9 (j-1) + 3 r + c for joint j = 1..4,
+//             entry (r, c) of R_j - I) as <name>_pos = +s D and <name>_neg =
+//             -s D, s the largest |coefficient| D has in the sequence
+//             (extras.morph_target_scales), so that every weight is in [0, 1]
 //   skin      nodes root, neck, jaw, left_eye, right_eye; inverse bind
 //             matrices translate by -J_j, J = J_regressor . (shaped mesh)
 //   animation one clip at the sequence's fps, LINEAR: morph weights per frame
-//             (the 50 expression coefficients and the 36 values of R_j - I,
-//             so the pose correctives are exact at every frame), joint
+//             (of each coefficient c, the 50 expression coefficients and the
+//             36 values of R_j - I: max(c, 0) / s and max(-c, 0) / s, so the
+//             pose correctives are exact at every frame), joint
 //             rotations (quaternions of the axis-angle poses) and joint
 //             translations (FLAME regresses its joints from the mesh with the
 //             expression applied, so they move with the expression; the
@@ -38,11 +42,14 @@ enum class GltfFormat { kGltf, kGlb };
 // "gltf" / "glb"; throws naming the bad value.
 GltfFormat ParseGltfFormat(const std::string& name);
 
-// Morph targets in the file: the expression basis, then the pose correctives.
-inline constexpr int64_t kGltfMorphTargets = kNumExpression + kNumPoseFeatures;  // 86
+// The basis directions: the expression basis, then the pose correctives; the
+// file holds each twice (signed halves), so every weight lies in [0, 1].
+inline constexpr int64_t kGltfBasisTargets = kNumExpression + kNumPoseFeatures;  // 86
+inline constexpr int64_t kGltfMorphTargets = 2 * kGltfBasisTargets;              // 172
 
-// The most frames one glTF file holds: the animation data (484 bytes a frame)
-// is built in memory beside the 5.5 MB mesh, so memory stays below 200 MB.
+// The most frames one glTF file holds: the animation data (828 bytes a frame,
+// and 344 a frame while it is built) sits in memory beside the 10.9 MB mesh
+// and the file's bytes, so memory stays below 800 MB.
 inline constexpr int64_t kMaxGltfFrames = 4 * 3600 * 25;
 
 struct GltfStats {

@@ -3,7 +3,7 @@
 // and Savitzky-Golay smoothing (on coefficients directly, on rotations in the
 // tangent space at the clip's mean rotation). Used to turn face-tracker fits
 // of videos (any frame rate, noisy, with lost frames) into 25 fps training
-// sequences (data/tracker_import.h). Everything runs in float64 on the CPU;
+// sequences (tracking/tracker_import.h). Everything runs in float64 on the CPU;
 // inputs of any floating dtype are converted, outputs are float64.
 #ifndef ETHEAD_FLAME_MOTION_FILTERS_H_
 #define ETHEAD_FLAME_MOTION_FILTERS_H_

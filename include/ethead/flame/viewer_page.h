@@ -20,10 +20,27 @@ struct ViewerPage {
   Json extra = Json::object();  // "box", "fps", "ambient" where known (the page's defaults else)
 };
 
+// Where a build placed three.js and the page template, in the order they are
+// tried: $ETHEAD_WEB_DIR, the install tree (<prefix>/share/ethead/web beside
+// the running <prefix>/bin/ethead), then `build_dir` (the build tree's) when
+// not empty.
+std::vector<std::string> WebDirCandidates(const std::string& build_dir);
+
 // The first folder of `candidates` that holds three.js (three.core.js) and
 // the template (viewer.html); throws listing every candidate and how to
 // vendor three.js.
 std::string FindWebDir(const std::vector<std::string>& candidates);
+
+// The bytes of the WAV file a page plays; throws naming `path` when it is not
+// a RIFF/WAVE file (browsers play WAV from the page).
+std::string ReadPageAudio(const std::string& path);
+
+// The page of a sequence: its .glb (GltfBytes; without the head rotation
+// with `zero_pose`), box and fps; `source` names it on the page and in errors.
+ViewerPage SequencePage(const FlameModel& model, const FlameSequence& seq, bool zero_pose,
+                        const std::string& source);
+// The page of an exported .glb file (checked with CheckGlb).
+ViewerPage GlbPage(const std::string& path);
 
 // The box {"min": [x, y, z], "max": [...]} of every frame's vertices (skinned
 // 256 frames at a time; without the head rotation with `zero_pose`), as the

@@ -22,6 +22,7 @@ struct Checkpoint {
   TensorMap optimizer;  // may be empty
   Json config = Json::object();
   Json state = Json::object();
+  Json provenance;  // provenance.json (train/provenance.h) when not null
 };
 
 // Writes `ckpt` to `dir` atomically (replacing an existing folder).

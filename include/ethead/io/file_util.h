@@ -47,6 +47,10 @@ class AtomicDirectory {
 // Makes `path` and its parents; throws naming it on failure.
 void MakeDirs(const std::string& path);
 
+// The extension of `path`'s file name in lower case, with its dot (".wav"),
+// or "" for none: "Take.WAV" -> ".wav".
+std::string LowerExtension(const std::string& path);
+
 }  // namespace ethead::io
 
 #endif  // ETHEAD_IO_FILE_UTIL_H_

@@ -39,6 +39,27 @@ std::string FindClipAudio(const std::string& sequence, const std::string& name,
 // A Markdown section of the result of SpeechMotionConsistency.
 std::string ConsistencyMarkdown(const Json& result);
 
+// The consistency as `ethead eval --latent` scores a folder of predictions,
+// with everything loaded and checked when it is made, before any other work:
+// the latent space (a train-latent run or checkpoint folder), the MASE export
+// it was trained against (`encoder_dir`, or the one the run's config.json
+// names; RequireEncoder checks it), and every clip's audio (FindClipAudio
+// with `audio_dir`; an error names a clip that has none).
+class ConsistencyScorer {
+ public:
+  // `clips`: name, gt and pred of each clip; their audio is found here.
+  ConsistencyScorer(const std::string& latent_run, std::string encoder_dir,
+                    const std::string& audio_dir, std::vector<ConsistencyClip> clips,
+                    c10::Device device = c10::kCPU);
+  // SpeechMotionConsistency of the clips.
+  Json Score() const;
+
+ private:
+  LatentSpace space_;
+  mase::SpeechEncoder encoder_;
+  std::vector<ConsistencyClip> clips_;
+};
+
 }  // namespace ethead::latent
 
 #endif  // ETHEAD_LATENT_CONSISTENCY_H_

@@ -33,7 +33,7 @@
 namespace ethead::mase {
 
 // Which rows of a step's global batch one process holds under data
-// parallelism (data::AvWindowSampler's: rows rank, rank + world, ...). Every
+// parallelism (av::AvWindowSampler's: rows rank, rank + world, ...). Every
 // random draw of a step is made for the whole global batch and cut to these
 // rows, so `world` processes together draw exactly what one process draws
 // with the whole batch. The default is the whole batch.

@@ -21,7 +21,7 @@
 
 namespace ethead::mase {
 
-// One training batch on the device (data::AvCache gives host tensors of this layout).
+// One training batch on the device (av::AvCache gives host tensors of this layout).
 struct MaseBatch {
   at::Tensor mel;       // (B, mel_frames, n_mels) float32 log-Mel (unnormalised)
   at::Tensor saliency;  // (B, mel_frames) float32 |z(log F0)|, 0 on unvoiced frames

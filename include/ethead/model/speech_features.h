@@ -32,7 +32,7 @@
 // (`mase_fingerprint`, `mase_model`); a trained checkpoint stores the
 // encoder's weights too, so inference needs no export folder.
 // The paper's sources need weights that are downloaded once and converted
-// (tools/convert_weights.py); "mel" and "prosody" need nothing and are what
+// (scripts/convert_weights.py); "mel" and "prosody" need nothing and are what
 // the tiny configuration, the demo and CI train on (docs/talking-head.md).
 #ifndef ETHEAD_MODEL_SPEECH_FEATURES_H_
 #define ETHEAD_MODEL_SPEECH_FEATURES_H_

@@ -27,7 +27,7 @@
 namespace ethead::model {
 
 // Where the FLAME model and its vertex regions come from: .npz files
-// (tools/convert_flame.py), or "synthetic" for the project's synthetic model
+// (scripts/convert_flame.py), or "synthetic" for the project's synthetic model
 // of the official shapes (what the synthetic corpus is made with).
 struct FlameSource {
   std::string model = "synthetic";

@@ -93,6 +93,12 @@ SessionResult RunSession(
     const std::function<void(const std::string& bytes, int64_t frames_before)>& sink,
     const SessionOptions& options = {});
 
+// The JSON of `ethead stream --report`: `settings` (the session's own: input,
+// chunk_ms, ...) with the head's checkpoint and options, the device, the
+// machine (CUDA devices, threads, LibTorch version), the summary and every
+// window.
+Json SessionReport(const TalkingHead& head, const SessionResult& result, Json settings);
+
 }  // namespace ethead::pipeline
 
 #endif  // ETHEAD_PIPELINE_STREAM_SESSION_H_

@@ -10,6 +10,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "ethead/core/rates.h"
 #include "ethead/render/mesh_renderer.h"
@@ -26,6 +27,12 @@ struct PreviewOptions {
   // undefined: the first frame.
   at::Tensor occlusion_reference;
 };
+
+// The ambient occlusion (MeshRenderer::AmbientOcclusion) of one mesh
+// (V, 3) as one value per vertex rounded to 1e-3, as `ethead view` pages
+// shade with it; empty, with a warning, where this machine's OpenGL is
+// unavailable.
+std::vector<float> RoundedOcclusion(const at::Tensor& vertices, const at::Tensor& faces);
 
 // Renders every frame of vertices (T, V, 3) with one camera per view fitted to
 // the whole sequence (so the head does not jump) and passes the

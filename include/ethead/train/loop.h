@@ -119,6 +119,8 @@ class TrainingTask {
   virtual const LoopConfig& loop() const = 0;
   // The inputs as an out-of-memory error names them ("data 'x'", "cache 'x'").
   virtual std::string InputsDescription() const = 0;
+  // The inputs by name and path, for the run's provenance (train/provenance.h).
+  virtual std::vector<std::pair<std::string, std::string>> Inputs() const { return {}; }
   // Before the run folder is opened.
   virtual void LoadInputs(const Process&) {}
   // After it: `resume_from` is the checkpoint to continue ("" for a fresh

@@ -3,7 +3,7 @@
 // `ethead pretrain`.
 //
 // One step draws a batch of audio-visual windows from an `ethead prep av`
-// cache (data/av_cache.h), runs mase::SelfDistillation's Forward (masks,
+// cache (av/av_cache.h), runs mase::SelfDistillation's Forward (masks,
 // student and teacher, L_reg + L_cls + the prosody encoder's loss), one AdamW
 // step on the student's parameters with global-norm clipping, and the
 // teacher's EMA update. bf16 autocast on CUDA. The run folder is RunFolder's

@@ -25,6 +25,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <new>
 #include <string>
 #include <utility>
@@ -32,6 +33,10 @@
 
 #include "ethead/core/config.h"
 #include "ethead/io/checkpoint.h"
+
+namespace ethead::io {
+class EventWriter;  // ethead/io/tensorboard.h
+}  // namespace ethead::io
 
 namespace ethead::train {
 
@@ -121,11 +126,19 @@ class RunFolder {
   // The checkpoint folder to resume from; "" for a fresh run.
   const std::string& resume_from() const { return resume_from_; }
 
-  // A fresh run: writes config.json and removes an old log.jsonl.
+  // A fresh run: writes config.json, removes an old log.jsonl and starts the
+  // event file with a session start at step 0.
   void Start(const Json& config);
-  // Appends one record to log.jsonl (flushed; a no-op for non-writers).
+  // Appends one record to log.jsonl (flushed; a no-op for non-writers), and
+  // its numbers as TensorBoard scalars "<type>/<key>" at its step to the run's
+  // event file (io/tensorboard.h), so `tensorboard --logdir <runs>` shows it.
   void Log(const Json& record);
-  // Drops the log records with "step" > `step` and lines cut by a kill.
+  // Adds this start's provenance (train/provenance.h) to <run>/provenance.json
+  // {"starts": [...]}: the first of a fresh run, appended on a resume.
+  void RecordStart(const Json& provenance);
+  // Drops the log records with "step" > `step` and lines cut by a kill; the
+  // event file gets a session start at step + 1, so TensorBoard drops the
+  // earlier files' scalars after `step` too.
   void TruncateLog(int64_t step);
 
   // Writes `ckpt` as checkpoints/step_<step> with the generators' states
@@ -144,6 +157,7 @@ class RunFolder {
 
   std::string dir_;
   bool writer_;
+  std::unique_ptr<io::EventWriter> events_;  // created with the first record
   std::string resume_from_;
   int lock_fd_ = -1;
 };

@@ -1,9 +1,9 @@
 // The sound of a talking-head clip: a sidecar audio file of the same stem
 // beside the video (<stem>.wav, or any extension audio/decode.h reads) when
-// there is one, else the video's first audio stream extracted with the ffmpeg
-// command-line tool to a temporary WAV file, which is removed again whatever
-// happens. Either way decoded and resampled to mono at `rate` Hz by the audio
-// component (audio::LoadAudio).
+// there is one, else the video's first audio stream (audio::ExtractAudioStream:
+// the ffmpeg command-line tool, a temporary WAV removed whatever happens).
+// Either way decoded and resampled to mono at `rate` Hz by the audio
+// component.
 #ifndef ETHEAD_VIDEO_CLIP_AUDIO_H_
 #define ETHEAD_VIDEO_CLIP_AUDIO_H_
 
