@@ -5,6 +5,7 @@
 
 #include "commands.h"
 #include "ethead/core/args.h"
+#include "ethead/core/config.h"
 #include "ethead/core/error.h"
 #include "ethead/core/system_info.h"
 #include "ethead/io/checkpoint.h"
@@ -16,11 +17,14 @@ namespace {
 
 // `ethead info --checkpoint`: the checkpoint's step, its files' format
 // versions (a newer one is refused by SafeTensorsFile, naming the file) and
-// the provenance of the start that wrote it.
+// the provenance of the start that wrote it. Only the headers and the JSON
+// files are read, not the weights.
 int CheckpointInfo(const std::string& path, bool json) {
   const std::string dir = io::ResolveCheckpoint(path);
-  const io::Checkpoint ck = io::LoadCheckpoint(dir, /*with_optimizer=*/false);
-  Json j = {{"checkpoint", dir}, {"step", ck.state.value("step", int64_t{-1})}};
+  const Json state = LoadJsonFile(dir + "/state.json");
+  const std::string prov_file = dir + "/provenance.json";
+  const Json provenance = std::filesystem::exists(prov_file) ? LoadJsonFile(prov_file) : Json();
+  Json j = {{"checkpoint", dir}, {"step", state.value("step", int64_t{-1})}};
   for (const char* file : {"model.safetensors", "optimizer.safetensors"}) {
     const std::string f = dir + "/" + file;
     if (!std::filesystem::exists(f)) continue;
@@ -29,7 +33,7 @@ int CheckpointInfo(const std::string& path, bool json) {
     const auto it = meta.find(io::kFormatVersionKey);
     j["format_version"][file] = it == meta.end() ? "none (written before versions)" : it->second;
   }
-  j["provenance"] = ck.provenance;
+  j["provenance"] = provenance;
   if (json) {
     std::printf("%s\n", j.dump(2).c_str());
     return 0;
@@ -38,11 +42,11 @@ int CheckpointInfo(const std::string& path, bool json) {
               static_cast<long long>(j["step"].get<int64_t>()));
   for (const auto& [file, v] : j["format_version"].items())
     std::printf("format     %s: %s\n", file.c_str(), v.get<std::string>().c_str());
-  if (ck.provenance.is_null()) {
+  if (provenance.is_null()) {
     std::printf("provenance none (written before ethead recorded it)\n");
     return 0;
   }
-  const Json& p = ck.provenance;
+  const Json& p = provenance;
   std::printf("made by    ethead %s (commit %s), libtorch %s%s%s\n",
               p["ethead"].value("version", "?").c_str(), p["ethead"].value("commit", "?").c_str(),
               p.value("libtorch", "?").c_str(),

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <ctime>
 #include <filesystem>
+#include <map>
 
 #include "ethead/core/error.h"
 #include "ethead/core/sha256.h"
@@ -54,12 +55,15 @@ Json MakeProvenance(const std::string& command, const Json& config, c10::Device 
   gmtime_r(&now, &utc);
   std::strftime(started, sizeof(started), "%Y-%m-%dT%H:%M:%SZ", &utc);
   Json in = Json::object();
+  std::map<std::string, Json> listed;  // one listing per folder (--val is often --data)
   for (const auto& [name, path] : inputs) {
     std::error_code ec;
     if (path.empty()) continue;
-    in[name] = fs::exists(path, ec) ? DataManifest(path)
-                                    : Json{{"path", fs::absolute(path).lexically_normal().string()},
-                                           {"exists", false}};  // a cache yet to be written
+    const std::string key = fs::absolute(path).lexically_normal().string();
+    Json& manifest = listed[key];
+    if (manifest.is_null())  // not listed yet; a path that does not exist is a cache to come
+      manifest = fs::exists(path, ec) ? DataManifest(path) : Json{{"path", key}, {"exists", false}};
+    in[name] = manifest;
   }
   return {{"command", command},
           {"ethead", {{"version", sys.ethead_version}, {"commit", sys.ethead_commit}}},

@@ -105,6 +105,8 @@ RunFolder::RunFolder(std::string dir, bool resume, bool writer)
     : dir_(std::move(dir)), writer_(writer) {
   try {
     Open(resume);
+    // The writer's event file (io/tensorboard.h): made on its first event.
+    if (writer_) events_ = std::make_unique<io::EventWriter>(dir_);
   } catch (...) {
     // The destructor does not run for a constructor that throws.
     if (lock_fd_ >= 0) close(lock_fd_);
@@ -202,7 +204,6 @@ void RunFolder::Start(const Json& config) {
   fs::remove(run / "log.jsonl");
   // What an earlier start of this run left in its event files is dropped
   // from TensorBoard's view, as log.jsonl is.
-  events_ = std::make_unique<io::EventWriter>(dir_);
   events_->SessionStart(0);
 }
 
@@ -224,7 +225,6 @@ void RunFolder::RecordStart(const Json& provenance) {
 
 void RunFolder::Log(const Json& record) {
   if (!writer_) return;
-  if (!events_) events_ = std::make_unique<io::EventWriter>(dir_);
   events_->AddRecord(record.value("type", std::string("log")), record);
   const fs::path path = fs::path(dir_) / "log.jsonl";
   const std::string line = record.dump() + "\n";
@@ -237,7 +237,6 @@ void RunFolder::Log(const Json& record) {
 void RunFolder::TruncateLog(int64_t step) {
   const fs::path path = fs::path(dir_) / "log.jsonl";
   if (!writer_) return;
-  if (!events_) events_ = std::make_unique<io::EventWriter>(dir_);
   events_->SessionStart(step + 1);
   if (!fs::exists(path)) return;
   std::ifstream in(path);

@@ -157,7 +157,7 @@ class RunFolder {
 
   std::string dir_;
   bool writer_;
-  std::unique_ptr<io::EventWriter> events_;  // created with the first record
+  std::unique_ptr<io::EventWriter> events_;  // the writer's; its file made on the first event
   std::string resume_from_;
   int lock_fd_ = -1;
 };
